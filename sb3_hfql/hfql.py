@@ -1,0 +1,410 @@
+"""HFQL: (Hierarchical) Fuzzy Q-Learning as a Stable-Baselines3 algorithm."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any, ClassVar, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import LinearSchedule, safe_mean
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_hfql.kernels import Settings, act_batch, make_workspace, update_batch
+from sb3_hfql.policies import FuzzyQPolicy
+from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES, specialise
+
+SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
+
+# The paper's four algorithms (Table I) as settings of this class.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "QL": {"membership": "crisp", "max_rules": None},
+    "FQL": {"membership": "triangular", "max_rules": None},
+    "HQL": {"membership": "crisp"},
+    "HFQL": {"membership": "triangular"},
+}
+
+
+class HFQL(BaseAlgorithm):
+    """
+    Hierarchical Fuzzy Q-Learning: Waldock, Carse & Melhuish, "Learning Hierarchical Fuzzy
+    Rule-based Systems for a Mobile Robot Controller", ICMI 2005.
+
+    A rule base over the (bounded, 1-D Box) observation holds one q-value per rule and
+    candidate action. Each active rule picks a candidate epsilon-greedily; the global action
+    is their centre of sums (Box actions) or the best blended candidate (Discrete actions).
+    A hierarchical rule base (``max_rules`` set) starts from ``grid`` and, at the start of
+    each episode, splits the rule its expansion policy ranks first, up to ``max_rules``.
+
+    The paper's four algorithms are settings of this class:
+
+    ========  =====================  ==============================
+    paper     ``membership``         ``max_rules``
+    ========  =====================  ==============================
+    QL        ``"crisp"``            ``None`` (uniform grid: a table)
+    FQL       ``"triangular"``       ``None`` (uniform grid)
+    HQL       ``"crisp"``            the rule budget, e.g. 25
+    HFQL      ``"triangular"``       the rule budget, e.g. 25
+    ========  =====================  ==============================
+
+    Call forms: ``HFQL("MountainCarContinuous-v0")`` (env first, the default policy) and
+    SB3's ``HFQL("FuzzyPolicy", env)``.
+
+    :param policy: ``"FuzzyPolicy"`` (or the class ``FuzzyQPolicy``); an env or env id here
+        is taken as ``env`` with the default policy
+    :param env: the environment to learn from (a Gymnasium env, a VecEnv or a registered id)
+    :param learning_rate: alpha of eq. 6, a float or a schedule of the remaining progress
+    :param gamma: discount factor
+    :param membership: ``"triangular"`` (fuzzy) or ``"crisp"`` (tabular)
+    :param grid: initial partitions per observation dimension (int, or one per dimension);
+        default 7 for a uniform rule base, 2 for a hierarchical one
+    :param max_rules: rule budget; ``None`` keeps the uniform grid (QL/FQL)
+    :param expansion_policy: which rule to split: ``"variance"`` (the paper: raw-score SD of the
+        greedy action's q once converged), ``"td_error"`` (recent |TD error|) or
+        ``"disagreement"`` (the rule's greedy action against its neighbours' blend)
+    :param splits_per_episode: rules split at the start of each episode
+    :param split_dims: ``"all"`` dimensions of a rule at once, ``"widest"`` one at a time
+        (for more than two inputs), or ``"auto"`` (all up to two inputs, else widest)
+    :param min_samples: observations a rule needs before the expansion policy may split it
+    :param convergence_tolerance: q[i, j] counts as converged once c[i, j] of eq. 9 reaches
+        ``(1 - convergence_tolerance) / (1 - gamma)``
+    :param action_centres: Box actions only: candidates per action dimension (a count, default
+        3: low, middle, high; or explicit values); the candidates are their combinations
+    :param observation_bounds: ``(low, high)`` box to partition, required where the
+        observation space is unbounded; observations outside it are clipped onto its edge
+    :param q_init: initial q of every rule and action; optimistic values make the agent try
+        what it has not tried (MountainCarContinuous needs it)
+    :param trace_lambda: eligibility-trace decay lambda of FQL(lambda); 0 is the paper's FQL
+    :param exploration_fraction: fraction of training over which epsilon falls linearly
+    :param exploration_initial_eps: epsilon at the start
+    :param exploration_final_eps: epsilon at the end
+    :param variant: one of ``"QL"``, ``"FQL"``, ``"HQL"``, ``"HFQL"`` to take that row's
+        ``membership``/``max_rules`` settings (``max_rules`` still yours for HQL/HFQL; default 25)
+    :param policy_kwargs: extra arguments of the policy
+    :param stats_window_size: episodes averaged by the rollout logs
+    :param tensorboard_log: directory for TensorBoard logs
+    :param seed: seed of the environments and of the kernels' random stream
+    :param verbose: 0 silent, 1 training logs
+    :param device: only ``"cpu"`` (or ``"auto"``): the rule base runs in numba on the CPU
+    :param _init_setup_model: build the policy now (``load`` passes False)
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "FuzzyPolicy": FuzzyQPolicy,
+        "FuzzyQPolicy": FuzzyQPolicy,
+    }
+    policy: FuzzyQPolicy
+
+    def __init__(
+        self,
+        policy: str | type[FuzzyQPolicy] | GymEnv = "FuzzyPolicy",
+        env: GymEnv | str | None = None,
+        learning_rate: float | Schedule = 0.1,
+        gamma: float = 0.99,
+        membership: str = "triangular",
+        grid: int | Sequence[int] | None = None,
+        max_rules: int | None = None,
+        expansion_policy: str = "variance",
+        splits_per_episode: int = 1,
+        split_dims: str = "auto",
+        min_samples: int = 20,
+        convergence_tolerance: float = 0.05,
+        action_centres: int | Sequence | None = None,
+        observation_bounds: tuple | None = None,
+        q_init: float = 100.0,
+        trace_lambda: float = 0.0,
+        exploration_fraction: float = 0.1,
+        exploration_initial_eps: float = 0.1,
+        exploration_final_eps: float = 0.0,
+        variant: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        seed: int | None = None,
+        verbose: int = 0,
+        device: th.device | str = "cpu",
+        _init_setup_model: bool = True,
+    ):
+        if not isinstance(policy, (str, type)) or (
+            isinstance(policy, str) and policy not in self.policy_aliases
+        ):
+            if env is not None:
+                raise ValueError(
+                    f"policy must be one of {sorted(self.policy_aliases)} or a FuzzyQPolicy subclass, got {policy!r}"
+                )
+            policy, env = "FuzzyPolicy", policy  # HFQL(env) / HFQL("MountainCarContinuous-v0")
+        if variant is not None:
+            if variant not in VARIANTS:
+                raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
+            membership = VARIANTS[variant]["membership"]
+            if variant in ("QL", "FQL"):
+                max_rules = None
+            elif max_rules is None:
+                max_rules = 25
+        if str(device) not in ("cpu", "auto"):
+            raise ValueError(
+                f"HFQL runs its rule base with numba on the CPU; device={device!r} is not supported, use 'cpu'"
+            )
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            policy_kwargs=policy_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            device="cpu",
+            support_multi_env=True,
+            seed=seed,
+            supported_action_spaces=None,
+        )
+        self.gamma = gamma
+        self.membership = membership
+        self.grid = grid
+        self.max_rules = max_rules
+        self.expansion_policy = expansion_policy
+        self.splits_per_episode = splits_per_episode
+        self.split_dims = split_dims
+        self.min_samples = min_samples
+        self.convergence_tolerance = convergence_tolerance
+        self.action_centres = action_centres
+        self.observation_bounds = observation_bounds
+        self.q_init = q_init
+        self.trace_lambda = trace_lambda
+        self.exploration_fraction = exploration_fraction
+        self.exploration_initial_eps = exploration_initial_eps
+        self.exploration_final_eps = exploration_final_eps
+        self.variant = variant
+        self.exploration_rate = exploration_initial_eps
+        self._validate()
+        if _init_setup_model:
+            self._setup_model()
+
+    def _validate(self) -> None:
+        if not 0.0 <= self.gamma < 1.0:
+            raise ValueError(f"gamma must be in [0, 1), got {self.gamma}")
+        if not 0.0 <= self.trace_lambda <= 1.0:
+            raise ValueError(f"trace_lambda must be in [0, 1], got {self.trace_lambda}")
+        if self.expansion_policy not in EXPANSION_POLICIES:
+            raise ValueError(
+                f"expansion_policy must be one of {sorted(EXPANSION_POLICIES)}, got {self.expansion_policy!r}"
+            )
+        if self.split_dims not in (*SPLIT_MODES, "auto"):
+            raise ValueError(f"split_dims must be 'all', 'widest' or 'auto', got {self.split_dims!r}")
+        if not 0.0 < self.convergence_tolerance < 1.0:
+            raise ValueError(f"convergence_tolerance must be in (0, 1), got {self.convergence_tolerance}")
+        for name in ("exploration_initial_eps", "exploration_final_eps"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if self.splits_per_episode < 0 or self.min_samples < 0:
+            raise ValueError("splits_per_episode and min_samples must be >= 0")
+
+    # -- model construction ---------------------------------------------------------------------
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self.exploration_schedule = LinearSchedule(
+            self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
+        )
+        grid = self.grid if self.grid is not None else (7 if self.max_rules is None else 2)
+        kernel_seed = self.seed if self.seed is not None else int(np.random.randint(0, 2**31 - 1))
+        kwargs = dict(
+            membership=self.membership,
+            grid=grid,
+            max_rules=self.max_rules,
+            action_centres=self.action_centres,
+            observation_bounds=self.observation_bounds,
+            q_init=self.q_init,
+            seed=kernel_seed,
+        )
+        kwargs.update(self.policy_kwargs)
+        self.policy = self.policy_class(self.observation_space, self.action_space, **kwargs)  # type: ignore[assignment]
+        self.policy = self.policy.to(self.device)
+        self._workspace = None
+        centres = self.policy.centres_np
+        scale = float(np.abs(centres[:, None, :] - centres[None, :, :]).sum(axis=-1).max()) or 1.0
+        self._settings = Settings(
+            float(self.gamma),
+            float(self.gamma * self.trace_lambda),
+            float((1.0 - self.convergence_tolerance) / (1.0 - self.gamma)),
+            bool(self.policy.discrete),
+            scale,
+        )
+        n_dims = self.policy.layout.n_dims
+        mode = self.split_dims if self.split_dims != "auto" else ("all" if n_dims <= 2 else "widest")
+        self._split_mode = SPLIT_MODES[mode]
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_workspace", "_settings", "exploration_schedule"]
+
+    def _workspace_for(self, n_envs: int):
+        ws = self._workspace
+        if ws is None or ws.m1_count.shape[0] != n_envs:
+            layout = self.policy.layout
+            ws = make_workspace(
+                n_envs,
+                layout.n_dims,
+                layout.node_capacity,
+                layout.child_capacity,
+                self.policy.n_actions,
+                traces=self.trace_lambda > 0,
+            )
+            self._workspace = ws
+        return ws
+
+    @property
+    def n_rules(self) -> int:
+        """Number of rules in the rule base now."""
+        return self.policy.n_rules
+
+    def specialise(self, n_splits: int | None = None) -> int:
+        """Split up to ``n_splits`` rules (default ``splits_per_episode``) now; returns how many."""
+        if self.max_rules is None:
+            return 0
+        return int(
+            specialise(
+                self.policy.rulebase,
+                self.policy.learner,
+                EXPANSION_POLICIES[self.expansion_policy],
+                self._split_mode,
+                int(self.max_rules),
+                int(self.splits_per_episode if n_splits is None else n_splits),
+                float(self.min_samples),
+            )
+        )
+
+    # -- training -----------------------------------------------------------------------------
+    def learn(
+        self: SelfHFQL,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "HFQL",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfHFQL:
+        """Learn for ``total_timesteps`` env steps (summed over the VecEnv's envs).
+
+        :param log_interval: episodes between two log dumps
+        """
+        total_timesteps, callback = self._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        callback.on_training_start(locals(), globals())
+        assert self.env is not None
+        env: VecEnv = self.env
+        policy = self.policy
+        rulebase, learner, centres = policy.rulebase, policy.learner, policy.centres_np
+        ws = self._workspace_for(env.num_envs)
+        settings = self._settings
+        discrete = policy.discrete
+        n_envs = env.num_envs
+        action_width = 1 if discrete else centres.shape[1]
+        actions = np.zeros((n_envs, action_width))
+        td_sum, td_count = 0.0, 0
+        hierarchical = self.max_rules is not None
+        obs = np.asarray(self._last_obs, dtype=np.float64)
+
+        while self.num_timesteps < total_timesteps:
+            self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
+            policy.exploration_rate = self.exploration_rate
+            alpha = float(self.lr_schedule(self._current_progress_remaining))
+            policy.check_observations(obs)
+            act_batch(obs, rulebase, learner, ws, self.exploration_rate, centres, discrete, actions)
+            env_actions = actions[:, 0].astype(np.int64) if discrete else actions.copy()
+            new_obs, rewards, dones, infos = env.step(env_actions)
+            self.num_timesteps += n_envs
+
+            next_obs = np.array(new_obs, dtype=np.float64)
+            terminated = np.zeros(n_envs, dtype=np.bool_)
+            for idx in np.flatnonzero(dones):
+                next_obs[idx] = infos[idx]["terminal_observation"]
+                terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
+            rewards64 = np.asarray(rewards, dtype=np.float64)
+            if not np.isfinite(rewards64).all():
+                raise ValueError(
+                    f"HFQL received a non-finite reward {rewards64.tolist()} from the environment; "
+                    f"fix the environment's reward or wrap it in VecCheckNan to find where it starts"
+                )
+            policy.check_observations(next_obs, what="next observation")
+            td_sum += update_batch(
+                next_obs,
+                rewards64,
+                terminated,
+                np.asarray(dones, dtype=np.bool_),
+                rulebase,
+                learner,
+                ws,
+                alpha,
+                settings,
+                centres,
+            )
+            td_count += n_envs
+            self._update_info_buffer(infos, dones)
+            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
+            obs = np.asarray(new_obs, dtype=np.float64)
+            self._last_obs = new_obs  # type: ignore[assignment]
+
+            n_finished = int(np.count_nonzero(dones))
+            stop = not callback.on_step()
+            if n_finished:
+                for _ in range(n_finished):
+                    self._episode_num += 1
+                    if hierarchical:
+                        self.specialise()
+                    if log_interval is not None and self._episode_num % log_interval == 0:
+                        self._td_error = td_sum / max(td_count, 1)
+                        td_sum, td_count = 0.0, 0
+                        self.dump_logs()
+            if stop:
+                break
+
+        callback.on_training_end()
+        return self
+
+    def dump_logs(self) -> None:
+        """Write the rollout, train and time logs (the keys SB3's DQN writes, plus the rule base)."""
+        assert self.ep_info_buffer is not None and self.ep_success_buffer is not None
+        time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
+        fps = int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
+        self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
+        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
+            self.logger.record("rollout/ep_rew_mean", safe_mean([info["r"] for info in self.ep_info_buffer]))
+            self.logger.record("rollout/ep_len_mean", safe_mean([info["l"] for info in self.ep_info_buffer]))
+        if len(self.ep_success_buffer) > 0:
+            self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
+        self.logger.record("rollout/exploration_rate", self.exploration_rate)
+        self.logger.record("train/td_error", getattr(self, "_td_error", 0.0))
+        self.logger.record("train/n_rules", self.n_rules)
+        self.logger.record("train/learning_rate", float(self.lr_schedule(self._current_progress_remaining)))
+        self.logger.record("time/fps", fps)
+        self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(step=self.num_timesteps)
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy"], []
+
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """The action(s) for an observation or a batch; ``deterministic=False`` explores as in training."""
+        return self.policy.predict(observation, state, episode_start, deterministic)
+
+
+def is_env_like(value: Any) -> bool:
+    return isinstance(value, (gym.Env, VecEnv)) or (isinstance(value, str) and value in gym.registry)
+
+
+__all__ = ["HFQL", "VARIANTS", "spaces"]

@@ -1,0 +1,342 @@
+"""The learning math of (Hierarchical) Fuzzy Q-Learning, once, as numba kernels.
+
+``HFQL.learn`` (through ``act_batch`` / ``update_batch``) and the batched engine both call
+``act_one`` and ``update_one``; specialisation lives in ``rulebase.expansion``. Equation
+numbers refer to Waldock, Carse & Melhuish (2005).
+
+Per-rule arrays (capacity rows, J candidate actions):
+- ``q[i, j]``: the rule-action values;
+- ``raw_scores[i, j, :]``: n, sum q_t, sum q_t**2 of eq. 7, gathered once converged;
+- ``convergence[i, j]``: the estimate c[i, j] of eq. 9;
+- ``rule_stats[i, :]``: visits, activation mass, EMA of |TD error|, EMA of policy
+  disagreement (the inputs of the other expansion policies).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numba
+import numpy as np
+
+from sb3_hfql.rulebase.match import match_set, to_lattice
+
+# Columns of rule_stats.
+VISITS, ACTIVATION, TD_ERROR, DISAGREEMENT = 0, 1, 2, 3
+N_RULE_STATS = 4
+# Columns of raw_scores.
+RAW_N, RAW_SUM, RAW_SUM_SQ = 0, 1, 2
+# Traces below this fraction of an activation are dropped.
+TRACE_FLOOR = 1e-4
+
+Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats", "rng"])
+
+# Scalars that do not change during a run. discrete: 1 when the action space is Discrete.
+Settings = namedtuple(
+    "Settings", ["gamma", "trace_decay", "converged_level", "discrete", "disagreement_scale"]
+)
+
+# Scratch space for n_envs parallel episodes (leading axis) plus shared search buffers.
+Workspace = namedtuple(
+    "Workspace",
+    [
+        "t",  # (d,) lattice point
+        "stamp",  # (capacity,) int64 visit marks of match_set
+        "stamp_value",  # (1,) int64
+        "stack",  # (stack size,) int64
+        "m1_rules",  # (n_envs, capacity) match set of the current observation
+        "m1_mu",  # (n_envs, capacity) normalised activations
+        "m1_action",  # (n_envs, capacity) action chosen by each rule
+        "m1_count",  # (n_envs,)
+        "m2_rules",  # (capacity,) match set of the next observation
+        "m2_mu",  # (capacity,)
+        "trace",  # (n_envs, capacity, J) eligibility traces (only if trace_decay > 0)
+        "trace_rules",  # (n_envs, capacity) rules holding a trace
+        "trace_count",  # (n_envs,)
+    ],
+)
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+
+
+@numba.njit(cache=True)
+def next_uniform(rng):
+    """splitmix64: a uniform float in [0, 1) from a one-element uint64 state."""
+    z = rng[0] + _GOLDEN
+    rng[0] = z
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    z = z ^ (z >> _S31)
+    return (z >> _S11) * (1.0 / 9007199254740992.0)
+
+
+def seed_state(seed: int) -> np.ndarray:
+    """A splitmix64 state for a seed (None is not accepted: callers draw one first)."""
+    mixed = np.random.SeedSequence(int(seed)).generate_state(1, dtype=np.uint64)
+    return mixed.astype(np.uint64)
+
+
+@numba.njit(cache=True)
+def greedy_index(row):
+    best = 0
+    for j in range(1, row.shape[0]):
+        if row[j] > row[best]:
+            best = j
+    return best
+
+
+@numba.njit(cache=True)
+def find_match_set(observation, rulebase, ws, out_rules, out_mu):
+    """Match set of one observation with normalised activations mu_i / sum mu (eq. 3-6)."""
+    to_lattice(observation, rulebase, ws.t)
+    ws.stamp_value[0] += 1
+    count = match_set(ws.t, rulebase, ws.stamp, ws.stamp_value[0], ws.stack, out_rules, out_mu)
+    total = 0.0
+    for n in range(count):
+        total += out_mu[n]
+    for n in range(count):
+        out_mu[n] /= total
+    return count
+
+
+@numba.njit(cache=True)
+def blended_values(q, rules, mu, count, out):
+    """Q(x, j) = sum_i mu_i q[i, j] / sum_i mu_i for every candidate j."""
+    out[:] = 0.0
+    for n in range(count):
+        for j in range(q.shape[1]):
+            out[j] += mu[n] * q[rules[n], j]
+
+
+@numba.njit(cache=True)
+def state_value(q, rules, mu, count, discrete):
+    """V(y): eq. 5 for blended actions; max_j Q(y, j) when the action is one global choice."""
+    if discrete:
+        best = -np.inf
+        for j in range(q.shape[1]):
+            s = 0.0
+            for n in range(count):
+                s += mu[n] * q[rules[n], j]
+            best = max(best, s)
+        return best
+    v = 0.0
+    for n in range(count):
+        i = rules[n]
+        v += mu[n] * q[i, greedy_index(q[i])]
+    return v
+
+
+@numba.njit(cache=True)
+def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete, action_out):
+    """Match set, exploration/exploitation policy and global action for one observation.
+
+    Box actions: each active rule picks its own candidate epsilon-greedily and the global
+    action is their centre of sums (eq. 3). Discrete actions: one global epsilon-greedy
+    choice over the blended values Q(x, j), which every active rule takes.
+    """
+    rules = ws.m1_rules[env]
+    mu = ws.m1_mu[env]
+    chosen = ws.m1_action[env]
+    count = find_match_set(observation, rulebase, ws, rules, mu)
+    ws.m1_count[env] = count
+    q = learner.q
+    n_actions = q.shape[1]
+    if discrete:
+        if epsilon > 0.0 and next_uniform(learner.rng) < epsilon:
+            j = min(int(next_uniform(learner.rng) * n_actions), n_actions - 1)
+        else:
+            values = np.zeros(n_actions)
+            blended_values(q, rules, mu, count, values)
+            j = greedy_index(values)
+        for n in range(count):
+            chosen[n] = j
+        action_out[0] = j
+        return
+    action_out[:] = 0.0
+    for n in range(count):
+        i = rules[n]
+        if epsilon > 0.0 and next_uniform(learner.rng) < epsilon:
+            j = min(int(next_uniform(learner.rng) * n_actions), n_actions - 1)
+        else:
+            j = greedy_index(q[i])
+        chosen[n] = j
+        for k in range(action_out.shape[0]):
+            action_out[k] += mu[n] * centres[j, k]
+
+
+@numba.njit(cache=True)
+def _disagreement(q, rules, mu, count, centres, discrete, scale, i):
+    """How far rule i's greedy action is from the blended greedy action of its match set."""
+    gi = greedy_index(q[i])
+    if discrete:
+        values = np.zeros(q.shape[1])
+        blended_values(q, rules, mu, count, values)
+        return 0.0 if greedy_index(values) == gi else 1.0
+    distance = 0.0
+    for k in range(centres.shape[1]):
+        blended = 0.0
+        for n in range(count):
+            blended += mu[n] * centres[greedy_index(q[rules[n]]), k]
+        distance += abs(centres[gi, k] - blended)
+    return distance / scale
+
+
+@numba.njit(cache=True)
+def update_one(
+    next_observation, reward, terminated, done, rulebase, learner, ws, env, alpha, settings, centres
+):
+    """One Fuzzy Q-Learning step for the transition that act_one started; returns dQ.
+
+    Implements eq. 4-7 and 9 and the statistics gate of Algorithm 2. No bootstrap when the
+    episode terminated; ``next_observation`` must be the true last observation on truncation.
+    """
+    q = learner.q
+    rules = ws.m1_rules[env]
+    mu = ws.m1_mu[env]
+    chosen = ws.m1_action[env]
+    count = ws.m1_count[env]
+    discrete = settings.discrete
+
+    q_sa = 0.0  # eq. 4
+    for n in range(count):
+        q_sa += mu[n] * q[rules[n], chosen[n]]
+    count2 = find_match_set(next_observation, rulebase, ws, ws.m2_rules, ws.m2_mu)
+    bootstrap = 0.0 if terminated else state_value(q, ws.m2_rules, ws.m2_mu, count2, discrete)
+    delta = reward + settings.gamma * bootstrap - q_sa
+
+    # Expansion-policy inputs, measured on the values before this update.
+    stats = learner.rule_stats
+    for n in range(count):
+        i = rules[n]
+        rate = alpha * mu[n]
+        dis = _disagreement(q, rules, mu, count, centres, discrete, settings.disagreement_scale, i)
+        stats[i, VISITS] += 1.0
+        stats[i, ACTIVATION] += mu[n]
+        stats[i, TD_ERROR] += rate * (abs(delta) - stats[i, TD_ERROR])
+        stats[i, DISAGREEMENT] += rate * (dis - stats[i, DISAGREEMENT])
+
+    if settings.trace_decay > 0.0:
+        _trace_update(q, ws, env, rules, mu, chosen, count, alpha * delta, settings.trace_decay, done)
+    else:
+        for n in range(count):  # eq. 6
+            q[rules[n], chosen[n]] += alpha * mu[n] * delta
+
+    # eq. 9, with Qmax = 1 / (1 - gamma); converged once c >= converged_level.
+    q_max = 1.0 / (1.0 - settings.gamma)
+    conv = learner.convergence
+    settled = True
+    for n in range(count):
+        i = rules[n]
+        j = chosen[n]
+        conv[i, j] += alpha * mu[n] * (q_max - conv[i, j])
+        if conv[i, j] < settings.converged_level:
+            settled = False
+    for n in range(count2):
+        i = ws.m2_rules[n]
+        if conv[i, greedy_index(q[i])] < settings.converged_level:
+            settled = False
+    if settled:  # eq. 7's raw scores, only once M1 and M2 have converged (Algorithm 2)
+        raw = learner.raw_scores
+        for n in range(count):
+            i = rules[n]
+            j = chosen[n]
+            value = q[i, j]
+            raw[i, j, 0] += 1.0
+            raw[i, j, 1] += value
+            raw[i, j, 2] += value * value
+    return delta
+
+
+@numba.njit(cache=True)
+def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, done):
+    """FQL(lambda) (Glorennec & Jouffe): accumulating traces over a sparse list of rules."""
+    trace = ws.trace[env]
+    listed = ws.trace_rules[env]
+    n_listed = ws.trace_count[env]
+    for n in range(count):
+        i = rules[n]
+        fresh = True
+        for j in range(trace.shape[1]):
+            if trace[i, j] != 0.0:
+                fresh = False
+        if fresh:
+            listed[n_listed] = i
+            n_listed += 1
+        trace[i, chosen[n]] += mu[n]
+    kept = 0
+    for m in range(n_listed):
+        i = listed[m]
+        largest = 0.0
+        for j in range(trace.shape[1]):
+            q[i, j] += step * trace[i, j]
+            trace[i, j] *= decay
+            largest = max(largest, trace[i, j])
+        if done or largest < TRACE_FLOOR:
+            trace[i, :] = 0.0
+        else:
+            listed[kept] = i
+            kept += 1
+    ws.trace_count[env] = kept
+
+
+@numba.njit(cache=True)
+def act_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, actions):
+    """act_one for every env of a VecEnv, in env order."""
+    for env in range(observations.shape[0]):
+        act_one(observations[env], rulebase, learner, ws, env, epsilon, centres, discrete, actions[env])
+
+
+@numba.njit(cache=True)
+def update_batch(
+    next_observations, rewards, terminated, dones, rulebase, learner, ws, alpha, settings, centres
+):
+    """update_one for every env; returns the sum of |dQ|."""
+    total = 0.0
+    for env in range(next_observations.shape[0]):
+        delta = update_one(
+            next_observations[env],
+            rewards[env],
+            terminated[env],
+            dones[env],
+            rulebase,
+            learner,
+            ws,
+            env,
+            alpha,
+            settings,
+            centres,
+        )
+        total += abs(delta)
+    return total
+
+
+@numba.njit(cache=True)
+def greedy_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, actions):
+    """Actions for a batch of observations without touching the learner's statistics."""
+    for env in range(observations.shape[0]):
+        act_one(observations[env], rulebase, learner, ws, 0, epsilon, centres, discrete, actions[env])
+
+
+def make_workspace(
+    n_envs: int, n_dims: int, capacity: int, child_capacity: int, n_actions: int, traces: bool
+):
+    """Allocate the scratch arrays the kernels need for n_envs parallel episodes."""
+    trace_capacity = capacity if traces else 1
+    return Workspace(
+        np.zeros(n_dims),
+        np.zeros(capacity, dtype=np.int64),
+        np.zeros(1, dtype=np.int64),
+        np.zeros((1 << n_dims) + child_capacity + 1, dtype=np.int64),
+        np.zeros((n_envs, capacity), dtype=np.int64),
+        np.zeros((n_envs, capacity)),
+        np.zeros((n_envs, capacity), dtype=np.int64),
+        np.zeros(n_envs, dtype=np.int64),
+        np.zeros(capacity, dtype=np.int64),
+        np.zeros(capacity),
+        np.zeros((n_envs if traces else 1, trace_capacity, n_actions)),
+        np.zeros((n_envs if traces else 1, trace_capacity), dtype=np.int64),
+        np.zeros(n_envs, dtype=np.int64),
+    )

@@ -1,0 +1,178 @@
+"""Rule-base geometry: the lattice every rule lives on, and the arrays that hold the rules.
+
+Observations are mapped onto an integer lattice before any membership is computed. On a
+dimension with ``K`` initial partitions the lattice runs from 0 to ``(K - 1) * UNIT``
+(triangular sets, one rule per grid node) or ``K * UNIT`` (crisp sets, one rule per cell),
+with ``UNIT = 2**LATTICE_LEVELS``. Every rule centre and half-width is an integer on that
+lattice, so splitting a rule (halving its width) and recognising two identical rules are
+exact, with no floating-point drift between depths.
+
+A rule base is a set of nodes. Nodes ``0 .. n_roots - 1`` are the initial uniform grid in
+C order; specialisation turns an alive node (a rule) into an internal node whose children
+cover its support. Only alive nodes are rules; internal nodes stay as an index so that the
+match set is found by descending from the roots, at a cost that grows with the active rules,
+not with the total.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+from dataclasses import dataclass
+
+import numpy as np
+
+CRISP = 0
+TRIANGULAR = 1
+MEMBERSHIPS = {"crisp": CRISP, "triangular": TRIANGULAR}
+
+# Depth limit per dimension: a width of 2**20 lattice units can be halved 20 times.
+LATTICE_LEVELS = 20
+UNIT = float(2**LATTICE_LEVELS)
+
+# Columns of ``RuleBase.counts``.
+N_NODES, N_RULES, N_CHILD_SLOTS = 0, 1, 2
+
+RuleBase = namedtuple(
+    "RuleBase",
+    [
+        "kind",  # int: CRISP or TRIANGULAR
+        "obs_low",  # (d,) observation bounds
+        "obs_high",  # (d,)
+        "lattice_high",  # (d,) top of the lattice on each dimension
+        "root_shape",  # (d,) int64 initial partitions per dimension
+        "root_strides",  # (d,) int64 C-order strides of the root grid
+        "centre",  # (capacity, d) lattice centre of each node
+        "width",  # (capacity, d) lattice half-width (support is centre +- width)
+        "weight",  # (capacity,) rule weight: the height of its membership function
+        "alive",  # (capacity,) int64 1 for a rule, 0 for an internal or unused node
+        "child_start",  # (capacity,) int64 first slot of the node's children in child_index
+        "child_count",  # (capacity,) int64
+        "child_index",  # (child_capacity,) int64
+        "counts",  # (3,) int64 n_nodes, n_rules, child slots used
+    ],
+)
+
+
+@dataclass(frozen=True)
+class RuleBaseLayout:
+    """Everything that fixes the shape of a rule base's arrays.
+
+    :param membership: ``"triangular"`` (fuzzy, FQL/HFQL) or ``"crisp"`` (a table, QL/HQL)
+    :param grid: initial partitions on each observation dimension
+    :param max_rules: rule budget of a hierarchical rule base; ``None`` keeps the grid uniform
+    :param node_capacity: nodes allocated (rules plus the internal nodes they grew from)
+    """
+
+    membership: str
+    grid: tuple[int, ...]
+    max_rules: int | None
+
+    @property
+    def kind(self) -> int:
+        return MEMBERSHIPS[self.membership]
+
+    @property
+    def n_dims(self) -> int:
+        return len(self.grid)
+
+    @property
+    def n_roots(self) -> int:
+        return int(np.prod(self.grid))
+
+    @property
+    def hierarchical(self) -> bool:
+        return self.max_rules is not None
+
+    @property
+    def node_capacity(self) -> int:
+        if not self.hierarchical:
+            return self.n_roots
+        # Each split retires one rule and keeps it as an index node: 4x the budget leaves
+        # room for the internal nodes while bounding memory by the budget.
+        return self.n_roots + 4 * int(self.max_rules)
+
+    @property
+    def child_capacity(self) -> int:
+        return 0 if not self.hierarchical else 3 * self.node_capacity
+
+    def lattice_high(self) -> np.ndarray:
+        grid = np.asarray(self.grid, dtype=np.float64)
+        return (grid - 1.0) * UNIT if self.kind == TRIANGULAR else grid * UNIT
+
+
+def validate_grid(membership: str, grid: tuple[int, ...], max_rules: int | None) -> None:
+    """Raise a ValueError naming the problem if the layout cannot be built."""
+    if membership not in MEMBERSHIPS:
+        raise ValueError(f"membership must be one of {sorted(MEMBERSHIPS)}, got {membership!r}")
+    smallest = 2 if membership == "triangular" else 1
+    for dim, count in enumerate(grid):
+        if int(count) != count or count < smallest:
+            raise ValueError(
+                f"grid[{dim}] = {count!r}: a {membership} partition needs an integer of at least "
+                f"{smallest} sets per dimension"
+            )
+    n_roots = int(np.prod(grid))
+    if max_rules is not None and max_rules < n_roots:
+        raise ValueError(
+            f"max_rules={max_rules} is smaller than the initial grid {tuple(grid)} of {n_roots} rules; "
+            f"raise max_rules or start from a coarser grid (e.g. grid={smallest})"
+        )
+
+
+def initial_arrays(layout: RuleBaseLayout) -> dict[str, np.ndarray]:
+    """The arrays of a fresh rule base: the uniform root grid, room for growth."""
+    d = layout.n_dims
+    capacity = layout.node_capacity
+    shape = np.asarray(layout.grid, dtype=np.int64)
+    strides = np.ones(d, dtype=np.int64)
+    for k in range(d - 2, -1, -1):
+        strides[k] = strides[k + 1] * shape[k + 1]
+
+    centre = np.zeros((capacity, d), dtype=np.float64)
+    width = np.zeros((capacity, d), dtype=np.float64)
+    index = np.indices(layout.grid).reshape(d, -1).T.astype(np.float64)
+    if layout.kind == TRIANGULAR:
+        centre[: layout.n_roots] = index * UNIT
+        width[: layout.n_roots] = UNIT
+    else:
+        centre[: layout.n_roots] = (index + 0.5) * UNIT
+        width[: layout.n_roots] = UNIT / 2
+    weight = np.zeros(capacity, dtype=np.float64)
+    weight[: layout.n_roots] = 1.0
+    alive = np.zeros(capacity, dtype=np.int64)
+    alive[: layout.n_roots] = 1
+    counts = np.array([layout.n_roots, layout.n_roots, 0], dtype=np.int64)
+    return {
+        "root_shape": shape,
+        "root_strides": strides,
+        "centre": centre,
+        "width": width,
+        "weight": weight,
+        "alive": alive,
+        "child_start": np.zeros(capacity, dtype=np.int64),
+        "child_count": np.zeros(capacity, dtype=np.int64),
+        "child_index": np.zeros(max(layout.child_capacity, 1), dtype=np.int64),
+        "counts": counts,
+    }
+
+
+def make_rulebase(
+    kind: int, obs_low: np.ndarray, obs_high: np.ndarray, lattice_high: np.ndarray, arrays: dict
+) -> RuleBase:
+    """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels."""
+    return RuleBase(
+        int(kind),
+        np.ascontiguousarray(obs_low, dtype=np.float64),
+        np.ascontiguousarray(obs_high, dtype=np.float64),
+        np.ascontiguousarray(lattice_high, dtype=np.float64),
+        arrays["root_shape"],
+        arrays["root_strides"],
+        arrays["centre"],
+        arrays["width"],
+        arrays["weight"],
+        arrays["alive"],
+        arrays["child_start"],
+        arrays["child_count"],
+        arrays["child_index"],
+        arrays["counts"],
+    )

@@ -1,0 +1,109 @@
+"""Activation and match sets (paper section II): mu_i(x) = w_i * prod_k S_ik(x_k).
+
+``to_lattice`` maps an observation onto the rule lattice, clipping it into the declared
+bounds (points outside the bounds activate the edge rules). ``match_set`` finds every rule
+with mu_i(x) > 0 by descending from the root grid, so its cost follows the active rules.
+The ``*_reference`` functions are slow, obvious numpy versions the tests compare against.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from sb3_hfql.rulebase.geometry import CRISP, UNIT, RuleBase
+
+
+@numba.njit(cache=True)
+def to_lattice(observation, rulebase, out):
+    """Lattice coordinates of one observation, clipped into the bounds."""
+    for k in range(observation.shape[0]):
+        span = rulebase.obs_high[k] - rulebase.obs_low[k]
+        t = (observation[k] - rulebase.obs_low[k]) * (rulebase.lattice_high[k] / span)
+        # Crisp cells are half-open: keep the top bound inside the last cell.
+        top = rulebase.lattice_high[k] - 0.5 if rulebase.kind == CRISP else rulebase.lattice_high[k]
+        out[k] = min(max(t, 0.0), top)
+
+
+@numba.njit(cache=True)
+def membership(rulebase, node, t):
+    """mu of one node at lattice point t (0 outside its support)."""
+    mu = rulebase.weight[node]
+    for k in range(t.shape[0]):
+        c = rulebase.centre[node, k]
+        w = rulebase.width[node, k]
+        if rulebase.kind == CRISP:
+            if t[k] < c - w or t[k] >= c + w:
+                return 0.0
+        else:
+            s = 1.0 - abs(t[k] - c) / w
+            if s <= 0.0:
+                return 0.0
+            mu *= s
+    return mu
+
+
+@numba.njit(cache=True)
+def match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
+    """Fill out_rules/out_mu with the active rules at lattice point t; return their count.
+
+    ``stamp`` (one int64 per node) and a fresh ``stamp_value`` per call mark nodes already
+    visited: a merged rule can hang below two parents and must be counted once.
+    """
+    d = t.shape[0]
+    n_stack = 0
+    if rulebase.kind == CRISP:
+        root = 0
+        for k in range(d):
+            m = int(t[k] / UNIT)
+            m = min(max(m, 0), rulebase.root_shape[k] - 1)
+            root += m * rulebase.root_strides[k]
+        stack[0] = root
+        n_stack = 1
+    else:
+        # The 2**d grid nodes around t; corner bits choose the lower or the upper node.
+        for corner in range(1 << d):
+            root = 0
+            for k in range(d):
+                m = int(t[k] / UNIT)
+                m = min(max(m, 0), rulebase.root_shape[k] - 2)
+                if (corner >> k) & 1:
+                    m += 1
+                root += m * rulebase.root_strides[k]
+            stack[n_stack] = root
+            n_stack += 1
+    count = 0
+    while n_stack > 0:
+        n_stack -= 1
+        node = stack[n_stack]
+        if stamp[node] == stamp_value:
+            continue
+        stamp[node] = stamp_value
+        mu = membership(rulebase, node, t)
+        if mu <= 0.0:
+            continue
+        if rulebase.alive[node] == 1:
+            out_rules[count] = node
+            out_mu[count] = mu
+            count += 1
+        else:
+            start = rulebase.child_start[node]
+            for c in range(rulebase.child_count[node]):
+                stack[n_stack] = rulebase.child_index[start + c]
+                n_stack += 1
+    return count
+
+
+def memberships_reference(observation: np.ndarray, rulebase: RuleBase) -> np.ndarray:
+    """mu_i(x) of every node (0 for internal nodes), by brute force over all nodes."""
+    n_nodes = int(rulebase.counts[0])
+    high = rulebase.lattice_high - (0.5 if rulebase.kind == CRISP else 0.0)
+    span = rulebase.obs_high - rulebase.obs_low
+    t = np.clip((observation - rulebase.obs_low) * (rulebase.lattice_high / span), 0.0, high)
+    centre, width = rulebase.centre[:n_nodes], rulebase.width[:n_nodes]
+    if rulebase.kind == CRISP:
+        inside = (t >= centre - width) & (t < centre + width)
+        mu = inside.all(axis=1).astype(np.float64)
+    else:
+        mu = np.clip(1.0 - np.abs(t - centre) / width, 0.0, None).prod(axis=1)
+    return mu * rulebase.weight[:n_nodes] * (rulebase.alive[:n_nodes] == 1)

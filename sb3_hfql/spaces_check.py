@@ -1,0 +1,101 @@
+"""What observation and action spaces HFQL accepts, with errors that say how to fix the rest."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from itertools import product
+
+import numpy as np
+from gymnasium import spaces
+
+
+def observation_bounds_of(
+    observation_space: spaces.Space, observation_bounds: tuple | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The box a rule base partitions: the space's bounds, or the user's where given."""
+    if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+        raise ValueError(
+            f"HFQL needs a 1-D Box observation space (a small vector of continuous inputs), got "
+            f"{observation_space}. Flatten Dict/Tuple observations (gymnasium.wrappers.FlattenObservation) "
+            f"and reduce images to a few features first."
+        )
+    dim = observation_space.shape[0]
+    if observation_bounds is None:
+        low = np.asarray(observation_space.low, dtype=np.float64)
+        high = np.asarray(observation_space.high, dtype=np.float64)
+        source = "the observation space"
+    else:
+        try:
+            low_in, high_in = observation_bounds
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"observation_bounds must be a pair (low, high) of scalars or length-{dim} sequences, "
+                f"got {observation_bounds!r}"
+            ) from None
+        low = np.broadcast_to(np.asarray(low_in, dtype=np.float64), (dim,)).copy()
+        high = np.broadcast_to(np.asarray(high_in, dtype=np.float64), (dim,)).copy()
+        source = "observation_bounds"
+    bad = ~(np.isfinite(low) & np.isfinite(high))
+    if bad.any():
+        dims = np.flatnonzero(bad).tolist()
+        raise ValueError(
+            f"{source} is unbounded on dimension(s) {dims} (low={low[bad].tolist()}, high={high[bad].tolist()}); "
+            f"a rule base needs a finite box. Pass observation_bounds=(low, high) with the range the "
+            f"inputs really take, e.g. observation_bounds=({low.tolist()}, {high.tolist()}) with the "
+            f"infinite entries replaced."
+        )
+    flat = ~(high > low)
+    if flat.any():
+        dims = np.flatnonzero(flat).tolist()
+        raise ValueError(
+            f"{source} has zero or negative width on dimension(s) {dims} (low={low[flat].tolist()}, "
+            f"high={high[flat].tolist()}); each input needs low < high. Drop constant inputs or widen the bounds."
+        )
+    return low, high
+
+
+def action_centres_of(action_space: spaces.Space, action_centres: int | Sequence | None) -> np.ndarray:
+    """The J candidate actions, shape (J, action_dim): every rule picks one of them.
+
+    Box: per dimension a count (evenly spaced from low to high, default 3: low, middle, high)
+    or explicit values; the candidates are all their combinations. Discrete: each action.
+    """
+    if isinstance(action_space, spaces.Discrete):
+        if action_centres is not None:
+            raise ValueError(
+                "action_centres applies to Box action spaces only; a Discrete space's actions are the centres"
+            )
+        return np.arange(action_space.n, dtype=np.float64)[:, None] + float(action_space.start)
+    if isinstance(action_space, spaces.Box) and len(action_space.shape) == 1:
+        low = np.asarray(action_space.low, dtype=np.float64)
+        high = np.asarray(action_space.high, dtype=np.float64)
+        if not (np.isfinite(low).all() and np.isfinite(high).all()):
+            raise ValueError(f"the action space {action_space} must be bounded for HFQL's action centres")
+        dim = action_space.shape[0]
+        spec = 3 if action_centres is None else action_centres
+        per_dim = [spec] * dim if isinstance(spec, (int, np.integer)) else list(spec)
+        if len(per_dim) != dim:
+            raise ValueError(
+                f"action_centres has {len(per_dim)} entries but the action space has {dim} dimensions; "
+                f"give one count or one list of values per dimension"
+            )
+        axes = []
+        for k, entry in enumerate(per_dim):
+            if isinstance(entry, (int, np.integer)):
+                if entry < 2:
+                    raise ValueError(
+                        f"action_centres[{k}] = {entry}: need at least 2 candidate values per dimension"
+                    )
+                axes.append(np.linspace(low[k], high[k], int(entry)))
+            else:
+                values = np.asarray(entry, dtype=np.float64)
+                if values.ndim != 1 or len(values) < 1 or ((values < low[k]) | (values > high[k])).any():
+                    raise ValueError(
+                        f"action_centres[{k}] = {entry!r} must be a list of values inside [{low[k]}, {high[k]}]"
+                    )
+                axes.append(values)
+        return np.array(list(product(*axes)), dtype=np.float64)
+    raise ValueError(
+        f"HFQL supports Discrete and 1-D Box action spaces, got {action_space}. "
+        f"Wrap MultiDiscrete/MultiBinary actions into one Discrete action, or flatten the Box."
+    )
