@@ -21,17 +21,23 @@ _REGISTRATIONS: dict[str, dict] = {
     "sb3_hfql/RobotNav-v0": {
         "entry_point": "envs.robot_nav:RobotNavEnv",
         "max_episode_steps": 400,
+        "reward_threshold": 13.0,
     },
     "sb3_hfql/RobotNavEmpty-v0": {
         "entry_point": "envs.robot_nav:RobotNavEnv",
         "max_episode_steps": 400,
+        "reward_threshold": 14.0,
         "kwargs": {"n_obstacles": 0},
     },
     "sb3_hfql/LaneKeeping-v0": {
         "entry_point": "envs.highway:LaneKeepingEnv",
+        "max_episode_steps": 300,
+        "reward_threshold": 295.0,
     },
     "sb3_hfql/Racetrack-v0": {
         "entry_point": "envs.highway:RacetrackEnv",
+        "max_episode_steps": 300,
+        "reward_threshold": 280.0,
     },
 }
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import pathlib
 import sys
 import time
 from collections.abc import Sequence
@@ -13,6 +15,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import LinearSchedule, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
@@ -311,13 +314,16 @@ class HFQL(BaseAlgorithm):
         td_sum, td_count = 0.0, 0
         hierarchical = self.max_rules is not None
         obs = np.asarray(self._last_obs, dtype=np.float64)
+        # Where an episode goes on and the rule base did not change, the next observation's
+        # match set (found by the update) is the next action's: act_next reuses it.
+        reuse = np.zeros(n_envs, dtype=np.bool_)
 
         while self.num_timesteps < total_timesteps:
             self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
             policy.exploration_rate = self.exploration_rate
             alpha = float(self.lr_schedule(self._current_progress_remaining))
             policy.check_observations(obs)
-            act_batch(obs, rulebase, learner, ws, self.exploration_rate, centres, discrete, actions)
+            act_batch(obs, rulebase, learner, ws, self.exploration_rate, centres, discrete, reuse, actions)
             env_actions = actions[:, 0].astype(np.int64) if discrete else actions.copy()
             new_obs, rewards, dones, infos = env.step(env_actions)
             self.num_timesteps += n_envs
@@ -333,12 +339,13 @@ class HFQL(BaseAlgorithm):
                     f"HFQL received a non-finite reward {rewards64.tolist()} from the environment; "
                     f"fix the environment's reward or wrap it in VecCheckNan to find where it starts"
                 )
-            policy.check_observations(next_obs, what="next observation")
+            policy.check_observations(next_obs, what="observation returned by env.step()")
+            dones = np.asarray(dones, dtype=np.bool_)
             td_sum += update_batch(
                 next_obs,
                 rewards64,
                 terminated,
-                np.asarray(dones, dtype=np.bool_),
+                dones,
                 rulebase,
                 learner,
                 ws,
@@ -352,13 +359,14 @@ class HFQL(BaseAlgorithm):
             obs = np.asarray(new_obs, dtype=np.float64)
             self._last_obs = new_obs  # type: ignore[assignment]
 
+            np.logical_not(dones, out=reuse)
             n_finished = int(np.count_nonzero(dones))
             stop = not callback.on_step()
             if n_finished:
                 for _ in range(n_finished):
                     self._episode_num += 1
-                    if hierarchical:
-                        self.specialise()
+                    if hierarchical and self.specialise() > 0:
+                        reuse[:] = False
                     if log_interval is not None and self._episode_num % log_interval == 0:
                         self._td_error = td_sum / max(td_count, 1)
                         td_sum, td_count = 0.0, 0
@@ -392,6 +400,29 @@ class HFQL(BaseAlgorithm):
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
 
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfHFQL],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs,
+    ) -> SelfHFQL:
+        """SB3's ``load``, with a clear ValueError when ``path`` is not an HFQL model."""
+        _check_hfql_file(path, custom_objects)
+        return super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
+
     def predict(
         self,
         observation: np.ndarray | dict[str, np.ndarray],
@@ -401,6 +432,69 @@ class HFQL(BaseAlgorithm):
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """The action(s) for an observation or a batch; ``deterministic=False`` explores as in training."""
         return self.policy.predict(observation, state, episode_start, deterministic)
+
+    # -- rules and export (sb3_hfql.rules, sb3_hfql.export) --
+    def rules(
+        self,
+        input_names: Sequence[str] | None = None,
+        action_names: Sequence[str] | None = None,
+        labels: dict | None = None,
+        sort_by: str = "index",
+        min_visits: int = 0,
+        top: int | None = None,
+        label_style: str = "words",
+    ):
+        """The alive rules as a ``sb3_hfql.rules.RuleList`` (prints as text; ``.to_markdown()``)."""
+        from sb3_hfql.rules import extract_rules
+
+        return extract_rules(self, input_names, action_names, labels, sort_by, min_visits, top, label_style)
+
+    def export(self, path: str | pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
+        """Write ``<path>.json`` + ``<path>.npz`` (no pickle); see ``sb3_hfql.export``."""
+        from sb3_hfql.export import export_model
+
+        return export_model(self, path)
+
+    @classmethod
+    def from_export(
+        cls: type[SelfHFQL], path: str | pathlib.Path, env: GymEnv | None = None, verify_checksum: bool = True
+    ) -> SelfHFQL:
+        """Load a model written by ``export``, unpickling nothing; ValueError if it was tampered with."""
+        from sb3_hfql.export import load_export
+
+        return load_export(cls, path, env=env, verify_checksum=verify_checksum)
+
+    @classmethod
+    def from_rules(cls: type[SelfHFQL], env: GymEnv | str, spec: Any, **kwargs: Any) -> SelfHFQL:
+        """A model whose initial q makes a hand-written rule base greedy; see ``sb3_hfql.export``."""
+        from sb3_hfql.export import rules_from_spec
+
+        return rules_from_spec(spec, env, cls=cls, **kwargs)
+
+
+def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
+    """Raise a ValueError naming ``path`` unless it is an SB3 zip holding an HFQL model."""
+    position = path.tell() if isinstance(path, io.IOBase) else None
+    try:
+        data, params, _ = load_from_zip_file(path, custom_objects=custom_objects, device="cpu")
+    except FileNotFoundError:
+        raise
+    except Exception as error:
+        raise ValueError(
+            f"{path!r} is not an HFQL model: it could not be read as a Stable-Baselines3 zip file ({error})"
+        ) from error
+    finally:
+        if position is not None:
+            path.seek(position)
+    policy_class = (data or {}).get("policy_class")
+    if not (isinstance(policy_class, type) and issubclass(policy_class, FuzzyQPolicy)) or "policy" not in (
+        params or {}
+    ):
+        name = getattr(policy_class, "__name__", repr(policy_class))
+        raise ValueError(
+            f"{path!r} is not an HFQL model: its policy is {name}, not a FuzzyQPolicy "
+            f"(was it saved by another algorithm? load it with that algorithm's class)"
+        )
 
 
 def is_env_like(value: Any) -> bool:

@@ -29,6 +29,12 @@ RAW_N, RAW_SUM, RAW_SUM_SQ = 0, 1, 2
 # Traces below this fraction of an activation are dropped.
 TRACE_FLOOR = 1e-4
 
+# Options of the hot entry points. They allocate nothing, and numba's reference counting of
+# the arrays inside the rule-base tuples costs ~5x their arithmetic in the match-set loops
+# (measured: 226 ns against 44 ns per match set), so they are compiled without it; the
+# functions below them are inlined into them.
+HOT = {"cache": True, "_nrt": False}
+
 Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats", "rng"])
 
 # Scalars that do not change during a run. discrete: 1 when the action space is Discrete.
@@ -48,8 +54,10 @@ Workspace = namedtuple(
         "m1_mu",  # (n_envs, capacity) normalised activations
         "m1_action",  # (n_envs, capacity) action chosen by each rule
         "m1_count",  # (n_envs,)
-        "m2_rules",  # (capacity,) match set of the next observation
-        "m2_mu",  # (capacity,)
+        "m2_rules",  # (n_envs, capacity) match set of the next observation
+        "m2_mu",  # (n_envs, capacity)
+        "m2_count",  # (n_envs,)
+        "scratch",  # (max(J, action_dim, 8),) per-call scratch values
         "trace",  # (n_envs, capacity, J) eligibility traces (only if trace_decay > 0)
         "trace_rules",  # (n_envs, capacity) rules holding a trace
         "trace_count",  # (n_envs,)
@@ -62,7 +70,7 @@ _MIX2 = np.uint64(0x94D049BB133111EB)
 _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def next_uniform(rng):
     """splitmix64: a uniform float in [0, 1) from a one-element uint64 state."""
     z = rng[0] + _GOLDEN
@@ -79,7 +87,7 @@ def seed_state(seed: int) -> np.ndarray:
     return mixed.astype(np.uint64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def greedy_index(row):
     best = 0
     for j in range(1, row.shape[0]):
@@ -88,7 +96,7 @@ def greedy_index(row):
     return best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def find_match_set(observation, rulebase, ws, out_rules, out_mu):
     """Match set of one observation with normalised activations mu_i / sum mu (eq. 3-6)."""
     to_lattice(observation, rulebase, ws.t)
@@ -102,7 +110,7 @@ def find_match_set(observation, rulebase, ws, out_rules, out_mu):
     return count
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def blended_values(q, rules, mu, count, out):
     """Q(x, j) = sum_i mu_i q[i, j] / sum_i mu_i for every candidate j."""
     out[:] = 0.0
@@ -111,7 +119,7 @@ def blended_values(q, rules, mu, count, out):
             out[j] += mu[n] * q[rules[n], j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def state_value(q, rules, mu, count, discrete):
     """V(y): eq. 5 for blended actions; max_j Q(y, j) when the action is one global choice."""
     if discrete:
@@ -129,26 +137,21 @@ def state_value(q, rules, mu, count, discrete):
     return v
 
 
-@numba.njit(cache=True)
-def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete, action_out):
-    """Match set, exploration/exploitation policy and global action for one observation.
+@numba.njit(cache=True, inline="always")
+def choose_actions(rules, mu, chosen, count, learner, ws, epsilon, centres, discrete, action_out):
+    """The exploration/exploitation policy and the global action for a match set.
 
     Box actions: each active rule picks its own candidate epsilon-greedily and the global
     action is their centre of sums (eq. 3). Discrete actions: one global epsilon-greedy
     choice over the blended values Q(x, j), which every active rule takes.
     """
-    rules = ws.m1_rules[env]
-    mu = ws.m1_mu[env]
-    chosen = ws.m1_action[env]
-    count = find_match_set(observation, rulebase, ws, rules, mu)
-    ws.m1_count[env] = count
     q = learner.q
     n_actions = q.shape[1]
     if discrete:
         if epsilon > 0.0 and next_uniform(learner.rng) < epsilon:
             j = min(int(next_uniform(learner.rng) * n_actions), n_actions - 1)
         else:
-            values = np.zeros(n_actions)
+            values = ws.scratch[:n_actions]
             blended_values(q, rules, mu, count, values)
             j = greedy_index(values)
         for n in range(count):
@@ -167,24 +170,62 @@ def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete,
             action_out[k] += mu[n] * centres[j, k]
 
 
-@numba.njit(cache=True)
-def _disagreement(q, rules, mu, count, centres, discrete, scale, i):
-    """How far rule i's greedy action is from the blended greedy action of its match set."""
-    gi = greedy_index(q[i])
-    if discrete:
-        values = np.zeros(q.shape[1])
-        blended_values(q, rules, mu, count, values)
-        return 0.0 if greedy_index(values) == gi else 1.0
-    distance = 0.0
-    for k in range(centres.shape[1]):
-        blended = 0.0
-        for n in range(count):
-            blended += mu[n] * centres[greedy_index(q[rules[n]]), k]
-        distance += abs(centres[gi, k] - blended)
-    return distance / scale
+@numba.njit(cache=True, inline="always")
+def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete, action_out):
+    """Match set of an observation, then choose_actions: the start of one learning step."""
+    count = find_match_set(observation, rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
+    ws.m1_count[env] = count
+    choose_actions(
+        ws.m1_rules[env],
+        ws.m1_mu[env],
+        ws.m1_action[env],
+        count,
+        learner,
+        ws,
+        epsilon,
+        centres,
+        discrete,
+        action_out,
+    )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
+def act_next(learner, ws, env, epsilon, centres, discrete, action_out):
+    """act_one for the observation update_one just matched, reusing that match set.
+
+    Gives exactly act_one's result while the rule base is unchanged since the update
+    (no specialisation in between).
+    """
+    count = ws.m2_count[env]
+    for n in range(count):
+        ws.m1_rules[env, n] = ws.m2_rules[env, n]
+        ws.m1_mu[env, n] = ws.m2_mu[env, n]
+    ws.m1_count[env] = count
+    choose_actions(
+        ws.m1_rules[env],
+        ws.m1_mu[env],
+        ws.m1_action[env],
+        count,
+        learner,
+        ws,
+        epsilon,
+        centres,
+        discrete,
+        action_out,
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def greedy_blend(q, rules, mu, count, centres, out):
+    """The global action if every rule of the match set acted greedily."""
+    out[:] = 0.0
+    for n in range(count):
+        g = greedy_index(q[rules[n]])
+        for k in range(centres.shape[1]):
+            out[k] += mu[n] * centres[g, k]
+
+
+@numba.njit(cache=True, inline="always")
 def update_one(
     next_observation, reward, terminated, done, rulebase, learner, ws, env, alpha, settings, centres
 ):
@@ -198,25 +239,43 @@ def update_one(
     mu = ws.m1_mu[env]
     chosen = ws.m1_action[env]
     count = ws.m1_count[env]
+    rules2 = ws.m2_rules[env]
+    mu2 = ws.m2_mu[env]
     discrete = settings.discrete
 
     q_sa = 0.0  # eq. 4
     for n in range(count):
         q_sa += mu[n] * q[rules[n], chosen[n]]
-    count2 = find_match_set(next_observation, rulebase, ws, ws.m2_rules, ws.m2_mu)
-    bootstrap = 0.0 if terminated else state_value(q, ws.m2_rules, ws.m2_mu, count2, discrete)
+    count2 = find_match_set(next_observation, rulebase, ws, rules2, mu2)
+    ws.m2_count[env] = count2
+    bootstrap = 0.0 if terminated else state_value(q, rules2, mu2, count2, discrete)
     delta = reward + settings.gamma * bootstrap - q_sa
 
-    # Expansion-policy inputs, measured on the values before this update.
+    # Inputs of the other expansion policies, on the values before this update. Disagreement:
+    # how far a rule's greedy action is from the match set's blended greedy action.
     stats = learner.rule_stats
+    reference = ws.scratch[: max(q.shape[1], centres.shape[1])]
+    if discrete:
+        blended_values(q, rules, mu, count, reference[: q.shape[1]])
+        best = greedy_index(reference[: q.shape[1]])
+    else:
+        best = 0
+        greedy_blend(q, rules, mu, count, centres, reference[: centres.shape[1]])
     for n in range(count):
         i = rules[n]
         rate = alpha * mu[n]
-        dis = _disagreement(q, rules, mu, count, centres, discrete, settings.disagreement_scale, i)
+        g = greedy_index(q[i])
+        if discrete:
+            disagreement = 0.0 if g == best else 1.0
+        else:
+            disagreement = 0.0
+            for k in range(centres.shape[1]):
+                disagreement += abs(centres[g, k] - reference[k])
+            disagreement /= settings.disagreement_scale
         stats[i, VISITS] += 1.0
         stats[i, ACTIVATION] += mu[n]
         stats[i, TD_ERROR] += rate * (abs(delta) - stats[i, TD_ERROR])
-        stats[i, DISAGREEMENT] += rate * (dis - stats[i, DISAGREEMENT])
+        stats[i, DISAGREEMENT] += rate * (disagreement - stats[i, DISAGREEMENT])
 
     if settings.trace_decay > 0.0:
         _trace_update(q, ws, env, rules, mu, chosen, count, alpha * delta, settings.trace_decay, done)
@@ -234,23 +293,25 @@ def update_one(
         conv[i, j] += alpha * mu[n] * (q_max - conv[i, j])
         if conv[i, j] < settings.converged_level:
             settled = False
-    for n in range(count2):
-        i = ws.m2_rules[n]
-        if conv[i, greedy_index(q[i])] < settings.converged_level:
-            settled = False
+    if settled:
+        for n in range(count2):
+            i = rules2[n]
+            if conv[i, greedy_index(q[i])] < settings.converged_level:
+                settled = False
+                break
     if settled:  # eq. 7's raw scores, only once M1 and M2 have converged (Algorithm 2)
         raw = learner.raw_scores
         for n in range(count):
             i = rules[n]
             j = chosen[n]
             value = q[i, j]
-            raw[i, j, 0] += 1.0
-            raw[i, j, 1] += value
-            raw[i, j, 2] += value * value
+            raw[i, j, RAW_N] += 1.0
+            raw[i, j, RAW_SUM] += value
+            raw[i, j, RAW_SUM_SQ] += value * value
     return delta
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, done):
     """FQL(lambda) (Glorennec & Jouffe): accumulating traces over a sparse list of rules."""
     trace = ws.trace[env]
@@ -282,14 +343,17 @@ def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, done):
     ws.trace_count[env] = kept
 
 
-@numba.njit(cache=True)
-def act_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, actions):
-    """act_one for every env of a VecEnv, in env order."""
+@numba.njit(**HOT)
+def act_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, reuse, actions):
+    """act_one for every env of a VecEnv, in env order; act_next where reuse[env] is set."""
     for env in range(observations.shape[0]):
-        act_one(observations[env], rulebase, learner, ws, env, epsilon, centres, discrete, actions[env])
+        if reuse[env]:
+            act_next(learner, ws, env, epsilon, centres, discrete, actions[env])
+        else:
+            act_one(observations[env], rulebase, learner, ws, env, epsilon, centres, discrete, actions[env])
 
 
-@numba.njit(cache=True)
+@numba.njit(**HOT)
 def update_batch(
     next_observations, rewards, terminated, dones, rulebase, learner, ws, alpha, settings, centres
 ):
@@ -313,30 +377,32 @@ def update_batch(
     return total
 
 
-@numba.njit(cache=True)
+@numba.njit(**HOT)
 def greedy_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, actions):
     """Actions for a batch of observations without touching the learner's statistics."""
     for env in range(observations.shape[0]):
         act_one(observations[env], rulebase, learner, ws, 0, epsilon, centres, discrete, actions[env])
 
 
-def make_workspace(
-    n_envs: int, n_dims: int, capacity: int, child_capacity: int, n_actions: int, traces: bool
-):
+@numba.njit(cache=True)
+def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
     """Allocate the scratch arrays the kernels need for n_envs parallel episodes."""
+    trace_envs = n_envs if traces else 1
     trace_capacity = capacity if traces else 1
     return Workspace(
         np.zeros(n_dims),
         np.zeros(capacity, dtype=np.int64),
         np.zeros(1, dtype=np.int64),
-        np.zeros((1 << n_dims) + child_capacity + 1, dtype=np.int64),
+        np.zeros(child_capacity + 1, dtype=np.int64),
         np.zeros((n_envs, capacity), dtype=np.int64),
         np.zeros((n_envs, capacity)),
         np.zeros((n_envs, capacity), dtype=np.int64),
         np.zeros(n_envs, dtype=np.int64),
-        np.zeros(capacity, dtype=np.int64),
-        np.zeros(capacity),
-        np.zeros((n_envs if traces else 1, trace_capacity, n_actions)),
-        np.zeros((n_envs if traces else 1, trace_capacity), dtype=np.int64),
+        np.zeros((n_envs, capacity), dtype=np.int64),
+        np.zeros((n_envs, capacity)),
+        np.zeros(n_envs, dtype=np.int64),
+        np.zeros(max(n_actions, 8)),
+        np.zeros((trace_envs, trace_capacity, n_actions)),
+        np.zeros((trace_envs, trace_capacity), dtype=np.int64),
         np.zeros(n_envs, dtype=np.int64),
     )

@@ -208,7 +208,10 @@ class FuzzyQPolicy(BasePolicy):
 
     def _predict(self, observation: th.Tensor, deterministic: bool = True) -> th.Tensor:  # type: ignore[override]
         epsilon = 0.0 if deterministic else self.exploration_rate
-        return th.as_tensor(self.act(observation.cpu().numpy(), epsilon))
+        actions = self.act(observation.cpu().numpy(), epsilon)
+        if not self.discrete:  # the Box's dtype (float32 usually), as SB3's other policies return
+            actions = actions.astype(self.action_space.dtype)  # type: ignore[arg-type]
+        return th.as_tensor(actions)
 
 
 FuzzyPolicy = FuzzyQPolicy

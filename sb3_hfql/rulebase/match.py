@@ -14,7 +14,7 @@ import numpy as np
 from sb3_hfql.rulebase.geometry import CRISP, UNIT, RuleBase
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def to_lattice(observation, rulebase, out):
     """Lattice coordinates of one observation, clipped into the bounds."""
     for k in range(observation.shape[0]):
@@ -25,7 +25,7 @@ def to_lattice(observation, rulebase, out):
         out[k] = min(max(t, 0.0), top)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def membership(rulebase, node, t):
     """mu of one node at lattice point t (0 outside its support)."""
     mu = rulebase.weight[node]
@@ -43,36 +43,47 @@ def membership(rulebase, node, t):
     return mu
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
     """Fill out_rules/out_mu with the active rules at lattice point t; return their count.
 
-    ``stamp`` (one int64 per node) and a fresh ``stamp_value`` per call mark nodes already
-    visited: a merged rule can hang below two parents and must be counted once.
+    The roots' activations come straight from t's position in the root grid; internal
+    nodes are descended. ``stamp`` (one int64 per node) and a fresh ``stamp_value`` per
+    call mark visited nodes: a merged rule can hang below two parents and counts once.
     """
     d = t.shape[0]
+    crisp = rulebase.kind == CRISP
+    n_corners = 1 if crisp else 1 << d
+    count = 0
     n_stack = 0
-    if rulebase.kind == CRISP:
+    for corner in range(n_corners):
         root = 0
+        mu = 1.0
         for k in range(d):
-            m = int(t[k] / UNIT)
-            m = min(max(m, 0), rulebase.root_shape[k] - 1)
-            root += m * rulebase.root_strides[k]
-        stack[0] = root
-        n_stack = 1
-    else:
-        # The 2**d grid nodes around t; corner bits choose the lower or the upper node.
-        for corner in range(1 << d):
-            root = 0
-            for k in range(d):
-                m = int(t[k] / UNIT)
-                m = min(max(m, 0), rulebase.root_shape[k] - 2)
+            position = t[k] / UNIT  # exact: UNIT is a power of two
+            if crisp:
+                m = min(max(int(position), 0), rulebase.root_shape[k] - 1)
+            else:
+                m = min(max(int(position), 0), rulebase.root_shape[k] - 2)
+                fraction = position - m
                 if (corner >> k) & 1:
                     m += 1
-                root += m * rulebase.root_strides[k]
-            stack[n_stack] = root
-            n_stack += 1
-    count = 0
+                    mu *= fraction
+                else:
+                    mu *= 1.0 - fraction
+            root += m * rulebase.root_strides[k]
+        mu *= rulebase.weight[root]
+        if mu <= 0.0:
+            continue
+        if rulebase.alive[root] == 1:
+            out_rules[count] = root
+            out_mu[count] = mu
+            count += 1
+        else:
+            start = rulebase.child_start[root]
+            for c in range(rulebase.child_count[root]):
+                stack[n_stack] = rulebase.child_index[start + c]
+                n_stack += 1
     while n_stack > 0:
         n_stack -= 1
         node = stack[n_stack]

@@ -1,0 +1,520 @@
+"""HFQL as a Stable-Baselines3 algorithm: run, spaces, learning, SB3 integration, save/load, errors.
+
+Follows sb3-contrib's tests (test_run.py, test_save_load.py, test_spaces.py) with small step counts.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from conftest import BadValueEnv, OneStepEnv, Point2DEnv, SpacesEnv
+from gymnasium import spaces
+from stable_baselines3 import DQN
+from stable_baselines3.common.callbacks import (
+    BaseCallback,
+    CheckpointCallback,
+    EvalCallback,
+    StopTrainingOnRewardThreshold,
+)
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.monitor import Monitor
+
+from sb3_hfql import HFQL, VARIANTS, FuzzyPolicy, FuzzyQPolicy
+
+CARTPOLE_BOUNDS = ([-2.4, -3.0, -0.21, -3.5], [2.4, 3.0, 0.21, 3.5])
+PAPER_CAR = "sb3_hfql/PaperMountainCar-v0"
+
+
+def paper_car(max_episode_steps: int = 100) -> gym.Env:
+    return gym.make(PAPER_CAR, max_episode_steps=max_episode_steps)
+
+
+def cartpole_model(**kwargs) -> HFQL:
+    kwargs.setdefault("grid", 3)
+    return HFQL("FuzzyPolicy", "CartPole-v1", observation_bounds=CARTPOLE_BOUNDS, **kwargs)
+
+
+def sample_obs(model: HFQL, n: int = 200, seed: int = 0) -> np.ndarray:
+    space = model.observation_space
+    rng = np.random.default_rng(seed)
+    low, high = model.policy.obs_low.numpy(), model.policy.obs_high.numpy()
+    return rng.uniform(low, high, size=(n, *space.shape)).astype(space.dtype)
+
+
+class RecordRules(BaseCallback):
+    def __init__(self):
+        super().__init__()
+        self.history: list[int] = []
+
+    def _on_step(self) -> bool:
+        self.history.append(self.model.n_rules)
+        return True
+
+
+# -- run: call forms, policy, variants --------------------------------------------------------------
+def test_call_forms_and_policy_class():
+    for model in (
+        HFQL("MountainCarContinuous-v0", seed=0),
+        HFQL("FuzzyPolicy", "MountainCarContinuous-v0", seed=0),
+        HFQL(FuzzyQPolicy, gym.make("MountainCarContinuous-v0"), seed=0),
+        HFQL(gym.make("MountainCarContinuous-v0"), seed=0),
+    ):
+        assert type(model.policy) is FuzzyQPolicy
+        assert model.env is not None and model.env.num_envs == 1
+        model.learn(300)
+        assert model.num_timesteps == 300
+    assert FuzzyPolicy is FuzzyQPolicy
+
+    class MyPolicy(FuzzyQPolicy):
+        pass
+
+    assert type(HFQL(MyPolicy, "MountainCar-v0").policy) is MyPolicy
+    with pytest.raises(ValueError, match="policy must be one of"):
+        HFQL("MlpPolicy", "MountainCar-v0")
+
+
+@pytest.mark.parametrize("variant", ["QL", "FQL", "HQL", "HFQL"])
+def test_variants(variant):
+    model = HFQL("MountainCar-v0", variant=variant, seed=0)
+    assert model.membership == VARIANTS[variant]["membership"]
+    hierarchical = variant in ("HQL", "HFQL")
+    assert model.max_rules == (25 if hierarchical else None)
+    assert model.n_rules == (4 if hierarchical else 49)  # default grid 2 (hierarchical) or 7
+    model.learn(1000)
+    assert model.n_rules == 49 if not hierarchical else 4 <= model.n_rules <= 25
+
+    # The same settings spelled out give the same model.
+    same = HFQL(
+        "MountainCar-v0",
+        membership=VARIANTS[variant]["membership"],
+        max_rules=25 if hierarchical else None,
+        seed=0,
+    )
+    same.learn(1000)
+    assert th.equal(model.policy.q, same.policy.q)
+    assert model.n_rules == same.n_rules
+
+
+@pytest.mark.parametrize("membership", ["crisp", "triangular"])
+def test_uniform_grid_has_prod_rules(membership):
+    model = HFQL("MountainCar-v0", membership=membership, grid=(3, 5))
+    assert model.n_rules == 15
+    model.learn(500)
+    assert model.n_rules == 15
+    assert model.specialise() == 0  # a uniform rule base never splits
+
+
+@pytest.mark.parametrize("variant,max_rules", [("HFQL", 16), ("HQL", 16), ("HFQL", 17)])
+def test_hierarchical_grows_within_budget(variant, max_rules):
+    model = HFQL(paper_car(), variant=variant, max_rules=max_rules, min_samples=5, seed=0)
+    assert model.n_rules == 4
+    record = RecordRules()
+    model.learn(5000, callback=record)
+    assert model._episode_num >= 40
+    history = np.array(record.history)
+    assert (np.diff(history) >= 0).all()
+    assert history.max() <= max_rules
+    assert model.n_rules > 4
+    assert model.n_rules >= max_rules - 3  # it fills the budget given enough episodes
+
+
+# -- spaces ---------------------------------------------------------------------------------------
+def test_box_discrete_and_box_actions():
+    model = HFQL("MountainCarContinuous-v0", seed=0).learn(500)  # bounded Box obs, 1-D Box action
+    assert model.policy.n_actions == 3 and not model.policy.discrete
+    model = HFQL("MountainCar-v0", seed=0).learn(500)  # Discrete action
+    assert model.policy.n_actions == 3 and model.policy.discrete
+    model = HFQL(Point2DEnv(), seed=0).learn(500)  # 2-D Box action: 3 x 3 candidates
+    assert model.policy.n_actions == 9
+    assert model.policy.candidate_actions.shape == (9, 2)
+    model = HFQL(Point2DEnv(), action_centres=[2, [-0.5, 0.0, 0.5]]).learn(200)
+    assert model.policy.n_actions == 6
+
+
+def test_unbounded_observation_needs_bounds():
+    with pytest.raises(ValueError, match="observation_bounds"):
+        HFQL("CartPole-v1")
+    with pytest.raises(ValueError, match="observation_bounds is unbounded"):
+        HFQL("CartPole-v1", observation_bounds=([-1, -np.inf, -1, -1], [1, 1, 1, 1]))
+    model = cartpole_model(seed=0).learn(500)
+    assert model.n_rules == 3**4
+    np.testing.assert_allclose(model.policy.obs_low.numpy(), CARTPOLE_BOUNDS[0])
+
+
+BOX = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+@pytest.mark.parametrize(
+    "observation_space",
+    [
+        spaces.Dict({"a": BOX}),
+        spaces.Box(0, 255, shape=(36, 36, 3), dtype=np.uint8),
+        spaces.Box(-1.0, 1.0, shape=(3, 4), dtype=np.float32),
+        spaces.Discrete(4),
+        spaces.MultiDiscrete([2, 3]),
+    ],
+)
+def test_unsupported_observation_space(observation_space):
+    with pytest.raises(ValueError, match="HFQL needs a 1-D Box observation space"):
+        HFQL(SpacesEnv(observation_space, spaces.Discrete(2)))
+
+
+@pytest.mark.parametrize(
+    "action_space",
+    [
+        spaces.MultiDiscrete([2, 3]),
+        spaces.MultiBinary(2),
+        spaces.Box(-1.0, 1.0, shape=(2, 2), dtype=np.float32),
+        spaces.Dict({"a": spaces.Discrete(2)}),
+    ],
+)
+def test_unsupported_action_space(action_space):
+    with pytest.raises(ValueError, match="HFQL supports Discrete and 1-D Box action spaces"):
+        HFQL(SpacesEnv(BOX, action_space))
+
+
+# -- learning -------------------------------------------------------------------------------------
+def test_multiple_envs_and_seeded_determinism():
+    def train(seed):
+        env = make_vec_env("MountainCarContinuous-v0", n_envs=4, seed=seed)
+        return HFQL(env, seed=seed).learn(2000)
+
+    a, b, c = train(1), train(1), train(2)
+    assert a.n_envs == 4 and a.num_timesteps == 2000
+    assert not th.all(a.policy.q == a.q_init)
+    assert th.equal(a.policy.q, b.policy.q)
+    assert th.equal(a.policy.rng_state, b.policy.rng_state)
+    assert not th.equal(a.policy.q, c.policy.q)
+
+
+def _expected_q(q_init, alpha, gamma, steps, bootstrap):
+    q = q_init
+    for _ in range(steps):
+        target = 1.0 + (gamma * q_init if bootstrap else 0.0)
+        q += alpha * (target - q)
+    return q
+
+
+@pytest.mark.parametrize("truncate", [False, True])
+def test_truncation_bootstraps_from_terminal_observation(truncate):
+    """q of rule 0 follows eq. 6 exactly: truncation bootstraps from rule 1 (the terminal
+    observation's rule, q_init), termination does not bootstrap at all."""
+    q_init, alpha, gamma, steps = 4.0, 0.5, 0.5, 3
+    model = HFQL(
+        OneStepEnv(truncate),
+        membership="crisp",
+        grid=2,
+        observation_bounds=(0.0, 1.0),
+        q_init=q_init,
+        learning_rate=alpha,
+        gamma=gamma,
+        exploration_initial_eps=0.0,
+    )
+    model.learn(steps)
+    q = model.policy.q.numpy()
+    assert q.shape == (2, 1)
+    assert q[0, 0] == pytest.approx(_expected_q(q_init, alpha, gamma, steps, bootstrap=truncate))
+    assert q[1, 0] == q_init  # the terminal observation's rule is never acted in
+    # 4 -> 3.5 -> 3.25 -> 3.125 truncated; 4 -> 2.5 -> 1.75 -> 1.375 terminated
+    assert q[0, 0] == pytest.approx(3.125 if truncate else 1.375)
+
+
+def test_learning_rate_schedule():
+    progress = []
+
+    def schedule(remaining):
+        progress.append(remaining)
+        return 0.0
+
+    model = HFQL(OneStepEnv(True), grid=2, observation_bounds=(0, 1), learning_rate=schedule)
+    model.learn(10)
+    assert th.all(model.policy.q == model.q_init)  # alpha = 0 learns nothing
+    assert progress[0] == 1.0 and min(progress) < 0.2
+    assert np.all(np.diff(progress) <= 0)
+
+    model = HFQL(OneStepEnv(True), grid=2, observation_bounds=(0, 1), learning_rate=lambda _: 0.5, q_init=0.0)
+    model.learn(10)
+    assert not th.all(model.policy.q == model.q_init)
+
+
+def test_optimistic_q_init_default():
+    model = HFQL("MountainCarContinuous-v0")
+    assert model.q_init == 100.0
+    assert th.all(model.policy.q == 100.0)
+    assert th.all(HFQL("MountainCarContinuous-v0", q_init=0.0).policy.q == 0.0)
+
+
+# -- SB3 integration -------------------------------------------------------------------------------
+@pytest.mark.parametrize("n_envs", [1, 4])
+def test_callback_stops_training(n_envs):
+    class StopAfter(BaseCallback):
+        def _on_step(self) -> bool:
+            return self.n_calls < 5
+
+    model = HFQL(make_vec_env("MountainCar-v0", n_envs=n_envs))
+    callback = StopAfter()
+    model.learn(1000, callback=callback)
+    assert callback.n_calls == 5
+    assert model.num_timesteps == 5 * n_envs
+
+
+def test_logger_keys(tmp_path):
+    model = cartpole_model(seed=0)
+    model.set_logger(configure(str(tmp_path), ["csv", "log"]))
+    model.learn(1000, log_interval=1)
+    with open(tmp_path / "progress.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == model._episode_num >= 2  # one dump per episode with log_interval=1
+    for key in ("rollout/ep_rew_mean", "train/td_error", "train/n_rules", "time/fps", "time/total_timesteps"):
+        assert key in rows[-1] and rows[-1][key] != "", key
+    assert float(rows[-1]["train/n_rules"]) == 81
+    assert float(rows[-1]["train/td_error"]) > 0
+    assert "ep_rew_mean" in (tmp_path / "log.txt").read_text()
+
+
+def test_tensorboard_log(tmp_path):
+    model = cartpole_model(tensorboard_log=str(tmp_path))
+    model.learn(500, log_interval=1)
+    events = list((tmp_path / "HFQL_1").glob("events.out.tfevents.*"))
+    assert len(events) == 1 and events[0].stat().st_size > 100
+
+
+def test_progress_bar():
+    model = HFQL("MountainCar-v0")
+    model.learn(300, progress_bar=True)
+    assert model.num_timesteps == 300
+
+
+def test_evaluate_policy():
+    model = cartpole_model(seed=0).learn(500)
+    rewards, lengths = evaluate_policy(model, model.get_env(), n_eval_episodes=3, return_episode_rewards=True)
+    assert len(rewards) == 3 and all(r >= 1 for r in rewards) and lengths == [int(r) for r in rewards]
+    mean, std = evaluate_policy(model, Monitor(gym.make("CartPole-v1")), n_eval_episodes=2)
+    assert np.isfinite(mean) and mean >= 1
+
+
+def test_eval_callback(tmp_path):
+    model = cartpole_model(seed=0)
+    eval_env = Monitor(gym.make("CartPole-v1"))
+    callback = EvalCallback(
+        eval_env, eval_freq=300, n_eval_episodes=2, best_model_save_path=str(tmp_path), log_path=str(tmp_path)
+    )
+    model.learn(900, callback=callback)
+    assert list(np.load(tmp_path / "evaluations.npz")["timesteps"]) == [300, 600, 900]
+    best = HFQL.load(tmp_path / "best_model.zip")
+    assert best.n_rules == 81
+
+
+def test_stop_on_reward_threshold():
+    model = cartpole_model()
+    stop = StopTrainingOnRewardThreshold(reward_threshold=1.0)  # any CartPole episode reaches it
+    callback = EvalCallback(
+        Monitor(gym.make("CartPole-v1")), eval_freq=200, n_eval_episodes=1, callback_on_new_best=stop
+    )
+    model.learn(5000, callback=callback)
+    assert model.num_timesteps == 200
+
+
+def test_checkpoint_callback(tmp_path):
+    model = HFQL("MountainCarContinuous-v0", seed=0)
+    model.learn(1500, callback=CheckpointCallback(save_freq=500, save_path=str(tmp_path), name_prefix="hfql"))
+    assert sorted(p.name for p in tmp_path.glob("*.zip")) == [
+        "hfql_1000_steps.zip",
+        "hfql_1500_steps.zip",
+        "hfql_500_steps.zip",
+    ]
+    loaded = HFQL.load(tmp_path / "hfql_1500_steps.zip")
+    assert loaded.num_timesteps == 1500
+    assert th.equal(loaded.policy.q, model.policy.q)
+
+
+# -- predict --------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "make,single_shape,batch_shape",
+    [
+        (lambda: HFQL("MountainCar-v0", seed=0), (), (5,)),
+        (lambda: HFQL("MountainCarContinuous-v0", seed=0), (1,), (5, 1)),
+        (lambda: HFQL(Point2DEnv(), seed=0), (2,), (5, 2)),
+    ],
+)
+def test_predict_shapes(make, single_shape, batch_shape):
+    model = make().learn(500)
+    obs = sample_obs(model, 5)
+    action, state = model.predict(obs[0], deterministic=True)
+    assert state is None
+    assert action.shape == single_shape
+    actions, _ = model.predict(obs, deterministic=True)
+    assert actions.shape == batch_shape
+    assert all(model.action_space.contains(a) for a in actions)
+    # one observation at a time gives the same actions as the batch
+    assert np.array_equal(np.stack([model.predict(o, deterministic=True)[0] for o in obs]), actions)
+
+
+@pytest.mark.parametrize("env_id", ["MountainCar-v0", "MountainCarContinuous-v0"])
+def test_predict_deterministic_and_exploring(env_id):
+    model = HFQL(env_id, seed=0).learn(1000)
+    obs = sample_obs(model, 100)
+    first, _ = model.predict(obs, deterministic=True)
+    model.policy.exploration_rate = 1.0
+    again, _ = model.predict(obs, deterministic=True)
+    assert np.array_equal(first, again)
+    sampled = [model.predict(obs[0], deterministic=False)[0] for _ in range(50)]
+    assert len({np.asarray(a).tobytes() for a in sampled}) > 1
+    model.policy.exploration_rate = 0.0
+    assert np.array_equal(model.predict(obs, deterministic=False)[0], first)
+
+
+def test_predict_errors():
+    model = HFQL("MountainCar-v0")
+    with pytest.raises(ValueError, match="tuple"):
+        model.predict(gym.make("MountainCar-v0").reset())
+    with pytest.raises(ValueError, match="Unexpected observation shape"):
+        model.predict(np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match="non-finite observation"):
+        model.predict(np.array([np.nan, 0.0], dtype=np.float32))
+    with pytest.raises(ValueError, match="non-finite observation"):
+        model.predict(np.array([[0.0, 0.0], [-0.5, np.inf]], dtype=np.float32))
+
+
+# -- save / load ----------------------------------------------------------------------------------
+def assert_same_model(a: HFQL, b: HFQL) -> None:
+    assert a.n_rules == b.n_rules
+    for name, tensor in a.policy.state_dict().items():
+        assert th.equal(tensor, b.policy.state_dict()[name]), name
+    obs = sample_obs(a, 300)
+    assert np.array_equal(a.predict(obs, deterministic=True)[0], b.predict(obs, deterministic=True)[0])
+
+
+def test_save_load_continue(tmp_path):
+    def make_env():
+        return make_vec_env("MountainCarContinuous-v0", n_envs=2)
+
+    model = HFQL(make_env(), seed=3).learn(2000)
+    model.save(tmp_path / "model.zip")
+    loaded = HFQL.load(tmp_path / "model.zip", env=make_env())
+    assert_same_model(model, loaded)
+    assert loaded.num_timesteps == 2000 and loaded.seed == 3 and loaded.q_init == model.q_init
+
+    # Continue both the same way: a fresh reset seeded by the model's seed, the saved rng state.
+    model.set_random_seed(model.seed)
+    model._last_obs = None
+    model.learn(1000, reset_num_timesteps=False)
+    loaded.learn(1000, reset_num_timesteps=False)
+    assert loaded.num_timesteps == model.num_timesteps == 3000
+    assert_same_model(model, loaded)
+
+    # a file-like object works too
+    buffer = io.BytesIO()
+    loaded.save(buffer)
+    buffer.seek(0)
+    assert_same_model(loaded, HFQL.load(buffer))
+
+
+def test_save_load_hierarchical(tmp_path):
+    model = HFQL(paper_car(), variant="HFQL", max_rules=16, min_samples=5, seed=0).learn(3000)
+    assert model.n_rules > 4
+    model.save(tmp_path / "hfql")
+    loaded = HFQL.load(tmp_path / "hfql", env=paper_car())
+    assert loaded.max_rules == 16 and loaded.membership == "triangular"
+    assert_same_model(model, loaded)
+    loaded.learn(2000, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 5000
+    assert 4 < loaded.n_rules <= 16
+
+
+def test_set_env():
+    model = HFQL(make_vec_env("MountainCarContinuous-v0", n_envs=2)).learn(300)
+    new_env = make_vec_env("MountainCarContinuous-v0", n_envs=2)
+    model.set_env(new_env)
+    assert model.get_env() is new_env
+    model.learn(300, reset_num_timesteps=False)
+    assert model.num_timesteps == 600
+    with pytest.raises(ValueError, match="Observation spaces do not match"):
+        model.set_env(make_vec_env("CartPole-v1", n_envs=2))
+    with pytest.raises(AssertionError, match="number of environments"):  # SB3's rule: same n_envs
+        model.set_env(gym.make("MountainCarContinuous-v0"))
+
+
+def test_get_set_parameters():
+    model = HFQL("MountainCar-v0", seed=0).learn(1000)
+    params = copy.deepcopy(model.get_parameters())
+    obs = sample_obs(model, 300)
+    before, _ = model.predict(obs, deterministic=True)
+    q_before = model.policy.q.clone()
+    model.learn(3000)
+    assert not th.equal(model.policy.q, q_before)
+    assert not np.array_equal(model.predict(obs, deterministic=True)[0], before)
+    model.set_parameters(params)
+    assert th.equal(model.policy.q, q_before)
+    assert np.array_equal(model.predict(obs, deterministic=True)[0], before)
+    model.learn(200)  # the kernels still write into the restored tensors
+    assert not th.equal(model.policy.q, q_before)
+
+
+def test_load_not_an_hfql_model(tmp_path):
+    junk = tmp_path / "junk.zip"
+    junk.write_bytes(np.random.default_rng(0).bytes(256))
+    with pytest.raises(ValueError, match="junk.zip.*is not an HFQL model"):
+        HFQL.load(junk)
+
+    plain = tmp_path / "plain.zip"
+    with zipfile.ZipFile(plain, "w") as archive:
+        archive.writestr("hello.txt", "hi")
+    with pytest.raises(ValueError, match="plain.zip.*is not an HFQL model"):
+        HFQL.load(plain)
+
+    DQN("MlpPolicy", "CartPole-v1", learning_starts=0).save(tmp_path / "dqn.zip")
+    with pytest.raises(ValueError, match="dqn.zip.*is not an HFQL model.*DQNPolicy"):
+        HFQL.load(tmp_path / "dqn.zip")
+
+    with pytest.raises(FileNotFoundError):
+        HFQL.load(tmp_path / "missing.zip")
+
+
+def test_load_with_mismatched_env(tmp_path):
+    HFQL("MountainCar-v0").save(tmp_path / "model.zip")
+    with pytest.raises(ValueError, match="Observation spaces do not match"):
+        HFQL.load(tmp_path / "model.zip", env=cartpole_model().get_env())
+    HFQL(PAPER_CAR).save(tmp_path / "box.zip")
+    with pytest.raises(ValueError, match="Action spaces do not match"):
+        HFQL.load(tmp_path / "box.zip", env=gym.make("sb3_hfql/PaperMountainCarDiscrete-v0"))
+
+
+# -- bad input ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("after", [0, 5])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_observation_during_learn(after, bad):
+    model = HFQL(BadValueEnv(after=after, bad=bad))
+    with pytest.raises(ValueError, match="non-finite observation"):
+        model.learn(100)
+    assert model.num_timesteps == after
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_reward(bad):
+    model = HFQL(BadValueEnv(after=3, bad=bad, in_reward=True))
+    q_init = model.policy.q.clone()
+    with pytest.raises(ValueError, match="non-finite reward"):
+        model.learn(100)
+    assert model.num_timesteps == 3
+    assert th.isfinite(model.policy.q).all()
+    assert not th.equal(model.policy.q, q_init)  # the first two steps did learn
+
+
+# -- device ---------------------------------------------------------------------------------------
+def test_device():
+    for device in ("cuda", "cuda:0", th.device("cuda")):
+        with pytest.raises(ValueError, match="cpu"):
+            HFQL("MountainCar-v0", device=device)
+    model = HFQL("MountainCar-v0")
+    assert model.device.type == "cpu" and model.policy.q.device.type == "cpu"
+    assert HFQL("MountainCar-v0", device="auto").device.type == "cpu"
