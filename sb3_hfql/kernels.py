@@ -168,6 +168,13 @@ def choose_actions(rules, mu, chosen, count, learner, ws, epsilon, centres, disc
         chosen[n] = j
         for k in range(action_out.shape[0]):
             action_out[k] += mu[n] * centres[j, k]
+    # The normalised mu can sum to 1 + 1 ulp: keep the blend inside the candidates' range.
+    for k in range(action_out.shape[0]):
+        low, high = centres[0, k], centres[0, k]
+        for j in range(1, n_actions):
+            low = min(low, centres[j, k])
+            high = max(high, centres[j, k])
+        action_out[k] = min(max(action_out[k], low), high)
 
 
 @numba.njit(cache=True, inline="always")

@@ -112,6 +112,8 @@ def _find_alive_twin(rulebase, centre, width, greedy_row, q):
 @numba.njit(cache=True)
 def split_rule(rulebase, learner, node, mode, max_rules):
     """Replace rule ``node`` by its children; False (nothing changed) if it cannot be split."""
+    if rulebase.alive[node] != 1:  # only rules split; an internal node already has children
+        return False
     d = rulebase.centre.shape[1]
     dims = np.empty(d, dtype=np.int64)
     n_split = _split_dims(rulebase, node, mode, dims)
