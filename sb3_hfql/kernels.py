@@ -258,16 +258,17 @@ def update_one(
     bootstrap = 0.0 if terminated else state_value(q, rules2, mu2, count2, discrete)
     delta = reward + settings.gamma * bootstrap - q_sa
 
-    # Inputs of the other expansion policies, on the values before this update. Disagreement:
-    # how far a rule's greedy action is from the match set's blended greedy action.
+    # Inputs of the other expansion policies, on the values before this update. Disagreement
+    # between neighbours: how far a rule's greedy action is from the greedy action of the
+    # match set the system moves into (high along the policy's switching boundaries).
     stats = learner.rule_stats
     reference = ws.scratch[: max(q.shape[1], centres.shape[1])]
     if discrete:
-        blended_values(q, rules, mu, count, reference[: q.shape[1]])
+        blended_values(q, rules2, mu2, count2, reference[: q.shape[1]])
         best = greedy_index(reference[: q.shape[1]])
     else:
         best = 0
-        greedy_blend(q, rules, mu, count, centres, reference[: centres.shape[1]])
+        greedy_blend(q, rules2, mu2, count2, centres, reference[: centres.shape[1]])
     for n in range(count):
         i = rules[n]
         rate = alpha * mu[n]

@@ -114,8 +114,9 @@ def reference_step(q, conv, stats, raw, wx, chosen, wy, reward, terminated, alph
     bootstrap = 0.0 if terminated else reference_value(q, wy, s.discrete)
     delta = reward + s.gamma * bootstrap - q_sa
     greedy = np.argmax(q[:n], axis=1)
-    blended_greedy = wx @ centres[greedy]
-    best = int(np.argmax(reference_blended(q, wx)))
+    # disagreement with the neighbours the system moves into: the next state's match set
+    blended_greedy = wy @ centres[greedy]
+    best = int(np.argmax(reference_blended(q, wy)))
     for i in active:
         if s.discrete:
             disagreement = 0.0 if greedy[i] == best else 1.0

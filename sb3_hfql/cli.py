@@ -1,0 +1,632 @@
+"""The ``sb3-hfql`` command line: train, evaluate, rules, plot, export.
+
+``main(argv)`` returns the exit code (0 success, 2 usage or input errors, 130 interrupted)
+and never raises SystemExit, so tests can call it in-process. Errors the user can fix
+(unknown env, missing file, bad flag or value) print one line to stderr and return 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+PROG = "sb3-hfql"
+
+EPILOG = """\
+examples:
+  sb3-hfql train MountainCarContinuous-v0 --steps 50000 --progress-bar --output runs/mcc
+  sb3-hfql train sb3_hfql/PaperMountainCar-v0 --variant HFQL --max-rules 100 --steps 200000
+  sb3-hfql train MountainCar-v0 --config hyperparams/hfql.yml --output runs/mc
+  sb3-hfql evaluate runs/mcc.zip MountainCarContinuous-v0 --episodes 20
+  sb3-hfql rules runs/mcc.zip --sort-by visits --top 15 --input-names position,velocity --action-names push
+  sb3-hfql plot runs/mcc.zip --output-dir runs/mcc_plots --input-names position,velocity
+  sb3-hfql export runs/mcc.zip runs/mcc_export
+
+A MODEL is a .zip written by `train` (HFQL.save) or an export (.json + .npz) written by
+`export` (pickle-free). Run `sb3-hfql COMMAND --help` for each command's options.
+"""
+
+# Flags of `train` that are HFQL constructor arguments: flag dest -> parser of the value.
+_HYPER_FLAGS = (
+    "learning_rate",
+    "gamma",
+    "variant",
+    "membership",
+    "grid",
+    "max_rules",
+    "expansion_policy",
+    "splits_per_episode",
+    "split_dims",
+    "min_samples",
+    "convergence_tolerance",
+    "action_centres",
+    "q_init",
+    "trace_lambda",
+    "exploration_fraction",
+    "exploration_initial_eps",
+    "exploration_final_eps",
+)
+# Keys of an RL Zoo hyperparameter file that `train --config` understands besides HFQL's.
+_ZOO_KEYS = {"n_timesteps", "policy", "n_envs"}
+
+
+class CLIError(Exception):
+    """A problem the user can fix: printed as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # type: ignore[override]
+        raise CLIError(f"{self.prog}: error: {message} (see '{self.prog} --help')")
+
+
+# -- value parsers ---------------------------------------------------------------------------
+def _int_list(text: str) -> int | tuple[int, ...]:
+    """``7`` -> 7, ``7,5`` -> (7, 5)."""
+    try:
+        values = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer or a comma-separated list, got {text!r}"
+        ) from None
+    return values[0] if len(values) == 1 else values
+
+
+def _optional_int(text: str) -> int | None:
+    if text.lower() in ("none", "uniform"):
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer or 'none', got {text!r}") from None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _names(text: str) -> list[str]:
+    names = [part.strip() for part in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return names
+
+
+def _assignment(text: str) -> tuple[str, Any]:
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f"cannot read the value of {text!r}") from None
+
+
+# -- the parser --------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog=PROG,
+        description="Train, inspect and export Hierarchical Fuzzy Q-Learning (HFQL) agents "
+        "(Waldock, Carse & Melhuish 2005) built on Stable-Baselines3.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    from sb3_hfql import __version__
+
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    commands.required = True
+    formatter = argparse.ArgumentDefaultsHelpFormatter
+
+    train = commands.add_parser(
+        "train",
+        help="train an agent on a Gymnasium env and save it",
+        description="Train HFQL on ENV and save the model (a .zip) plus Monitor logs of every episode. "
+        "Hyperparameters come from --config, then from the flags (flags win); unset ones keep HFQL's defaults.",
+        formatter_class=formatter,
+        epilog="example: sb3-hfql train MountainCarContinuous-v0 --grid 7 --q-init 100 --steps 50000 "
+        "--output runs/mcc",
+    )
+    train.add_argument(
+        "env", metavar="ENV", help="a Gymnasium id, e.g. MountainCarContinuous-v0 or sb3_hfql/RobotNav-v0"
+    )
+    hyper = train.add_argument_group("hyperparameters (HFQL's defaults when not given)")
+    hyper.add_argument(
+        "--variant",
+        choices=["QL", "FQL", "HQL", "HFQL"],
+        default=argparse.SUPPRESS,
+        help="one of the paper's four algorithms (sets --membership and whether rules grow)",
+    )
+    hyper.add_argument(
+        "--membership",
+        choices=["triangular", "crisp"],
+        default=argparse.SUPPRESS,
+        help="fuzzy triangular sets or crisp cells",
+    )
+    hyper.add_argument(
+        "--grid",
+        type=_int_list,
+        default=argparse.SUPPRESS,
+        metavar="N[,N...]",
+        help="initial sets per input: one count, or one per input",
+    )
+    hyper.add_argument(
+        "--max-rules",
+        type=_optional_int,
+        default=argparse.SUPPRESS,
+        metavar="N",
+        help="rule budget of a growing (hierarchical) rule base; 'none' keeps the grid",
+    )
+    hyper.add_argument("--learning-rate", type=_finite_float, default=argparse.SUPPRESS, metavar="ALPHA")
+    hyper.add_argument("--gamma", type=_finite_float, default=argparse.SUPPRESS, help="discount factor")
+    hyper.add_argument(
+        "--q-init",
+        type=_finite_float,
+        default=argparse.SUPPRESS,
+        metavar="Q",
+        help="initial q of every rule (optimistic values drive exploration)",
+    )
+    hyper.add_argument(
+        "--trace-lambda",
+        type=_finite_float,
+        default=argparse.SUPPRESS,
+        metavar="LAMBDA",
+        help="eligibility-trace decay of FQL(lambda); 0 is the paper's FQL",
+    )
+    hyper.add_argument(
+        "--expansion-policy",
+        choices=["variance", "td_error", "disagreement"],
+        default=argparse.SUPPRESS,
+        help="which rule a growing rule base splits",
+    )
+    hyper.add_argument("--splits-per-episode", type=int, default=argparse.SUPPRESS, metavar="N")
+    hyper.add_argument("--split-dims", choices=["all", "widest", "auto"], default=argparse.SUPPRESS)
+    hyper.add_argument("--min-samples", type=int, default=argparse.SUPPRESS, metavar="N")
+    hyper.add_argument(
+        "--convergence-tolerance", type=_finite_float, default=argparse.SUPPRESS, metavar="EPS"
+    )
+    hyper.add_argument(
+        "--action-centres",
+        type=_int_list,
+        default=argparse.SUPPRESS,
+        metavar="N[,N...]",
+        help="Box actions: candidate values per action dimension",
+    )
+    hyper.add_argument("--exploration-fraction", type=_finite_float, default=argparse.SUPPRESS, metavar="F")
+    hyper.add_argument(
+        "--exploration-initial-eps", type=_finite_float, default=argparse.SUPPRESS, metavar="EPS"
+    )
+    hyper.add_argument(
+        "--exploration-final-eps", type=_finite_float, default=argparse.SUPPRESS, metavar="EPS"
+    )
+    hyper.add_argument(
+        "--set",
+        type=_assignment,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any other HFQL argument, value in YAML, e.g. --set 'observation_bounds=[[-1,-1],[1,1]]'",
+    )
+    run = train.add_argument_group("run")
+    run.add_argument(
+        "--config",
+        metavar="FILE.yml",
+        default=None,
+        help="YAML of HFQL arguments; an RL Zoo file (sections per env id) uses ENV's section",
+    )
+    run.add_argument(
+        "--rules-spec",
+        metavar="FILE",
+        default=None,
+        help="start from hand-written rules (YAML/JSON; see sb3_hfql.export)",
+    )
+    run.add_argument(
+        "--steps",
+        type=_positive_int,
+        default=None,
+        help="environment steps (default: n_timesteps of --config, else 100000)",
+    )
+    run.add_argument("--seed", type=int, default=None, help="random seed")
+    run.add_argument("--n-envs", type=_positive_int, default=None, help="parallel environments")
+    run.add_argument(
+        "--output",
+        default=None,
+        metavar="PATH",
+        help="where to save the model (.zip added); default hfql_<ENV>",
+    )
+    run.add_argument(
+        "--monitor-dir",
+        default=None,
+        metavar="DIR",
+        help="Monitor logs of the episodes; default <output>_monitor",
+    )
+    run.add_argument(
+        "--checkpoint-freq",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="also save a checkpoint every N steps into <output>_checkpoints",
+    )
+    run.add_argument("--tensorboard-log", default=None, metavar="DIR", help="write TensorBoard logs here")
+    run.add_argument("--progress-bar", action="store_true", help="show a progress bar")
+    run.add_argument("--verbose", type=int, default=0, choices=[0, 1], help="1 prints SB3's training logs")
+
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="run a trained agent and report its returns",
+        description="Run MODEL on ENV for --episodes episodes and print the mean and standard deviation of "
+        "the return, the mean length, and the success rate (info['is_success'] where the env reports it, "
+        "else: the episode terminated before the time limit).",
+        formatter_class=formatter,
+    )
+    evaluate.add_argument("model", metavar="MODEL", help="a .zip from train, or an export (.json)")
+    evaluate.add_argument("env", metavar="ENV", help="Gymnasium id")
+    evaluate.add_argument("--episodes", type=_positive_int, default=10)
+    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first reset")
+    evaluate.add_argument(
+        "--stochastic", action="store_true", help="explore as in training (default: greedy)"
+    )
+
+    rules = commands.add_parser(
+        "rules",
+        help="print the learned rules (IF ... THEN ...)",
+        description="Print the alive rules of MODEL as IF ... THEN ... lines, or as a Markdown table.",
+        formatter_class=formatter,
+    )
+    rules.add_argument("model", metavar="MODEL")
+    rules.add_argument("--markdown", action="store_true", help="a Markdown table instead of text")
+    rules.add_argument(
+        "--sort-by",
+        default="index",
+        choices=["index", "visits", "activation", "variance", "q", "td_error", "disagreement", "weight"],
+    )
+    rules.add_argument("--top", type=_positive_int, default=None, metavar="N", help="only the first N rules")
+    rules.add_argument("--min-visits", type=int, default=0, metavar="N")
+    rules.add_argument("--input-names", type=_names, default=None, metavar="A,B,...")
+    rules.add_argument(
+        "--action-names",
+        type=_names,
+        default=None,
+        metavar="A,B,...",
+        help="Box: one name per action dimension; Discrete: one per action",
+    )
+    rules.add_argument("--numeric", action="store_true", help="numeric labels (≈ value) instead of words")
+
+    plot = commands.add_parser(
+        "plot",
+        help="draw the partition, value surface, greedy actions and learning curve",
+        description="Write partition.png, value.png, policy.png and, given Monitor logs, learning_curve.png.",
+        formatter_class=formatter,
+    )
+    plot.add_argument("model", metavar="MODEL")
+    plot.add_argument("--output-dir", required=True, metavar="DIR")
+    plot.add_argument(
+        "--monitor-dir",
+        default=None,
+        metavar="DIR",
+        help="Monitor logs for the learning curve (default: <model>_monitor if it exists)",
+    )
+    plot.add_argument(
+        "--dims",
+        type=_names,
+        default=["0", "1"],
+        metavar="A,B",
+        help="the two inputs on the axes (names or indices)",
+    )
+    plot.add_argument(
+        "--fix",
+        type=_assignment,
+        action="append",
+        default=[],
+        metavar="INPUT=VALUE",
+        help="value of an input off the axes (default: the middle of its range)",
+    )
+    plot.add_argument("--input-names", type=_names, default=None, metavar="A,B,...")
+    plot.add_argument("--action-names", type=_names, default=None, metavar="A,B,...")
+
+    export = commands.add_parser(
+        "export",
+        help="write a model as pickle-free JSON + NPZ",
+        description="Write MODEL as OUT.json (spaces, hyperparameters, checksums) and OUT.npz (arrays). "
+        "Load it with HFQL.from_export(OUT) or pass OUT.json as MODEL to the other commands.",
+        formatter_class=formatter,
+    )
+    export.add_argument("model", metavar="MODEL")
+    export.add_argument("out", metavar="OUT")
+    return parser
+
+
+# -- helpers -------------------------------------------------------------------------------------
+def make_env(env_id: str):
+    """gym.make with a one-line error (and a suggestion) for unknown ids."""
+    import gymnasium as gym
+
+    import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ ids)
+
+    if ":" not in env_id and env_id not in gym.registry:
+        close = difflib.get_close_matches(env_id, list(gym.registry), n=1)
+        hint = f"; did you mean {close[0]}?" if close else ""
+        raise CLIError(f"unknown environment {env_id!r}{hint}")
+    try:
+        return gym.make(env_id)
+    except (gym.error.Error, ImportError, TypeError) as error:
+        raise CLIError(f"cannot create environment {env_id!r}: {error}") from None
+
+
+def load_model(path: str, env=None):
+    """An HFQL model from a .zip (HFQL.save) or an export (.json/.npz, or their common stem)."""
+    from sb3_hfql import HFQL
+
+    p = Path(path)
+    with_suffix = {suffix: p.with_name(p.name + suffix) for suffix in (".zip", ".json")}
+    if p.suffix in (".json", ".npz"):
+        if not p.with_suffix(".json").is_file():
+            raise CLIError(f"no model at {path}: {p.with_suffix('.json').name} is missing")
+        return HFQL.from_export(p, env=env)
+    if p.is_file():
+        return HFQL.load(p, env=env)
+    if with_suffix[".zip"].is_file():
+        return HFQL.load(with_suffix[".zip"], env=env)
+    if with_suffix[".json"].is_file():
+        return HFQL.from_export(p, env=env)
+    raise CLIError(f"no model at {path} (expected a .zip written by 'sb3-hfql train' or an export's .json)")
+
+
+def _safe_name(env_id: str) -> str:
+    return env_id.split(":")[-1].replace("/", "-")
+
+
+def _read_config(path: str, env_id: str) -> dict[str, Any]:
+    import yaml
+
+    file = Path(path)
+    if not file.is_file():
+        raise CLIError(f"config file {path} does not exist")
+    try:
+        data = yaml.safe_load(file.read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as error:
+        raise CLIError(f"config file {path} is not valid YAML: {str(error).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise CLIError(f"config file {path} must be a mapping of hyperparameters")
+    sections = {k: v for k, v in data.items() if isinstance(v, dict) and k not in ("policy_kwargs",)}
+    if sections and (env_id in data or "default" in data or len(sections) == len(data)):
+        section = data.get(env_id, data.get("default"))
+        if not isinstance(section, dict):
+            raise CLIError(f"config file {path} has no section for {env_id!r} (sections: {sorted(sections)})")
+        data = dict(section)
+    return dict(data)
+
+
+def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None, int]:
+    from sb3_hfql.export import exportable_parameters
+
+    allowed = set(exportable_parameters()) | {"tensorboard_log", "verbose"}
+    config = _read_config(args.config, args.env) if args.config else {}
+    steps = config.pop("n_timesteps", None)
+    n_envs = int(config.pop("n_envs", 1))
+    policy = config.pop("policy", "FuzzyPolicy")
+    if policy not in ("FuzzyPolicy", "FuzzyQPolicy"):
+        raise CLIError(f"config: policy must be FuzzyPolicy, got {policy!r}")
+    for key, value in args.set:
+        config[key] = value
+    for dest in _HYPER_FLAGS:
+        if hasattr(args, dest):  # flags default to SUPPRESS: present only when given
+            config[dest] = getattr(args, dest)
+    if isinstance(config.get("learning_rate"), str):
+        raise CLIError(
+            f"learning_rate must be a number, got {config['learning_rate']!r} (zoo schedules are not read here)"
+        )
+    unknown = sorted(set(config) - allowed - _ZOO_KEYS)
+    if unknown:
+        raise CLIError(f"unknown hyperparameter(s) {unknown}; HFQL takes {sorted(allowed)}")
+    if isinstance(config.get("grid"), list):
+        config["grid"] = tuple(config["grid"])
+    if args.seed is not None:
+        config["seed"] = args.seed
+    if args.n_envs is not None:
+        n_envs = args.n_envs
+    if args.steps is not None:
+        steps = args.steps
+    return config, None if steps is None else int(float(steps)), n_envs
+
+
+# -- commands --------------------------------------------------------------------------------------
+def cmd_train(args: argparse.Namespace) -> int:
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_hfql import HFQL
+
+    kwargs, steps, n_envs = _train_kwargs(args)
+    steps = steps or 100_000
+    make_env(args.env).close()  # one-line error for unknown ids before anything is written
+    output = Path(args.output or f"hfql_{_safe_name(args.env)}")
+    if output.suffix == ".zip":
+        output = output.with_suffix("")
+    monitor_dir = Path(args.monitor_dir) if args.monitor_dir else output.with_name(output.name + "_monitor")
+    monitor_dir.mkdir(parents=True, exist_ok=True)
+    env = make_vec_env(
+        make_env_fn(args.env), n_envs=n_envs, seed=kwargs.get("seed"), monitor_dir=str(monitor_dir)
+    )
+    kwargs.setdefault("verbose", args.verbose)
+    if args.tensorboard_log:
+        kwargs["tensorboard_log"] = args.tensorboard_log
+    if args.rules_spec:
+        model = HFQL.from_rules(env, args.rules_spec, **kwargs)
+    else:
+        model = HFQL("FuzzyPolicy", env, **kwargs)
+    callbacks = []
+    if args.checkpoint_freq:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(args.checkpoint_freq // n_envs, 1),
+                save_path=str(output.with_name(output.name + "_checkpoints")),
+                name_prefix=output.name,
+            )
+        )
+    interrupted = False
+    try:
+        model.learn(steps, callback=callbacks or None, progress_bar=args.progress_bar)
+    except KeyboardInterrupt:
+        interrupted = True
+    output.parent.mkdir(parents=True, exist_ok=True)
+    model.save(output)
+    rewards = [info["r"] for info in model.ep_info_buffer or []]
+    summary = (
+        f"mean episode reward of the last {len(rewards)}: {sum(rewards) / len(rewards):.2f}"
+        if rewards
+        else "no episode finished"
+    )
+    print(
+        f"{'interrupted; ' if interrupted else ''}saved {output}.zip after {model.num_timesteps:,} steps: "
+        f"{model.n_rules} rules, {summary}; Monitor logs in {monitor_dir}"
+    )
+    return 130 if interrupted else 0
+
+
+def make_env_fn(env_id: str):
+    def factory():
+        return make_env(env_id)
+
+    return factory
+
+
+def _check_spaces(model, env, model_path: str, env_id: str) -> None:
+    from sb3_hfql.export import _spaces_equal
+
+    if not _spaces_equal(model.observation_space, env.observation_space) or not _spaces_equal(
+        model.action_space, env.action_space
+    ):
+        raise CLIError(
+            f"{model_path} was trained on observation {model.observation_space} / action {model.action_space}, "
+            f"but {env_id} has {env.observation_space} / {env.action_space}"
+        )
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    env = make_env(args.env)
+    model = load_model(args.model)
+    _check_spaces(model, env, args.model, args.env)
+    returns, lengths, successes = [], [], []
+    obs, _ = env.reset(seed=args.seed)
+    for _ in range(args.episodes):
+        total, length, done = 0.0, 0, False
+        terminated = truncated = False
+        info: dict = {}
+        while not done:
+            action, _ = model.predict(obs, deterministic=not args.stochastic)
+            if model.policy.discrete:
+                action = int(action)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += float(reward)
+            length += 1
+            done = terminated or truncated
+        returns.append(total)
+        lengths.append(length)
+        successes.append(
+            bool(info["is_success"]) if "is_success" in info else bool(terminated and not truncated)
+        )
+        obs, _ = env.reset()
+    env.close()
+    mode = "stochastic" if args.stochastic else "greedy"
+    source = "info['is_success']" if "is_success" in info else "terminated before the time limit"
+    print(f"{args.model} on {args.env}: {args.episodes} episodes ({mode})")
+    print(f"  mean reward   {np.mean(returns):.2f} +/- {np.std(returns):.2f} (std)")
+    print(f"  mean length   {np.mean(lengths):.1f}")
+    print(f"  success rate  {100.0 * np.mean(successes):.1f} % ({source})")
+    return 0
+
+
+def cmd_rules(args: argparse.Namespace) -> int:
+    model = load_model(args.model)
+    rules = model.rules(
+        input_names=args.input_names,
+        action_names=args.action_names,
+        sort_by=args.sort_by,
+        min_visits=args.min_visits,
+        top=args.top,
+        label_style="numeric" if args.numeric else "words",
+    )
+    print(rules.to_markdown() if args.markdown else rules.to_text())
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    try:
+        from sb3_hfql.plotting import plot_all
+    except ImportError as error:  # pragma: no cover - matplotlib missing
+        raise CLIError(str(error)) from None
+    model = load_model(args.model)
+    dims = [int(d) if d.isdigit() else d for d in args.dims]
+    fixed = {(int(k) if k.isdigit() else k): float(v) for k, v in args.fix}
+    monitor = args.monitor_dir
+    if monitor is None:
+        stem = Path(args.model)
+        stem = stem.with_suffix("") if stem.suffix in (".zip", ".json", ".npz") else stem
+        default = stem.with_name(stem.name + "_monitor")
+        monitor = str(default) if any(default.glob("*monitor.csv")) else None
+    elif not Path(monitor).is_dir():
+        raise CLIError(f"no Monitor log directory {monitor}")
+    paths = plot_all(model, args.output_dir, monitor, dims, fixed, args.input_names, args.action_names)
+    for name, path in paths.items():
+        print(f"{name:15s} {path}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    model = load_model(args.model)
+    json_path, npz_path = model.export(args.out)
+    print(f"wrote {json_path} and {npz_path} ({model.n_rules} rules)")
+    return 0
+
+
+COMMANDS = {
+    "train": cmd_train,
+    "evaluate": cmd_evaluate,
+    "rules": cmd_rules,
+    "plot": cmd_plot,
+    "export": cmd_export,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except SystemExit as exit_:  # --help, --version
+        return int(exit_.code or 0) if not isinstance(exit_.code, str) else 2
+    except (CLIError, ValueError, FileNotFoundError, ImportError) as error:
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        prefix = "" if message.startswith(PROG) else f"{PROG}: error: "
+        print(f"{prefix}{message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

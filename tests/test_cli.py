@@ -1,0 +1,267 @@
+"""The sb3-hfql command line (sb3_hfql.cli) and the RL Zoo entry point (sb3_hfql.zoo)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sb3_hfql import HFQL
+from sb3_hfql.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = Path(sys.executable).parent / "sb3-hfql"
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A small model trained through the CLI: (directory, output stem)."""
+    directory = tmp_path_factory.mktemp("cli")
+    output = directory / "mcc"
+    code = main(
+        [
+            "train",
+            "MountainCarContinuous-v0",
+            "--grid",
+            "5",
+            "--q-init",
+            "50",
+            "--learning-rate",
+            "0.2",
+            "--steps",
+            "2000",
+            "--seed",
+            "0",
+            "--checkpoint-freq",
+            "1000",
+            "--output",
+            str(output),
+        ]
+    )
+    assert code == 0
+    return directory, output
+
+
+def test_console_script_help():
+    if not SCRIPT.exists():
+        pytest.skip("console script not installed (pip install -e .)")
+    result = subprocess.run([str(SCRIPT), "--help"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0
+    assert "examples:" in result.stdout and "sb3-hfql train" in result.stdout
+    for command in ("train", "evaluate", "rules", "plot", "export"):
+        assert command in result.stdout
+
+
+def test_help_in_process(capsys):
+    code, out, _ = run(capsys, "--help")
+    assert code == 0 and "examples:" in out
+    code, out, _ = run(capsys, "train", "--help")
+    assert code == 0 and "--learning-rate" in out and "--config" in out and "--checkpoint-freq" in out
+
+
+def test_train_writes_model_monitor_and_checkpoints(trained, capsys):
+    directory, output = trained
+    model = HFQL.load(f"{output}.zip")
+    assert model.num_timesteps == 2000 and model.learning_rate == 0.2 and model.q_init == 50.0
+    assert model.policy.grid == (5, 5)
+    assert list((directory / "mcc_monitor").glob("*.monitor.csv"))
+    assert sorted(p.name for p in (directory / "mcc_checkpoints").iterdir()) == [
+        "mcc_1000_steps.zip",
+        "mcc_2000_steps.zip",
+    ]
+
+
+def test_evaluate_rules_export_plot(trained, capsys, tmp_path):
+    _, output = trained
+    code, out, _ = run(capsys, "evaluate", f"{output}.zip", "MountainCarContinuous-v0", "--episodes", "1")
+    assert code == 0 and "mean reward" in out and "+/-" in out and "success rate" in out
+
+    code, out, _ = run(
+        capsys,
+        "rules",
+        str(output),
+        "--sort-by",
+        "visits",
+        "--top",
+        "3",
+        "--input-names",
+        "position,velocity",
+        "--action-names",
+        "push",
+    )
+    assert code == 0 and "showing 3 of 25 rules" in out
+    assert out.count("IF position is") == 3 and "THEN push" in out
+
+    code, out, _ = run(capsys, "rules", f"{output}.zip", "--markdown")
+    assert code == 0 and "| rule | IF x0 | x1 | THEN |" in out
+
+    export = tmp_path / "exported"
+    code, out, _ = run(capsys, "export", f"{output}.zip", str(export))
+    assert code == 0 and (tmp_path / "exported.json").is_file() and (tmp_path / "exported.npz").is_file()
+    code, out, _ = run(capsys, "rules", f"{export}.json", "--top", "2")
+    assert code == 0 and "showing 2 of 25" in out
+    code, out, _ = run(capsys, "evaluate", str(export), "MountainCarContinuous-v0", "--episodes", "1")
+    assert code == 0
+
+    pytest.importorskip("matplotlib")
+    plots = tmp_path / "plots"
+    code, out, _ = run(
+        capsys, "plot", f"{output}.zip", "--output-dir", str(plots), "--input-names", "position,velocity"
+    )
+    assert code == 0
+    assert sorted(p.name for p in plots.iterdir()) == [
+        "learning_curve.png",
+        "partition.png",
+        "policy.png",
+        "value.png",
+    ]
+
+
+def test_config_file_sections_and_flags_win(tmp_path, capsys):
+    config = tmp_path / "hfql.yml"
+    config.write_text(
+        "MountainCar-v0:\n  n_timesteps: 300\n  policy: FuzzyPolicy\n  grid: 4\n  gamma: 0.9\n  membership: crisp\n"
+        "other-v0:\n  grid: 9\n"
+    )
+    out_path = tmp_path / "mc"
+    code, _, err = run(
+        capsys,
+        "train",
+        "MountainCar-v0",
+        "--config",
+        str(config),
+        "--gamma",
+        "0.95",
+        "--set",
+        "q_init=0.0",
+        "--output",
+        str(out_path),
+    )
+    assert code == 0, err
+    model = HFQL.load(out_path)
+    assert model.num_timesteps == 300 and model.policy.grid == (4, 4) and model.membership == "crisp"
+    assert model.gamma == 0.95 and model.q_init == 0.0
+
+
+def test_shipped_zoo_config_works_for_cli_train(tmp_path, capsys):
+    code, _, err = run(
+        capsys,
+        "train",
+        "MountainCar-v0",
+        "--config",
+        str(ROOT / "hyperparams" / "hfql.yml"),
+        "--steps",
+        "200",
+        "--output",
+        str(tmp_path / "m"),
+    )
+    assert code == 0, err
+    model = HFQL.load(tmp_path / "m")
+    assert model.policy.grid == (12, 12) and model.trace_lambda == 0.9 and model.q_init == 0.0
+
+
+def test_train_from_rules_spec(tmp_path, capsys):
+    spec = tmp_path / "rules.yml"
+    spec.write_text("grid: 3\ndefault: 1\nrules:\n  - if: {x1: NEGATIVE}\n    then: -1\n")
+    code, _, err = run(
+        capsys,
+        "train",
+        "MountainCarContinuous-v0",
+        "--rules-spec",
+        str(spec),
+        "--steps",
+        "100",
+        "--q-init",
+        "0",
+        "--output",
+        str(tmp_path / "m"),
+    )
+    assert code == 0, err
+    assert HFQL.load(tmp_path / "m").policy.grid == (3, 3)
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["train", "NoSuchEnv-v0"], "unknown environment 'NoSuchEnv-v0'"),
+        (["train", "MountainCar-v1", "--steps", "10"], "did you mean MountainCar-v0"),
+        (["evaluate", "missing.zip", "MountainCar-v0"], "no model at missing.zip"),
+        (["rules", "nothere"], "no model at nothere"),
+        (["train", "MountainCar-v0", "--grid", "x"], "--grid"),
+        (["train", "MountainCar-v0", "--learning-rate"], "expected one argument"),
+        (["train", "MountainCar-v0", "--bogus", "3"], "unrecognized arguments"),
+        (["frobnicate"], "invalid choice"),
+        ([], "required"),
+        (["train", "MountainCar-v0", "--grid", "1", "--steps", "10"], "grid[0] = 1"),
+        (["train", "MountainCar-v0", "--set", "colour=1"], "unknown hyperparameter"),
+        (["train", "MountainCar-v0", "--config", "nope.yml"], "config file nope.yml does not exist"),
+        (["plot", "model.zip"], "--output-dir"),
+    ],
+)
+def test_errors_are_one_line_exit_2(argv, fragment, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in err
+    assert lines[0].startswith("sb3-hfql")
+
+
+def test_evaluate_rejects_wrong_env(trained, capsys):
+    _, output = trained
+    code, _, err = run(capsys, "evaluate", f"{output}.zip", "MountainCar-v0")
+    assert code == 2 and "was trained on" in err
+
+
+# -- RL Baselines3 Zoo ---------------------------------------------------------------------------
+def test_zoo_argv_defaults():
+    from sb3_hfql.zoo import default_config, zoo_argv
+
+    assert default_config() == ROOT / "hyperparams" / "hfql.yml"
+    assert zoo_argv(["--env", "MountainCar-v0"]) == [
+        "--algo",
+        "hfql",
+        "--env",
+        "MountainCar-v0",
+        "--conf-file",
+        str(default_config()),
+    ]
+    assert zoo_argv(["--env", "X", "--conf-file", "mine.yml"])[-2:] == ["--conf-file", "mine.yml"]
+
+
+def test_zoo_training_run_writes_a_model(tmp_path, monkeypatch):
+    pytest.importorskip("rl_zoo3")
+    from sb3_hfql import zoo
+
+    monkeypatch.chdir(tmp_path)
+    zoo.main(
+        [
+            "--env",
+            "MountainCar-v0",
+            "-n",
+            "300",
+            "-f",
+            str(tmp_path / "logs"),
+            "--eval-freq",
+            "-1",
+            "--seed",
+            "0",
+            "--verbose",
+            "0",
+        ]
+    )
+    from rl_zoo3.utils import ALGOS
+
+    assert ALGOS["hfql"] is HFQL
+    saved = tmp_path / "logs" / "hfql" / "MountainCar-v0_1" / "MountainCar-v0.zip"
+    assert saved.is_file()
+    model = HFQL.load(saved)
+    assert model.num_timesteps == 300 and model.policy.grid == (12, 12) and model.trace_lambda == 0.9
