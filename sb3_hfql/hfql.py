@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import io
+import os
 import pathlib
 import sys
 import time
-from collections.abc import Sequence
+import uuid
+import warnings
+from collections.abc import Iterable, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import gymnasium as gym
@@ -20,7 +23,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import LinearSchedule, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_hfql.kernels import Settings, act_batch, make_workspace, update_batch
+from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.policies import FuzzyQPolicy
 from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES, specialise
 
@@ -313,50 +316,67 @@ class HFQL(BaseAlgorithm):
         actions = np.zeros((n_envs, action_width))
         td_sum, td_count = 0.0, 0
         hierarchical = self.max_rules is not None
-        obs = np.asarray(self._last_obs, dtype=np.float64)
+        obs = np.ascontiguousarray(self._last_obs, dtype=np.float64)
+        policy.check_observations(obs)
         # Where an episode goes on and the rule base did not change, the next observation's
         # match set (found by the update) is the next action's: act_next reuses it.
         reuse = np.zeros(n_envs, dtype=np.bool_)
+        terminated = np.zeros(n_envs, dtype=np.bool_)
+        rewards64 = np.zeros(n_envs)
+        act = compiled(act_batch, obs, rulebase, learner, ws, 0.0, centres, discrete, reuse, actions)
+        update = compiled(
+            update_batch,
+            obs,
+            rewards64,
+            terminated,
+            terminated,
+            rulebase,
+            learner,
+            ws,
+            0.0,
+            settings,
+            centres,
+        )
 
         while self.num_timesteps < total_timesteps:
-            self.exploration_rate = self.exploration_schedule(self._current_progress_remaining)
-            policy.exploration_rate = self.exploration_rate
+            epsilon = float(self.exploration_schedule(self._current_progress_remaining))
+            if epsilon != self.exploration_rate:
+                self.exploration_rate = epsilon
+                policy.exploration_rate = epsilon
             alpha = float(self.lr_schedule(self._current_progress_remaining))
-            policy.check_observations(obs)
-            act_batch(obs, rulebase, learner, ws, self.exploration_rate, centres, discrete, reuse, actions)
+            if not np.isfinite(alpha):
+                raise ValueError(
+                    f"HFQL's learning rate must be a finite number, got {alpha} from learning_rate"
+                )
+            act(obs, rulebase, learner, ws, epsilon, centres, discrete, reuse, actions)
             env_actions = actions[:, 0].astype(np.int64) if discrete else actions.copy()
             new_obs, rewards, dones, infos = env.step(env_actions)
             self.num_timesteps += n_envs
 
-            next_obs = np.array(new_obs, dtype=np.float64)
-            terminated = np.zeros(n_envs, dtype=np.bool_)
-            for idx in np.flatnonzero(dones):
-                next_obs[idx] = infos[idx]["terminal_observation"]
-                terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
-            rewards64 = np.asarray(rewards, dtype=np.float64)
+            dones = np.asarray(dones, dtype=np.bool_)
+            next_obs = np.array(new_obs, dtype=np.float64, order="C")
+            terminated[:] = False
+            if dones.any():
+                for idx in np.flatnonzero(dones):
+                    next_obs[idx] = infos[idx]["terminal_observation"]
+                    terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
+            rewards64[:] = rewards
             if not np.isfinite(rewards64).all():
                 raise ValueError(
                     f"HFQL received a non-finite reward {rewards64.tolist()} from the environment; "
                     f"fix the environment's reward or wrap it in VecCheckNan to find where it starts"
                 )
             policy.check_observations(next_obs, what="observation returned by env.step()")
-            dones = np.asarray(dones, dtype=np.bool_)
-            td_sum += update_batch(
-                next_obs,
-                rewards64,
-                terminated,
-                dones,
-                rulebase,
-                learner,
-                ws,
-                alpha,
-                settings,
-                centres,
+            td_sum += update(
+                next_obs, rewards64, terminated, dones, rulebase, learner, ws, alpha, settings, centres
             )
             td_count += n_envs
             self._update_info_buffer(infos, dones)
             self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
-            obs = np.asarray(new_obs, dtype=np.float64)
+            # The reset observations of finished episodes are checked here; the others were above.
+            obs = np.ascontiguousarray(new_obs, dtype=np.float64)
+            if dones.any():
+                policy.check_observations(obs)
             self._last_obs = new_obs  # type: ignore[assignment]
 
             np.logical_not(dones, out=reuse)
@@ -400,6 +420,35 @@ class HFQL(BaseAlgorithm):
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
 
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Iterable[str] | None = None,
+        include: Iterable[str] | None = None,
+    ) -> None:
+        """SB3's ``save``; to a path it writes a temporary file in the same folder and renames it
+        over ``path`` (``os.replace``), so an interrupted save leaves the previous file intact."""
+        if not isinstance(path, (str, pathlib.Path)):
+            super().save(path, exclude=exclude, include=include)
+            return
+        target = pathlib.Path(path)
+        if target.suffix == "":  # as SB3's open_path: "model" -> "model.zip"
+            target = pathlib.Path(f"{target}.zip")
+        if target.is_dir():
+            warnings.warn(f"Path '{target}' is a folder. Will save instead to {target}_2", stacklevel=2)
+            target = pathlib.Path(f"{target}_2")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        temporary = target.with_name(f".{target.name}.{uuid.uuid4().hex[:12]}.tmp")
+        try:
+            with open(temporary, "xb") as file:
+                super().save(file, exclude=exclude, include=include)
+                file.flush()
+                os.fsync(file.fileno())
+            os.replace(temporary, target)
+        except BaseException:
+            temporary.unlink(missing_ok=True)
+            raise
+
     @classmethod
     def load(  # type: ignore[override]
         cls: type[SelfHFQL],
@@ -413,15 +462,21 @@ class HFQL(BaseAlgorithm):
     ) -> SelfHFQL:
         """SB3's ``load``, with a clear ValueError when ``path`` is not an HFQL model."""
         _check_hfql_file(path, custom_objects)
-        return super().load(
-            path,
-            env=env,
-            device=device,
-            custom_objects=custom_objects,
-            print_system_info=print_system_info,
-            force_reset=force_reset,
-            **kwargs,
-        )
+        try:
+            return super().load(
+                path,
+                env=env,
+                device=device,
+                custom_objects=custom_objects,
+                print_system_info=print_system_info,
+                force_reset=force_reset,
+                **kwargs,
+            )
+        except RuntimeError as error:  # torch's load_state_dict: the tensors do not fit the settings
+            raise ValueError(
+                f"{path!r} is a corrupted HFQL model: its saved rule base does not fit its saved "
+                f"settings ({' '.join(line.strip() for line in str(error).splitlines()[:2])} ...)"
+            ) from error
 
     def predict(
         self,
@@ -486,7 +541,16 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
     finally:
         if position is not None:
             path.seek(position)
-    policy_class = (data or {}).get("policy_class")
+    if not data:
+        raise ValueError(
+            f"{path!r} is not an HFQL model: it holds no model data (no 'data' entry); "
+            f"the file is truncated or corrupted, or it is not a Stable-Baselines3 save"
+        )
+    policy_class = data.get("policy_class")
+    if isinstance(policy_class, type) and issubclass(policy_class, FuzzyQPolicy) and "policy" not in params:
+        raise ValueError(
+            f"{path!r} is a corrupted HFQL model: it holds no policy parameters ('policy.pth' is missing)"
+        )
     if not (isinstance(policy_class, type) and issubclass(policy_class, FuzzyQPolicy)) or "policy" not in (
         params or {}
     ):

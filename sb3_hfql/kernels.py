@@ -81,6 +81,16 @@ def next_uniform(rng):
     return (z >> _S11) * (1.0 / 9007199254740992.0)
 
 
+def compiled(dispatcher, *example_args):
+    """The compiled overload of a kernel for these argument types, callable without dispatch.
+
+    Numba's dispatcher types every array inside the rule-base tuples on each call (~20 us);
+    the overload it resolves to costs ~0.4 us. Callers must pass arguments of exactly these
+    types (dtype, dimensions, layout) on every call.
+    """
+    return dispatcher.compile(tuple(numba.typeof(arg) for arg in example_args))
+
+
 def seed_state(seed: int) -> np.ndarray:
     """A splitmix64 state for a seed (None is not accepted: callers draw one first)."""
     mixed = np.random.SeedSequence(int(seed)).generate_state(1, dtype=np.uint64)
