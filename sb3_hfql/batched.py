@@ -21,26 +21,11 @@ import numpy as np
 from envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
 from sb3_hfql.hfql import HFQL
 from sb3_hfql.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
+from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
 from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, specialise
 from sb3_hfql.rulebase.geometry import N_RULES, RuleBase
 
 ENV_ID = "sb3_hfql/PaperMountainCar-v0"
-# Per-learner buffers of FuzzyQPolicy that training changes.
-LEARNER_BUFFERS = (
-    "centre",
-    "width",
-    "weight",
-    "alive",
-    "child_start",
-    "child_count",
-    "child_index",
-    "counts",
-    "q",
-    "raw_scores",
-    "convergence",
-    "rule_stats",
-    "rng_state",
-)
 
 
 @numba.njit(cache=True)
@@ -237,9 +222,7 @@ class BatchResult:
     def model(self, lane: int) -> HFQL:
         """The learned rule base of one learner as an HFQL model on the Gymnasium env."""
         model = HFQL(ENV_ID, **self.model_kwargs)
-        for name in LEARNER_BUFFERS:
-            getattr(model.policy, name).copy_(__import__("torch").as_tensor(self.arrays[name][lane]))
-        model.policy._bind()
+        model.policy.copy_trained({name: values[lane] for name, values in self.arrays.items()})
         return model
 
 
@@ -342,23 +325,20 @@ def run_batch(
 
 
 def _final_test(template: HFQL, arrays: dict, lane: int, test_points: np.ndarray, max_steps: int):
+    """The greedy test of one learner, run on the template's policy loaded with that learner."""
     policy = template.policy
-    rb = policy.rulebase._replace(
-        **{name: arrays[name][lane] for name in LEARNER_BUFFERS[:8]},
-    )
-    learner = Learner(
-        arrays["q"][lane],
-        arrays["raw_scores"][lane],
-        arrays["convergence"][lane],
-        arrays["rule_stats"][lane],
-        arrays["rng_state"][lane].view(np.uint64),
-    )
-    layout = policy.layout
-    ws = make_workspace(
-        1, layout.n_dims, layout.node_capacity, layout.child_capacity, policy.n_actions, False
-    )
+    policy.copy_trained({name: values[lane] for name, values in arrays.items()})
     obs, action = np.zeros(2), np.zeros(policy.centres_np.shape[1])
-    return greedy_test(rb, learner, ws, policy.centres_np, test_points, max_steps, obs, action)
+    return greedy_test(
+        policy.rulebase,
+        policy.learner,
+        policy._predict_ws,
+        policy.centres_np,
+        test_points,
+        max_steps,
+        obs,
+        action,
+    )
 
 
 def test_grid(n: int = 10) -> np.ndarray:

@@ -27,7 +27,7 @@ from sb3_hfql.rulebase.geometry import (
 )
 from sb3_hfql.spaces_check import action_centres_of, observation_bounds_of
 
-_RULEBASE_BUFFERS = (
+RULEBASE_BUFFERS = (
     "root_shape",
     "root_strides",
     "centre",
@@ -39,6 +39,9 @@ _RULEBASE_BUFFERS = (
     "child_index",
     "counts",
 )
+LEARNER_BUFFERS = ("q", "raw_scores", "convergence", "rule_stats", "rng_state")
+# The buffers that training changes (the root grid's shape and strides never do).
+TRAINED_BUFFERS = RULEBASE_BUFFERS[2:] + LEARNER_BUFFERS
 
 
 class FuzzyQPolicy(BasePolicy):
@@ -112,7 +115,7 @@ class FuzzyQPolicy(BasePolicy):
     # -- numpy views shared with the kernels --------------------------------------------------
     def _bind(self) -> None:
         """(Re)create the numpy views of the buffers; needed after anything replaces a tensor."""
-        arrays = {name: getattr(self, name).numpy() for name in _RULEBASE_BUFFERS}
+        arrays = {name: getattr(self, name).numpy() for name in RULEBASE_BUFFERS}
         self.rulebase: RuleBase = make_rulebase(
             self.layout.kind, self.obs_low.numpy(), self.obs_high.numpy(), self.lattice_high.numpy(), arrays
         )
@@ -133,6 +136,12 @@ class FuzzyQPolicy(BasePolicy):
             self.centres_np.shape[0],
             traces=False,
         )
+
+    def copy_trained(self, arrays: dict[str, np.ndarray]) -> None:
+        """Copy the TRAINED_BUFFERS of another learner with this layout into this policy, in place."""
+        with th.no_grad():
+            for name in TRAINED_BUFFERS:
+                getattr(self, name).copy_(th.as_tensor(arrays[name]))
 
     def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
         result = super().load_state_dict(state_dict, strict=strict, assign=assign)
@@ -202,6 +211,26 @@ class FuzzyQPolicy(BasePolicy):
         if self.discrete:
             return actions[:, 0].astype(np.int64)
         return actions
+
+    def obs_to_tensor(self, observation):  # type: ignore[override]
+        """SB3's conversion, after a ValueError for a dict or for values that are not real numbers."""
+        if isinstance(observation, dict):
+            raise ValueError(
+                f"HFQL's observation space is {self.observation_space}, but predict() got a dict "
+                f"(keys {sorted(map(str, observation))}); pass the flat array the (wrapped) env returns"
+            )
+        if not isinstance(observation, th.Tensor):
+            try:
+                array = np.asarray(observation)
+            except ValueError as error:  # ragged nested lists
+                raise ValueError(f"HFQL could not read the observation as an array: {error}") from None
+            if array.dtype.kind not in "biuf":
+                raise ValueError(
+                    f"HFQL observations must be real numbers (bool, int or float), got an array of "
+                    f"dtype {array.dtype}: {observation!r}"[:500]
+                )
+            observation = array
+        return super().obs_to_tensor(observation)
 
     def forward(self, obs: th.Tensor, deterministic: bool = True) -> th.Tensor:
         return self._predict(obs, deterministic=deterministic)
