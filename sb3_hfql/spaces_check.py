@@ -32,8 +32,14 @@ def observation_bounds_of(
                 f"observation_bounds must be a pair (low, high) of scalars or length-{dim} sequences, "
                 f"got {observation_bounds!r}"
             ) from None
-        low = np.broadcast_to(np.asarray(low_in, dtype=np.float64), (dim,)).copy()
-        high = np.broadcast_to(np.asarray(high_in, dtype=np.float64), (dim,)).copy()
+        try:
+            low = np.broadcast_to(np.asarray(low_in, dtype=np.float64), (dim,)).copy()
+            high = np.broadcast_to(np.asarray(high_in, dtype=np.float64), (dim,)).copy()
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"observation_bounds must be a pair (low, high) of scalars or length-{dim} sequences, "
+                f"got {observation_bounds!r}"
+            ) from None
         source = "observation_bounds"
     bad = ~(np.isfinite(low) & np.isfinite(high))
     if bad.any():

@@ -112,6 +112,8 @@ def validate_grid(membership: str, grid: tuple[int, ...], max_rules: int | None)
                 f"{smallest} sets per dimension"
             )
     n_roots = int(np.prod(grid))
+    if max_rules is not None and (isinstance(max_rules, bool) or int(max_rules) != max_rules):
+        raise ValueError(f"max_rules must be a whole number of rules or None, got {max_rules!r}")
     if max_rules is not None and max_rules < n_roots:
         raise ValueError(
             f"max_rules={max_rules} is smaller than the initial grid {tuple(grid)} of {n_roots} rules; "
