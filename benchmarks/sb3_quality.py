@@ -123,7 +123,7 @@ def train_dqn(seed: int, steps: int, curve_every: int) -> dict:
     }
 
 
-def measure_speed(steps: int) -> dict:
+def measure_speed(steps: int, repeats: int = 3) -> dict:
     """Steps per second of three loops in this one process, after a warm-up of each."""
     import gymnasium as gym
     from stable_baselines3 import DQN
@@ -158,7 +158,7 @@ def measure_speed(steps: int) -> dict:
         return n / (time.perf_counter() - tic)
 
     fixed, hfql, dqn = [], [], []
-    for _ in range(3):  # interleaved repeats: the machine is shared, medians are steadier
+    for _ in range(repeats):  # interleaved repeats: the machine is shared, medians are steadier
         fixed.append(fixed_action_rate(steps))
         hfql.append(hfql_rate(steps))
         dqn.append(dqn_rate(max(steps // 5, 2_000)))
@@ -197,7 +197,7 @@ def main() -> None:
         mcc = [job.result() for job in mcc_jobs]
         mc = [job.result() for job in mc_jobs]
         dqn = [job.result() for job in dqn_jobs]
-    speed = measure_speed(args.speed_steps)
+    speed = measure_speed(args.speed_steps, repeats=1 if args.quick else 3)
     wall = time.perf_counter() - wall
 
     mcc_solved = sum(r["eval"] >= 90 for r in mcc)

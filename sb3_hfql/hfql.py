@@ -12,10 +12,8 @@ import warnings
 from collections.abc import Iterable, Sequence
 from typing import Any, ClassVar, TypeVar
 
-import gymnasium as gym
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
@@ -354,33 +352,32 @@ class HFQL(BaseAlgorithm):
             self.num_timesteps += n_envs
 
             dones = np.asarray(dones, dtype=np.bool_)
+            any_done = bool(dones.any())
             next_obs = np.array(new_obs, dtype=np.float64, order="C")
             terminated[:] = False
-            if dones.any():
+            if any_done:
                 for idx in np.flatnonzero(dones):
                     next_obs[idx] = infos[idx]["terminal_observation"]
                     terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
             rewards64[:] = rewards
-            if not np.isfinite(rewards64).all():
-                raise ValueError(
-                    f"HFQL received a non-finite reward {rewards64.tolist()} from the environment; "
-                    f"fix the environment's reward or wrap it in VecCheckNan to find where it starts"
-                )
-            policy.check_observations(next_obs, what="observation returned by env.step()")
-            td_sum += update(
+            td = update(
                 next_obs, rewards64, terminated, dones, rulebase, learner, ws, alpha, settings, centres
             )
+            if td < 0.0:  # the kernel refused a non-finite input before updating anything
+                self._raise_non_finite(rewards64, next_obs)
+            td_sum += td
             td_count += n_envs
             self._update_info_buffer(infos, dones)
             self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
-            # The reset observations of finished episodes are checked here; the others were above.
-            obs = np.ascontiguousarray(new_obs, dtype=np.float64)
-            if dones.any():
+            if any_done:  # the finished envs' rows of new_obs are reset observations: check them too
+                obs = np.ascontiguousarray(new_obs, dtype=np.float64)
                 policy.check_observations(obs)
+            else:
+                obs = next_obs
             self._last_obs = new_obs  # type: ignore[assignment]
 
             np.logical_not(dones, out=reuse)
-            n_finished = int(np.count_nonzero(dones))
+            n_finished = int(np.count_nonzero(dones)) if any_done else 0
             stop = not callback.on_step()
             if n_finished:
                 for _ in range(n_finished):
@@ -396,6 +393,15 @@ class HFQL(BaseAlgorithm):
 
         callback.on_training_end()
         return self
+
+    def _raise_non_finite(self, rewards: np.ndarray, next_obs: np.ndarray) -> None:
+        """The error for the input update_batch refused (it checks the same before updating)."""
+        if not np.isfinite(rewards).all():
+            raise ValueError(
+                f"HFQL received a non-finite reward {rewards.tolist()} from the environment; "
+                f"fix the environment's reward or wrap it in VecCheckNan to find where it starts"
+            )
+        self.policy.check_observations(next_obs, what="observation returned by env.step()")
 
     def dump_logs(self) -> None:
         """Write the rollout, train and time logs (the keys SB3's DQN writes, plus the rule base)."""
@@ -561,8 +567,4 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
         )
 
 
-def is_env_like(value: Any) -> bool:
-    return isinstance(value, (gym.Env, VecEnv)) or (isinstance(value, str) and value in gym.registry)
-
-
-__all__ = ["HFQL", "VARIANTS", "spaces"]
+__all__ = ["HFQL", "VARIANTS"]

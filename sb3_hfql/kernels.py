@@ -375,7 +375,13 @@ def act_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, r
 def update_batch(
     next_observations, rewards, terminated, dones, rulebase, learner, ws, alpha, settings, centres
 ):
-    """update_one for every env; returns the sum of |dQ|."""
+    """update_one for every env; returns the sum of |dQ|, or -1 (nothing updated) if an input is not finite."""
+    for env in range(next_observations.shape[0]):
+        if not np.isfinite(rewards[env]):
+            return -1.0
+        for k in range(next_observations.shape[1]):
+            if not np.isfinite(next_observations[env, k]):
+                return -1.0
     total = 0.0
     for env in range(next_observations.shape[0]):
         delta = update_one(

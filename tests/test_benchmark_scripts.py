@@ -1,0 +1,57 @@
+"""Each benchmark script's --quick mode runs end to end and writes its report (a smoke, not a figure)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_script(name: str, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / name), *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def test_paper_table1_quick(tmp_path):
+    result = run_script("paper_table1.py", "--quick", "--output-dir", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = (tmp_path / "table1_quick.md").read_text()
+    for row in ("| QL | 25 |", "| FQL | 100 |", "| HQL | 25 |", "| HFQL | 100 |", "91.19", "73.6"):
+        assert row in report
+    raw = json.loads((tmp_path / "table1_quick.json").read_text())
+    assert len(raw["paper_rows"]) == 8 and raw["env_steps_per_second"] > 0
+    assert {r["row"] for r in raw["beyond_rows"]} >= {"HQL q=1 td_error", "HFQL q=1 disagreement"}
+    for figure in ("fig4_value_ql25_quick.png", "fig5_learning_curves_quick.png", "fig6_partition_hfql25_quick.png"):
+        assert (tmp_path / figure).stat().st_size > 1000
+
+
+def test_sb3_quality_quick(tmp_path):
+    result = run_script("sb3_quality.py", "--quick", "--workers", "1", "--output-dir", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-3000:]
+    raw = json.loads((tmp_path / "sb3_quality_quick.json").read_text())
+    assert len(raw["mountaincar_continuous"]) == 2 and len(raw["mountaincar"]) == 2
+    assert raw["speed"]["hfql_steps_per_s"] > 0 and raw["speed"]["fixed_action_steps_per_s"] > 0
+    assert "HFQL.learn runs at" in (tmp_path / "sb3_quality_quick.md").read_text()
+
+
+def test_soak_quick(tmp_path):
+    result = run_script("soak.py", "--quick", "--output-dir", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "Verdict" in (tmp_path / "soak_quick.md").read_text()
+
+
+@pytest.mark.parametrize("script", ["paper_table1.py", "sb3_quality.py", "soak.py"])
+def test_scripts_explain_themselves(script):
+    result = run_script(script, "--help", timeout=120)
+    assert result.returncode == 0 and "--quick" in result.stdout
