@@ -1,0 +1,183 @@
+"""The HFQL sweeps behind the RobotNav and LaneKeeping settings of ``vs_baselines.py``.
+
+Each candidate trains for the task's HFQL budget on seeds 0 .. seeds-1 and is evaluated
+greedily on held-out env seeds (1000, 1001, ...) exactly as in ``vs_baselines.py``; the table
+gives the final success rate / return (mean over seeds), the steps to the threshold and the
+rule count. One process, one core.
+
+Run (the committed table):
+
+    .venv/bin/python benchmarks/robot_nav_tuning.py                      # RobotNav
+    .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping
+
+Pick candidates with ``--only 0,3``; ``--seeds 2`` and ``--budget 100000`` shorten a sweep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from vs_baselines import TASKS, run  # noqa: E402
+
+RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+
+# Hierarchical rule bases only on RobotNav (the issue: at most 2,000 rules). The uniform
+# [3, 3, 3, 3, 5] grid (405 rules) of hyperparams/hfql.yml is the reference first row.
+_UNIFORM = dict(grid=[3, 3, 3, 3, 5], trace_lambda=0.9, q_init=0.0)
+_HIERARCHICAL = dict(_UNIFORM, trace_lambda=0.5, max_rules=2000, split_dims="widest", splits_per_episode=2)
+_RANGE_BOUNDS = ([0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416])
+_FOCUSED = dict(
+    _HIERARCHICAL, grid=[3, 3, 3, 2, 5], expansion_policy="td_error", observation_bounds=_RANGE_BOUNDS
+)
+ROBOT_NAV = [
+    _UNIFORM,
+    dict(_UNIFORM, exploration_fraction=0.5, exploration_initial_eps=0.3, exploration_final_eps=0.02),
+    dict(_UNIFORM, exploration_fraction=0.8, exploration_initial_eps=0.5, exploration_final_eps=0.0),
+    dict(_UNIFORM, exploration_fraction=0.8, exploration_initial_eps=0.2, exploration_final_eps=0.05),
+    dict(_UNIFORM, learning_rate=0.05),
+    dict(_UNIFORM, learning_rate=0.02),
+    dict(_UNIFORM, gamma=0.95),
+    dict(_UNIFORM, trace_lambda=0.0),
+    dict(_UNIFORM, trace_lambda=0.5),
+    dict(_UNIFORM, learning_rate=0.02, gamma=0.95),
+    # Hierarchical: grown by the expansion policy up to 2,000 rules, one dimension per split.
+    dict(_HIERARCHICAL, expansion_policy="td_error"),
+    dict(_HIERARCHICAL, expansion_policy="variance"),
+    dict(_HIERARCHICAL, expansion_policy="disagreement"),
+    dict(_HIERARCHICAL, expansion_policy="td_error", gamma=0.95),
+    dict(_HIERARCHICAL, expansion_policy="td_error", grid=[2, 2, 2, 2, 3], splits_per_episode=4),
+    dict(_HIERARCHICAL, expansion_policy="td_error", trace_lambda=0.0),
+    # The partition where it matters: ranges clipped at 0.4 (1.2 m, the scripted controller's
+    # caution distance; farther obstacles do not matter), 2 sets on the goal distance.
+    _FOCUSED,
+    dict(_FOCUSED, expansion_policy="disagreement"),
+    dict(_FOCUSED, grid=[3, 3, 3, 3, 5]),
+    dict(_FOCUSED, trace_lambda=0.0),
+    dict(_UNIFORM, trace_lambda=0.5, grid=[3, 3, 3, 2, 5], observation_bounds=_RANGE_BOUNDS),
+    # Stabilising the greedy policy, which otherwise swings between 20 % and 95 % over training.
+    dict(_FOCUSED, gamma=0.95),
+    dict(_FOCUSED, q_init=1.0),
+    dict(_FOCUSED, gamma=0.95, q_init=1.0),
+]
+
+# LaneKeeping: 4 inputs (lateral error, heading error, their rates), 1-D steering.
+_NARROW_HEADING = ([-5.0, -0.5, -5.0, -2.0], [5.0, 0.5, 5.0, 2.0])
+LANE_KEEPING = [
+    dict(),  # the defaults: grid 7 (2,401 rules), q_init 100, 3 action centres
+    dict(trace_lambda=0.5, q_init=0.0),
+    dict(grid=[7, 7, 3, 3], trace_lambda=0.5, q_init=0.0),
+    dict(grid=[7, 7, 3, 3], trace_lambda=0.5, q_init=0.0, observation_bounds=_NARROW_HEADING),
+    dict(grid=[7, 7, 3, 3], trace_lambda=0.5, q_init=0.0, action_centres=5),
+    dict(grid=[7, 7, 3, 3], q_init=100.0),
+    # Optimistic q (the default 100 = 1 / (1 - gamma), the most a step-reward of 1 can earn).
+    dict(trace_lambda=0.5),
+    dict(observation_bounds=_NARROW_HEADING),
+    dict(grid=[7, 7, 5, 5]),
+    dict(
+        max_rules=2000,
+        grid=[3, 3, 3, 3],
+        split_dims="widest",
+        splits_per_episode=4,
+        expansion_policy="td_error",
+    ),
+]
+
+CANDIDATES = {"RobotNav": ROBOT_NAV, "LaneKeeping": LANE_KEEPING}
+
+
+def describe(params: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in params.items()) or "defaults"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--task", default="RobotNav", choices=sorted(CANDIDATES))
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument(
+        "--budget", type=int, default=None, help="env steps (default: the task's HFQL budget)"
+    )
+    parser.add_argument("--only", default=None, help="comma-separated candidate indices (default: all)")
+    args = parser.parse_args()
+
+    import torch
+
+    torch.set_num_threads(1)
+    task = TASKS[args.task]
+    candidates = CANDIDATES[args.task]
+    indices = range(len(candidates)) if args.only is None else [int(i) for i in args.only.split(",")]
+    budget = args.budget or task.budgets["hfql"]
+    key = "final_success" if task.metric == "success" else "final_return"
+    # Rows (one per candidate and budget) accumulate in the JSON over partial sweeps (--only);
+    # a row whose settings no longer match its candidate is dropped.
+    os.makedirs(RESULTS, exist_ok=True)
+    stem = os.path.join(RESULTS, f"vs_baselines_tuning_{task.name}")
+    stored: dict[str, dict] = {}
+    if os.path.exists(stem + ".json"):
+        with open(stem + ".json") as handle:
+            stored = json.load(handle)
+    for index in indices:
+        params = candidates[index]
+        started = time.perf_counter()
+        runs = [run(task, "hfql", seed, hyperparams=params, budget=budget) for seed in range(args.seeds)]
+        stored[f"{index}@{budget}"] = dict(
+            settings=describe(params),
+            budget=budget,
+            finals=[r[key] for r in runs],
+            returns=[r["final_return"] for r in runs],
+            steps_to_threshold=[r["steps_to_threshold"] for r in runs],
+            rules=max(r["n_rules"] for r in runs),
+            train_seconds=float(np.mean([r["train_seconds"] for r in runs])),
+        )
+        entry = stored[f"{index}@{budget}"]
+        print(
+            index,
+            entry["settings"],
+            f"final {np.mean(entry['finals']):.3f} {entry['finals']}",
+            f"({time.perf_counter() - started:.0f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
+        with open(stem + ".json", "w") as handle:
+            json.dump(stored, handle, indent=1)
+
+    metric = "success" if task.metric == "success" else "return"
+    lines = [
+        f"# HFQL sweep on {task.name} ({task.env_id})",
+        "",
+        f"`python benchmarks/robot_nav_tuning.py --task {task.name} [--only i,j]`: each row trains on "
+        f"seeds 0 .. n-1 for its budget, then evaluates greedily on {task.final_episodes} held-out episodes "
+        f"(env seeds 1000+); threshold {metric} >= {task.threshold:g}. Raw numbers: "
+        f"`{os.path.basename(stem)}.json`.",
+        "",
+        f"| # | settings | steps | final {metric}: mean (per seed) | final return | steps to threshold "
+        "| rules | train time |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, entry in sorted(stored.items(), key=lambda item: tuple(map(int, item[0].split("@")))):
+        index = int(name.split("@")[0])
+        if index >= len(candidates) or entry["settings"] != describe(candidates[index]):
+            continue
+        finals = entry["finals"]
+        lines.append(
+            f"| {index} | `{entry['settings']}` | {entry['budget']:,} "
+            f"| {np.mean(finals):.3f} ({', '.join(f'{f:.2f}' for f in finals)}) "
+            f"| {np.mean(entry['returns']):.1f} "
+            f"| {', '.join('-' if s is None else f'{s // 1000}k' for s in entry['steps_to_threshold'])} "
+            f"| {entry['rules']} | {entry['train_seconds']:.1f} s |"
+        )
+    with open(stem + ".md", "w") as handle:
+        handle.write("\n".join(lines) + "\n")
+    print(f"wrote {stem}.md", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,810 @@
+"""HFQL against Stable-Baselines3's DQN and SAC on five control tasks.
+
+Every (task, algorithm, seed) run trains for a fixed budget of env steps, evaluating the greedy
+policy every ``eval_every`` steps on held-out env seeds (1000, 1001, ...: never used in
+training) and once more, on more episodes, at the end. It reports the final evaluation (mean
+over seeds with a 95 % t-interval), the env steps and the training wall-clock (evaluation
+excluded) to the first evaluation at or above the task's threshold, the total training
+wall-clock, and the learned parameter count: for HFQL ``n_rules * n_actions`` q-values, for a
+network the sum of its parameter sizes (DQN's q-net; SAC's actor and critics; target copies
+excluded). Output: ``benchmarks/results/vs_baselines.md`` (table and goals),
+``vs_baselines.json`` (raw numbers) and ``vs_baselines_<task>.png`` (learning curves).
+
+Run (the committed results; one worker, about 50 min of one CPU core):
+
+    .venv/bin/python benchmarks/vs_baselines.py --workers 1
+
+CI smoke (tiny budgets, seconds; writes ``vs_baselines_quick*`` and never the committed files):
+
+    .venv/bin/python benchmarks/vs_baselines.py --quick
+
+Other options: ``--tasks MountainCar,RobotNav`` ``--algos hfql,dqn`` ``--seeds 5``
+``--workers N`` (default: one per CPU) ``--backend ray --ray-address auto`` (needs
+``pip install "sb3-hfql[ray]"``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+
+# ---------------------------------------------------------------------------------------------
+# Arguments
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class Args:
+    tasks: str = "all"
+    """comma-separated task names (see TASKS), or "all\""""
+    algos: str = "hfql,dqn,sac"
+    """comma-separated algorithms; SAC runs only on tasks with continuous actions"""
+    seeds: int = 5
+    """training seeds 0 .. seeds-1 per task and algorithm"""
+    workers: int = 0
+    """worker processes running seeds in parallel (0: one per CPU); 1 runs them in this process"""
+    backend: str = "process"
+    """"process" (concurrent.futures) or "ray" (a Ray cluster, see --ray-address)"""
+    ray_address: str | None = None
+    """address given to ray.init(), e.g. "auto" or "ray://host:10001"; None starts a local Ray"""
+    quick: bool = False
+    """CI smoke: tiny budgets and evaluations, 2 seeds, results written as vs_baselines_quick*"""
+    out_dir: str = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
+    """where the markdown table, the JSON and the PNGs go"""
+    report_only: bool = False
+    """run nothing: rewrite the table and the plots from the JSON already in --out-dir"""
+
+
+EVAL_SEED_BASE = 1000  # held-out env seeds: evaluation episode k resets with seed 1000 + k
+ALGOS = ("hfql", "dqn", "sac")
+
+
+# ---------------------------------------------------------------------------------------------
+# Tasks and hyperparameters
+# ---------------------------------------------------------------------------------------------
+# DQN: RL Baselines3 Zoo's tuned MountainCar-v0 settings; the zoo has no DQN entry for the other
+# tasks, so the two other mountain cars take the same ones and RobotNav / LaneKeeping the zoo's
+# LunarLander-v3 settings (its tuned entry closest in size) with its gradient-step ratio halved.
+DQN_ZOO_MOUNTAIN_CAR = dict(
+    learning_rate=4e-3,
+    batch_size=128,
+    buffer_size=10_000,
+    learning_starts=1000,
+    gamma=0.98,
+    target_update_interval=600,
+    train_freq=16,
+    gradient_steps=8,
+    exploration_fraction=0.2,
+    exploration_final_eps=0.07,
+    policy_kwargs=dict(net_arch=[256, 256]),
+)
+DQN_ZOO_LUNAR_LANDER = dict(
+    learning_rate=6.3e-4,
+    batch_size=128,
+    buffer_size=50_000,
+    learning_starts=1000,
+    gamma=0.99,
+    target_update_interval=250,
+    train_freq=4,
+    gradient_steps=2,
+    exploration_fraction=0.12,
+    exploration_final_eps=0.1,
+    policy_kwargs=dict(net_arch=[256, 256]),
+)
+# SAC: the zoo's tuned MountainCarContinuous-v0 settings (gSDE) for the mountain cars; its
+# defaults (with a 50k buffer) elsewhere.
+SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS = dict(
+    learning_rate=3e-4,
+    buffer_size=50_000,
+    batch_size=512,
+    ent_coef=0.1,
+    train_freq=32,
+    gradient_steps=32,
+    gamma=0.9999,
+    tau=0.01,
+    learning_starts=0,
+    use_sde=True,
+    policy_kwargs=dict(log_std_init=-3.67, net_arch=[64, 64], use_expln=True),
+)
+SAC_DEFAULTS = dict(buffer_size=50_000, learning_starts=1000)
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    env_id: str
+    metric: str
+    """what the threshold is on: "return" (mean episode return) or "success" (success rate)"""
+    threshold: float
+    threshold_note: str
+    budgets: dict[str, int]
+    """env steps per algorithm (a missing algorithm is not run on this task)"""
+    hfql: dict[str, Any]
+    dqn: dict[str, Any]
+    sac: dict[str, Any]
+    eval_every: int
+    eval_episodes: int
+    final_episodes: int
+    eval_max_steps: int | None = None
+    """step limit of the evaluation episodes (None: the registered one)"""
+    dqn_bins: int = 3
+    """DQN on a Box action: this many evenly spaced values per action dimension (the same
+    candidates as HFQL's default action centres: low, middle, high)"""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    reports_success: bool = True
+    """the env sets info["is_success"] (Gymnasium's mountain cars do not)"""
+
+
+TASKS: dict[str, Task] = {
+    task.name: task
+    for task in [
+        Task(
+            name="MountainCar",
+            env_id="MountainCar-v0",
+            metric="return",
+            threshold=-110.0,
+            threshold_note="Gymnasium's reward_threshold",
+            budgets={"hfql": 150_000, "dqn": 100_000},
+            # FQL(lambda) on a uniform 16 x 16 grid; 12 x 12 reached -110 on 3 of 5 seeds in 100k steps.
+            hfql=dict(grid=16, trace_lambda=0.9, q_init=0.0),
+            dqn=DQN_ZOO_MOUNTAIN_CAR,
+            sac={},
+            eval_every=5_000,
+            eval_episodes=20,
+            final_episodes=100,
+            reports_success=False,
+        ),
+        Task(
+            name="MountainCarContinuous",
+            env_id="MountainCarContinuous-v0",
+            metric="return",
+            threshold=90.0,
+            threshold_note="Gymnasium's reward_threshold",
+            budgets={"hfql": 50_000, "dqn": 30_000, "sac": 5_000},
+            hfql=dict(),  # the defaults: grid 7, q_init 100 (optimistic), 3 action centres
+            dqn=DQN_ZOO_MOUNTAIN_CAR,
+            sac=SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
+            eval_every=2_500,
+            eval_episodes=10,
+            final_episodes=50,
+            reports_success=False,
+        ),
+        Task(
+            name="PaperMountainCar",
+            env_id="sb3_hfql/PaperMountainCar-v0",
+            metric="success",
+            threshold=0.9,
+            threshold_note="success rate (goal reached within 1000 steps) from random starts",
+            budgets={"hfql": 100_000, "dqn": 30_000, "sac": 5_000},
+            hfql=dict(grid=10, trace_lambda=0.9, q_init=1.0),
+            dqn=DQN_ZOO_MOUNTAIN_CAR,
+            sac=SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
+            eval_every=5_000,
+            eval_episodes=50,
+            final_episodes=200,
+            eval_max_steps=1000,
+        ),
+        Task(
+            name="RobotNav",
+            env_id="sb3_hfql/RobotNav-v0",
+            metric="success",
+            threshold=0.9,
+            threshold_note="success rate (goal reached without collision) on held-out layouts",
+            budgets={"hfql": 200_000, "dqn": 50_000, "sac": 5_000},
+            # benchmarks/robot_nav_tuning.py, row 23: a hierarchical rule base grown to 2,000
+            # rules one dimension at a time, on ranges clipped at 1.2 m (nearer obstacles are
+            # the ones that matter); gamma 0.95 keeps the greedy policy from swinging.
+            hfql=dict(
+                grid=[3, 3, 3, 2, 5],
+                max_rules=2000,
+                split_dims="widest",
+                splits_per_episode=2,
+                expansion_policy="td_error",
+                observation_bounds=([0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416]),
+                trace_lambda=0.5,
+                gamma=0.95,
+                q_init=1.0,
+            ),
+            dqn=DQN_ZOO_LUNAR_LANDER,
+            sac=SAC_DEFAULTS,
+            eval_every=10_000,
+            eval_episodes=30,
+            final_episodes=200,
+        ),
+        Task(
+            name="LaneKeeping",
+            env_id="sb3_hfql/LaneKeeping-v0",
+            metric="return",
+            threshold=295.0,
+            threshold_note="the registered reward_threshold",
+            budgets={"hfql": 30_000, "dqn": 20_000, "sac": 5_000},
+            hfql=dict(grid=[7, 7, 3, 3], q_init=100.0),  # robot_nav_tuning.py --task LaneKeeping, row 5
+            dqn=DQN_ZOO_LUNAR_LANDER,
+            sac=SAC_DEFAULTS,
+            eval_every=2_000,
+            eval_episodes=5,
+            final_episodes=20,
+        ),
+    ]
+}
+
+
+def quick_task(task: Task) -> Task:
+    """The same task with tiny budgets and evaluations (the CI smoke)."""
+    return dataclasses.replace(
+        task,
+        budgets={algo: {"hfql": 1_000, "dqn": 500, "sac": 250}[algo] for algo in task.budgets},
+        eval_every=250,
+        eval_episodes=2,
+        final_episodes=2,
+        eval_max_steps=min(task.eval_max_steps or 200, 200),
+        dqn={**task.dqn, "learning_starts": 100, "buffer_size": 1000},
+        sac={**task.sac, "learning_starts": 50, "batch_size": 64, "train_freq": 1, "gradient_steps": 1},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Environments
+# ---------------------------------------------------------------------------------------------
+class DiscretisedAction(gym.ActionWrapper):
+    """A Box action space as Discrete(bins ** dims): every combination of ``bins`` evenly spaced
+    values per dimension (with 3 bins: low, middle, high, HFQL's default action centres)."""
+
+    def __init__(self, env: gym.Env, bins: int = 3):
+        super().__init__(env)
+        space = env.action_space
+        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"DiscretisedAction needs a 1-D Box action space, got {space}")
+        axes = [np.linspace(lo, hi, bins) for lo, hi in zip(space.low, space.high, strict=True)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, space.shape[0])
+        self.table = grid.astype(space.dtype)
+        self.action_space = gym.spaces.Discrete(len(self.table))
+
+    def action(self, action):
+        return self.table[int(action)]
+
+
+def make_env(task: Task, algo: str, evaluation: bool = False) -> gym.Env:
+    import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ ids)
+
+    kwargs = dict(task.env_kwargs)
+    if evaluation and task.eval_max_steps is not None:
+        kwargs["max_episode_steps"] = task.eval_max_steps
+    env = gym.make(task.env_id, **kwargs)
+    if algo == "dqn" and isinstance(env.action_space, gym.spaces.Box):
+        env = DiscretisedAction(env, task.dqn_bins)
+    return env
+
+
+def evaluate(model, envs: list[gym.Env], seed_base: int = EVAL_SEED_BASE) -> tuple[float, float, list]:
+    """Greedy episodes, episode k on env k reset with seed ``seed_base + k``, stepped in lockstep
+    so one batched ``predict`` serves them all. Returns (mean return, success rate, returns)."""
+    n = len(envs)
+    obs = [env.reset(seed=seed_base + k)[0] for k, env in enumerate(envs)]
+    returns = np.zeros(n)
+    success = np.zeros(n, dtype=bool)
+    active = list(range(n))
+    while active:
+        actions, _ = model.predict(np.stack([obs[k] for k in active]), deterministic=True)
+        still = []
+        for action, k in zip(actions, active, strict=True):
+            obs[k], reward, terminated, truncated, info = envs[k].step(action)
+            returns[k] += reward
+            if terminated or truncated:
+                success[k] = bool(info.get("is_success", False))
+            else:
+                still.append(k)
+        active = still
+    return float(returns.mean()), float(success.mean()), returns.tolist()
+
+
+# ---------------------------------------------------------------------------------------------
+# One run
+# ---------------------------------------------------------------------------------------------
+def build_model(task: Task, algo: str, seed: int, hyperparams: dict[str, Any] | None = None):
+    """The model of ``algo`` on ``task`` (hyperparams: this table's, or the ones given)."""
+    env = make_env(task, algo)
+    params = dict(getattr(task, algo) if hyperparams is None else hyperparams)
+    if algo == "hfql":
+        from sb3_hfql import HFQL
+
+        return HFQL("FuzzyPolicy", env, seed=seed, **params)
+    if algo == "dqn":
+        from stable_baselines3 import DQN
+
+        return DQN("MlpPolicy", env, seed=seed, device="cpu", **params)
+    if algo == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC("MlpPolicy", env, seed=seed, device="cpu", **params)
+    raise ValueError(f"unknown algorithm {algo!r}; expected one of {ALGOS}")
+
+
+def parameter_count(model, algo: str) -> int:
+    """Learned numbers: HFQL's q-values of its rules, or the sizes of the trained networks."""
+    if algo == "hfql":
+        return int(model.n_rules * model.policy.n_actions)
+    if algo == "dqn":
+        return int(sum(p.numel() for p in model.q_net.parameters()))
+    networks = [model.actor, model.critic]  # SAC; critic_target is a copy
+    extra = 1 if getattr(model, "log_ent_coef", None) is not None else 0
+    return int(sum(p.numel() for net in networks for p in net.parameters()) + extra)
+
+
+def run(
+    task: Task,
+    algo: str,
+    seed: int,
+    hyperparams: dict[str, Any] | None = None,
+    budget: int | None = None,
+) -> dict[str, Any]:
+    """Train one seed with periodic held-out evaluations; returns its raw numbers."""
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    torch.set_num_threads(1)
+    model = build_model(task, algo, seed, hyperparams)
+    budget = int(budget or task.budgets[algo])
+    eval_envs = [make_env(task, algo, evaluation=True) for _ in range(task.eval_episodes)]
+    curve: list[dict[str, float]] = []
+    # At least five evaluations however small the budget (SAC's reduced ones).
+    every = min(task.eval_every, max(budget // 5, 1))
+
+    class PeriodicEvaluation(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.started = time.perf_counter()
+            self.eval_seconds = 0.0
+            self.next_eval = every
+
+        def training_seconds(self) -> float:
+            return time.perf_counter() - self.started - self.eval_seconds
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                self.next_eval += every
+                seconds = self.training_seconds()
+                tick = time.perf_counter()
+                mean_return, success_rate, _ = evaluate(self.model, eval_envs)
+                self.eval_seconds += time.perf_counter() - tick
+                curve.append(
+                    dict(steps=self.num_timesteps, seconds=seconds, ret=mean_return, success=success_rate)
+                )
+            return True
+
+    callback = PeriodicEvaluation()
+    model.learn(budget, callback=callback)
+    train_seconds = callback.training_seconds()
+    final_envs = [make_env(task, algo, evaluation=True) for _ in range(task.final_episodes)]
+    final_return, final_success, final_returns = evaluate(model, final_envs)
+    if not curve or curve[-1]["steps"] < model.num_timesteps:  # the final evaluation ends the curve
+        curve.append(
+            dict(steps=model.num_timesteps, seconds=train_seconds, ret=final_return, success=final_success)
+        )
+    for env in eval_envs + final_envs:
+        env.close()
+    model.env.close()
+    key = "ret" if task.metric == "return" else "success"
+    reached = next((point for point in curve if point[key] >= task.threshold), None)
+    return dict(
+        task=task.name,
+        algo=algo,
+        seed=seed,
+        budget=budget,
+        curve=curve,
+        final_return=final_return,
+        final_success=final_success,
+        final_returns=final_returns,
+        final_metric=final_return if task.metric == "return" else final_success,
+        steps_to_threshold=None if reached is None else int(reached["steps"]),
+        seconds_to_threshold=None if reached is None else float(reached["seconds"]),
+        train_seconds=train_seconds,
+        steps_per_second=budget / max(train_seconds, 1e-9),
+        parameters=parameter_count(model, algo),
+        n_rules=int(model.n_rules) if algo == "hfql" else None,
+    )
+
+
+def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
+    """Picklable entry point of a worker: (task name, algorithm, seed, quick)."""
+    name, algo, seed, quick = job
+    task = quick_task(TASKS[name]) if quick else TASKS[name]
+    return run(task, algo, seed)
+
+
+# ---------------------------------------------------------------------------------------------
+# Running many
+# ---------------------------------------------------------------------------------------------
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_jobs(jobs: list[tuple], workers: int, backend: str, ray_address: str | None) -> list[dict]:
+    """Every job on the chosen backend; results in completion order, progress on stderr."""
+    results: list[dict] = []
+
+    def report(result: dict) -> None:
+        results.append(result)
+        metric = result["final_metric"]
+        print(
+            f"[{len(results)}/{len(jobs)}] {result['task']:>21} {result['algo']:>4} seed {result['seed']}: "
+            f"final {metric:.3f}, threshold at {result['steps_to_threshold']} steps, "
+            f"{result['train_seconds']:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    if backend == "ray":
+        try:
+            import ray
+        except ImportError as error:
+            raise SystemExit(
+                "--backend ray needs Ray, which is not installed: pip install 'sb3-hfql[ray]' "
+                "(or pip install 'ray[default]'), or use --backend process"
+            ) from error
+        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
+        remote = ray.remote(num_cpus=1)(run_job)
+        pending = [remote.remote(job) for job in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            report(ray.get(done[0]))
+        return results
+    if backend != "process":
+        raise SystemExit(f"--backend must be 'process' or 'ray', got {backend!r}")
+    if workers == 1:  # in this process: no spawn, and the same timings as a worker's
+        _worker_init()
+        for job in jobs:
+            report(run_job(job))
+        return results
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")  # torch and numba are not fork-safe
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init) as pool:
+        futures = [pool.submit(run_job, job) for job in jobs]
+        for future in as_completed(futures):
+            report(future.result())
+    return results
+
+
+# ---------------------------------------------------------------------------------------------
+# Statistics and reports
+# ---------------------------------------------------------------------------------------------
+def interval95(values: list[float]) -> tuple[float, float]:
+    """Mean and half-width of the 95 % t-interval over seeds."""
+    from scipy import stats
+
+    array = np.asarray(values, dtype=np.float64)
+    if len(array) < 2:
+        return float(array.mean()), float("nan")
+    half = stats.t.ppf(0.975, len(array) - 1) * array.std(ddof=1) / math.sqrt(len(array))
+    return float(array.mean()), float(half)
+
+
+def median_or_none(values: list[float | None]) -> float | None:
+    """Median with unreached (None) counted as infinite: None if half or more did not reach."""
+    finite = sorted(math.inf if v is None else float(v) for v in values)
+    n = len(finite)
+    middle = finite[n // 2] if n % 2 else 0.5 * (finite[n // 2 - 1] + finite[n // 2])
+    return None if math.isinf(middle) else float(middle)
+
+
+def summarise(results: list[dict], tasks: dict[str, Task]) -> dict[str, dict[str, dict]]:
+    summary: dict[str, dict[str, dict]] = {}
+    for name in tasks:
+        for algo in ALGOS:
+            runs = sorted(
+                (r for r in results if r["task"] == name and r["algo"] == algo), key=lambda r: r["seed"]
+            )
+            if not runs:
+                continue
+            mean, half = interval95([r["final_metric"] for r in runs])
+            ret_mean, ret_half = interval95([r["final_return"] for r in runs])
+            succ_mean, succ_half = interval95([r["final_success"] for r in runs])
+            summary.setdefault(name, {})[algo] = dict(
+                seeds=len(runs),
+                budget=runs[0]["budget"],
+                final_mean=mean,
+                final_ci95=half,
+                final_return_mean=ret_mean,
+                final_return_ci95=ret_half,
+                final_success_mean=succ_mean,
+                final_success_ci95=succ_half,
+                reached=sum(r["steps_to_threshold"] is not None for r in runs),
+                median_steps_to_threshold=median_or_none([r["steps_to_threshold"] for r in runs]),
+                median_seconds_to_threshold=median_or_none([r["seconds_to_threshold"] for r in runs]),
+                mean_train_seconds=float(np.mean([r["train_seconds"] for r in runs])),
+                mean_steps_per_second=float(np.mean([r["steps_per_second"] for r in runs])),
+                parameters=int(np.max([r["parameters"] for r in runs])),  # HFQL: its largest rule base
+                n_rules=None if algo != "hfql" else int(np.max([r["n_rules"] for r in runs])),
+            )
+    return summary
+
+
+def goals(summary: dict, tasks: dict[str, Task]) -> list[dict[str, Any]]:
+    """The issue's goals, each with met True/False and the numbers behind it."""
+    out = []
+    for name in tasks:
+        algos = summary.get(name, {})
+        if "hfql" not in algos or "dqn" not in algos:
+            continue
+        hfql, dqn = algos["hfql"], algos["dqn"]
+        h_steps, d_steps = hfql["median_steps_to_threshold"], dqn["median_steps_to_threshold"]
+        h_secs, d_secs = hfql["median_seconds_to_threshold"], dqn["median_seconds_to_threshold"]
+        # DQN not reaching within its budget shows "fewer" only if HFQL got there within it.
+        fewer = h_steps is not None and h_steps < (d_steps if d_steps is not None else dqn["budget"] + 1)
+        # DQN not reaching: compare with its whole training time, the least it would have needed.
+        d_secs_bound = d_secs if d_secs is not None else dqn["mean_train_seconds"]
+        ratio = None if h_secs is None else d_secs_bound / max(h_secs, 1e-9)
+        out.append(
+            dict(
+                goal=f"{name}: HFQL reaches the threshold in fewer env steps than DQN",
+                met=bool(fewer),
+                numbers=(
+                    f"median steps to threshold: HFQL {_steps(h_steps, hfql)}, DQN {_steps(d_steps, dqn)}"
+                    + ("" if d_steps is not None else f" within its {dqn['budget']:,}-step budget")
+                ),
+            )
+        )
+        out.append(
+            dict(
+                goal=f"{name}: HFQL reaches the threshold in at least 10x less wall-clock than DQN",
+                met=bool(ratio is not None and ratio >= 10.0),
+                numbers=(
+                    f"median training seconds to threshold: HFQL {_secs(h_secs)}, DQN "
+                    + (
+                        _secs(d_secs)
+                        if d_secs is not None
+                        else f"not reached in {dqn['mean_train_seconds']:.0f} s"
+                    )
+                    + ("" if ratio is None else f" (ratio {'>=' if d_secs is None else ''}{ratio:.1f}x)")
+                ),
+            )
+        )
+    if "RobotNav" in summary and "hfql" in summary["RobotNav"]:
+        nav = summary["RobotNav"]["hfql"]
+        out.append(
+            dict(
+                goal="RobotNav: HFQL >= 90 % success on held-out layouts (env seeds 1000+)",
+                met=bool(nav["final_success_mean"] >= 0.9),
+                numbers=(
+                    f"final success {100 * nav['final_success_mean']:.1f} % +- {100 * nav['final_success_ci95']:.1f} "
+                    f"(95 % CI, {nav['seeds']} seeds x {tasks['RobotNav'].final_episodes} episodes), "
+                    f"{nav['n_rules']} rules at most (budget {tasks['RobotNav'].hfql.get('max_rules')})"
+                ),
+            )
+        )
+    return out
+
+
+def _steps(value: float | None, algo_summary: dict) -> str:
+    reached = f" ({algo_summary['reached']}/{algo_summary['seeds']} seeds reached)"
+    return ("not reached" if value is None else f"{value:,.0f}") + reached
+
+
+def _secs(value: float | None) -> str:
+    return "not reached" if value is None else f"{value:.1f} s"
+
+
+def write_markdown(path: str, summary: dict, goal_list: list, tasks: dict[str, Task], meta: dict) -> None:
+    lines = [
+        "# HFQL against DQN and SAC",
+        "",
+        f"Regenerate: `{meta['command']}` ({meta['seeds']} seeds per cell, {meta['workers']} worker(s), "
+        f"{meta['wall_clock_minutes']:.1f} min wall-clock on {meta['machine']}). Raw numbers: "
+        f"`{meta['json']}`; learning curves: `vs_baselines_<task>.png`.",
+        "",
+        "Final = greedy evaluation after the whole budget on held-out env seeds (1000, 1001, ...), mean "
+        "over seeds +- the 95 % t-interval. Steps / time to threshold = the first periodic evaluation "
+        "at or above the threshold (median over seeds, a seed that never reaches counting as infinite; "
+        "training wall-clock, evaluations excluded). Params = learned numbers (HFQL: rules x actions "
+        "q-values; networks: parameter count, target copies excluded).",
+        "",
+        "| task (threshold) | algo | budget | final return | final success | steps to threshold "
+        "| time to threshold | train time | steps/s | params |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, task in tasks.items():
+        for algo, s in summary.get(name, {}).items():
+            reduced = " (reduced)" if algo == "sac" else ""
+            steps = (
+                "not reached"
+                if s["median_steps_to_threshold"] is None
+                else f"{s['median_steps_to_threshold']:,.0f}"
+            )
+            lines.append(
+                f"| {name} ({_fmt_threshold(task)}) | {algo.upper()} | {s['budget']:,}{reduced} "
+                f"| {_num(s['final_return_mean'])} +- {_num(s['final_return_ci95'])} "
+                + (
+                    f"| {100 * s['final_success_mean']:.0f} % +- {100 * s['final_success_ci95']:.0f} "
+                    if task.reports_success
+                    else "| - "
+                )
+                + f"| {steps} ({s['reached']}/{s['seeds']}) | {_secs(s['median_seconds_to_threshold'])} "
+                f"| {s['mean_train_seconds']:.1f} s | {s['mean_steps_per_second']:,.0f} | {s['parameters']:,}"
+                + (f" ({s['n_rules']} rules)" if s["n_rules"] is not None else "")
+                + " |"
+            )
+    lines += ["", "## Goals", ""]
+    for goal in goal_list:
+        lines.append(f"- **{'MET' if goal['met'] else 'NOT MET'}**: {goal['goal']}. {goal['numbers']}.")
+    lines += ["", "## Thresholds", ""]
+    for task in tasks.values():
+        lines.append(f"- {task.name} (`{task.env_id}`): {_fmt_threshold(task)}, {task.threshold_note}.")
+    lines += ["", "## Settings", ""]
+    for task in tasks.values():
+        lines.append(
+            f"- {task.name}: HFQL `{_kwargs(task.hfql) or 'defaults'}`; DQN `{_kwargs(task.dqn)}`"
+            + (f" on {task.dqn_bins} actions per action dimension" if "sac" in task.budgets else "")
+            + (f"; SAC `{_kwargs(task.sac) or 'defaults'}`" if "sac" in task.budgets else "")
+            + f"; evaluation every {task.eval_every:,} steps on {task.eval_episodes} episodes, "
+            f"final on {task.final_episodes}"
+            + (f", episodes capped at {task.eval_max_steps} steps" if task.eval_max_steps else "")
+            + "."
+        )
+    lines += ["", *meta.get("notes", [])]
+    with open(path, "w") as handle:
+        handle.write("\n".join(lines).rstrip() + "\n")
+
+
+def _num(value: float) -> str:
+    return f"{value:.1f}" if abs(value) >= 10 or math.isnan(value) else f"{value:.2f}"
+
+
+def _fmt_threshold(task: Task) -> str:
+    return f"return >= {task.threshold:g}" if task.metric == "return" else f"success >= {task.threshold:.0%}"
+
+
+def _kwargs(params: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in params.items())
+
+
+def plot(path: str, task: Task, results: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key, label = ("ret", "mean return") if task.metric == "return" else ("success", "success rate")
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
+    colours = {"hfql": "tab:blue", "dqn": "tab:orange", "sac": "tab:green"}
+    for algo in ALGOS:
+        runs = [r for r in results if r["task"] == task.name and r["algo"] == algo and r["curve"]]
+        if not runs:
+            continue
+        length = min(len(r["curve"]) for r in runs)
+        steps = np.array([p["steps"] for p in runs[0]["curve"][:length]])
+        values = np.array([[p[key] for p in r["curve"][:length]] for r in runs])
+        seconds = np.array([[p["seconds"] for p in r["curve"][:length]] for r in runs]).mean(axis=0)
+        mean = values.mean(axis=0)
+        half = np.array([interval95(list(column))[1] for column in values.T]) if len(runs) > 1 else 0 * mean
+        name = f"{algo.upper()} ({len(runs)} seeds)"
+        for axis, x in ((axes[0], steps), (axes[1], seconds)):
+            axis.plot(x, mean, color=colours[algo], label=name)
+            axis.fill_between(x, mean - half, mean + half, color=colours[algo], alpha=0.2)
+    for axis in axes:
+        axis.axhline(task.threshold, color="grey", linestyle="--", linewidth=1, label="threshold")
+        axis.set_ylabel(f"{label} (held-out seeds)")
+        axis.grid(alpha=0.3)
+    axes[0].set_xlabel("env steps")
+    axes[1].set_xlabel("training wall-clock [s] (log)")
+    axes[1].set_xscale("log")
+    axes[0].legend(loc="best", fontsize=8)
+    figure.suptitle(f"{task.name} ({task.env_id}): mean and 95 % interval over seeds")
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+# ---------------------------------------------------------------------------------------------
+# Main
+# ---------------------------------------------------------------------------------------------
+def parse_args(argv: list[str] | None = None) -> Args:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    for spec in dataclasses.fields(Args):
+        flag = "--" + spec.name.replace("_", "-")
+        if spec.type in ("bool", bool):
+            parser.add_argument(flag, action="store_true", default=spec.default)
+        else:
+            kind: Callable = int if spec.type in ("int", int) else str
+            parser.add_argument(flag, type=kind, default=spec.default)
+    return Args(**vars(parser.parse_args(argv)))
+
+
+def select(spec: str, known: list[str] | tuple[str, ...], what: str) -> list[str]:
+    chosen = list(known) if spec == "all" else [item.strip() for item in spec.split(",") if item.strip()]
+    unknown = [item for item in chosen if item not in known]
+    if unknown:
+        raise SystemExit(f"unknown {what} {unknown}; expected some of {list(known)} or 'all'")
+    return chosen
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = parse_args(argv)
+    started = time.perf_counter()
+    stem = "vs_baselines_quick" if args.quick else "vs_baselines"
+    if args.report_only:
+        with open(os.path.join(args.out_dir, f"{stem}.json")) as handle:
+            stored = json.load(handle)
+        results, meta = stored["runs"], stored["meta"]
+        names = [name for name in TASKS if any(r["task"] == name for r in results)]
+        tasks = {name: quick_task(TASKS[name]) if args.quick else TASKS[name] for name in names}
+        meta["notes"] = NOTES if not args.quick else []
+        return write_reports(args.out_dir, stem, results, tasks, meta)
+    names = select(args.tasks, list(TASKS), "task(s)")
+    algos = select(args.algos, ALGOS, "algorithm(s)")
+    seeds = 2 if args.quick and args.seeds == Args.seeds else args.seeds
+    tasks = {name: quick_task(TASKS[name]) if args.quick else TASKS[name] for name in names}
+    jobs = [
+        (name, algo, seed, args.quick)
+        for name in names
+        for algo in algos
+        if algo in tasks[name].budgets
+        for seed in range(seeds)
+    ]
+    # Longest first, so parallel workers finish together (steps over a rough speed).
+    speed = {"hfql": 10_000.0, "dqn": 600.0, "sac": 140.0}
+    jobs.sort(key=lambda job: -tasks[job[0]].budgets[job[1]] / speed[job[1]])
+    workers = args.workers or os.cpu_count() or 1
+    print(f"{len(jobs)} runs on {workers if args.backend == 'process' else 'ray'} worker(s)", file=sys.stderr)
+    results = run_jobs(jobs, workers, args.backend, args.ray_address)
+    wall_clock = time.perf_counter() - started
+
+    command = "python benchmarks/vs_baselines.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    meta = dict(
+        command=command.strip(),
+        seeds=seeds,
+        workers=workers if args.backend == "process" else f"ray ({args.ray_address or 'local'})",
+        wall_clock_minutes=wall_clock / 60,
+        machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, torch threads 1",
+        json=f"{stem}.json",
+        notes=NOTES if not args.quick else [],
+    )
+    out = write_reports(args.out_dir, stem, results, tasks, meta)
+    print(f"wrote {args.out_dir}/{stem}.md, .json, _<task>.png in {wall_clock / 60:.1f} min", file=sys.stderr)
+    return out
+
+
+def write_reports(out_dir: str, stem: str, results: list[dict], tasks: dict[str, Task], meta: dict) -> dict:
+    """The JSON of raw numbers, the markdown table with the goals, one PNG per task."""
+    summary = summarise(results, tasks)
+    goal_list = goals(summary, tasks)
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, f"{stem}.json"), "w") as handle:
+        json.dump(
+            dict(
+                meta=meta,
+                tasks={name: dataclasses.asdict(task) for name, task in tasks.items()},
+                summary=summary,
+                goals=goal_list,
+                runs=sorted(results, key=lambda r: (r["task"], r["algo"], r["seed"])),
+            ),
+            handle,
+            indent=1,
+            default=repr,  # schedules (LinearSchedule) as their repr
+        )
+    write_markdown(os.path.join(out_dir, f"{stem}.md"), summary, goal_list, tasks, meta)
+    for name, task in tasks.items():
+        plot(os.path.join(out_dir, f"{stem}_{name}.png"), task, results)
+    return dict(summary=summary, goals=goal_list, results=results, wall_clock=60 * meta["wall_clock_minutes"])
+
+
+NOTES: list[str] = []
+
+
+if __name__ == "__main__":
+    main()

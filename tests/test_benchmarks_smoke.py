@@ -1,0 +1,80 @@
+"""A fast smoke of benchmarks/vs_baselines.py: its helpers, and its --quick mode end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ env ids)
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+import vs_baselines  # noqa: E402
+
+
+def test_discretised_action_lists_every_combination():
+    env = vs_baselines.DiscretisedAction(gym.make("sb3_hfql/RobotNav-v0"), bins=3)
+    assert env.action_space.n == 9
+    assert set(map(tuple, env.table.tolist())) == {(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)}
+    env.reset(seed=0)
+    env.step(4)  # (0, 0)
+    with pytest.raises(ValueError, match="1-D Box"):
+        vs_baselines.DiscretisedAction(gym.make("MountainCar-v0"))
+
+
+def test_statistics():
+    mean, half = vs_baselines.interval95([1.0, 2.0, 3.0])
+    assert mean == 2.0 and half == pytest.approx(4.303 / math.sqrt(3), rel=1e-3)
+    assert vs_baselines.median_or_none([10, None, 30]) == 30
+    assert vs_baselines.median_or_none([10, None, None]) is None
+    assert vs_baselines.median_or_none([10, 20]) == 15
+
+
+def test_evaluate_uses_held_out_seeds_in_lockstep():
+    task = vs_baselines.quick_task(vs_baselines.TASKS["PaperMountainCar"])
+
+    class Push:  # always full throttle: a predict() with the batched SB3 signature
+        def predict(self, obs, deterministic=True):
+            assert obs.ndim == 2
+            return np.ones((len(obs), 1), dtype=np.float32), None
+
+    envs = [vs_baselines.make_env(task, "hfql", evaluation=True) for _ in range(3)]
+    first = vs_baselines.evaluate(Push(), envs)
+    again = vs_baselines.evaluate(Push(), envs)
+    assert first == again  # the same held-out starts every time
+    assert envs[0].spec.max_episode_steps == task.eval_max_steps
+
+
+def test_quick_run_writes_table_json_and_plots(tmp_path):
+    out = vs_baselines.main(
+        ["--quick", "--tasks", "MountainCarContinuous,RobotNav", "--workers", "1", "--out-dir", str(tmp_path)]
+    )
+    assert {r["algo"] for r in out["results"]} == {"hfql", "dqn", "sac"}
+    assert len(out["results"]) == 2 * 3 * 2  # tasks x algorithms x seeds
+    data = json.loads((tmp_path / "vs_baselines_quick.json").read_text())
+    assert data["summary"]["RobotNav"]["hfql"]["parameters"] > 0
+    for run in out["results"]:
+        if run["task"] == "RobotNav" and run["algo"] == "hfql":  # 3 x 3 candidate (speed, turn) actions
+            assert run["parameters"] == run["n_rules"] * 9
+    table = (tmp_path / "vs_baselines_quick.md").read_text()
+    assert "| RobotNav (success >= 90%) | HFQL |" in table and "## Goals" in table
+    for name in ("MountainCarContinuous", "RobotNav"):
+        assert (tmp_path / f"vs_baselines_quick_{name}.png").stat().st_size > 0
+
+
+def test_worker_processes(tmp_path):
+    out = vs_baselines.main(
+        ["--quick", "--tasks", "MountainCar", "--algos", "hfql", "--workers", "2", "--out-dir", str(tmp_path)]
+    )
+    assert sorted(r["seed"] for r in out["results"]) == [0, 1]
+
+
+def test_ray_backend_missing_is_a_clear_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    with pytest.raises(SystemExit, match="pip install 'sb3-hfql\\[ray\\]'"):
+        vs_baselines.run_jobs([("MountainCar", "hfql", 0, True)], 1, "ray", None)
