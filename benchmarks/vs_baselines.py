@@ -803,7 +803,30 @@ def write_reports(out_dir: str, stem: str, results: list[dict], tasks: dict[str,
     return dict(summary=summary, goals=goal_list, results=results, wall_clock=60 * meta["wall_clock_minutes"])
 
 
-NOTES: list[str] = []
+NOTES: list[str] = [
+    "## Notes",
+    "",
+    "- DQN: RL Baselines3 Zoo's tuned MountainCar-v0 settings on the three mountain cars; the zoo has "
+    "no DQN entry for RobotNav or LaneKeeping, which get its tuned LunarLander-v3 settings (gradient "
+    "steps per env step halved to the MountainCar ratio, 0.5, for time). Continuous actions are "
+    "discretised to 3 values per dimension, HFQL's own candidate actions (9 on RobotNav).",
+    "- SAC: the zoo's tuned MountainCarContinuous-v0 settings (gSDE) on both continuous mountain cars, "
+    "SB3's defaults (50k buffer) elsewhere. Its budget is reduced to 5,000 steps everywhere (at about "
+    "140 steps/s on this CPU, 5 seeds x 4 tasks is already a quarter of the run); the zoo trains it for "
+    "50,000 steps on MountainCarContinuous-v0. Read its rows as 'where SAC is after 5k steps', not "
+    "as its final performance.",
+    "- DQN budgets are below HFQL's on some tasks (time again). A DQN that does not reach the "
+    "threshold within its budget counts as needing more steps only where HFQL reached it within that "
+    "same budget; its wall-clock is then bounded below by its whole training time.",
+    "- HFQL settings: RobotNav and LaneKeeping from `benchmarks/robot_nav_tuning.py` "
+    "(`vs_baselines_tuning_RobotNav.md`, `vs_baselines_tuning_LaneKeeping.md`); the mountain cars from "
+    "`hyperparams/hfql.yml` (MountainCar-v0 on a 16 x 16 grid instead of 12 x 12). RobotNav uses a "
+    "hierarchical rule base capped at 2,000 rules (the issue's budget), split one input at a time, so "
+    "memory (rule arrays sized by the budget) and time per step stay bounded.",
+    "- Wall-clock is training only (evaluations excluded), one process per run with torch limited to "
+    "one thread, on a 2-core machine whose other core was running other jobs: ratios are more "
+    "reliable than absolute seconds.",
+]
 
 
 if __name__ == "__main__":
