@@ -32,7 +32,11 @@ def test_paper_table1_quick(tmp_path):
     raw = json.loads((tmp_path / "table1_quick.json").read_text())
     assert len(raw["paper_rows"]) == 8 and raw["env_steps_per_second"] > 0
     assert {r["row"] for r in raw["beyond_rows"]} >= {"HQL q=1 td_error", "HFQL q=1 disagreement"}
-    for figure in ("fig4_value_ql25_quick.png", "fig5_learning_curves_quick.png", "fig6_partition_hfql25_quick.png"):
+    for figure in (
+        "fig4_value_ql25_quick.png",
+        "fig5_learning_curves_quick.png",
+        "fig6_partition_hfql25_quick.png",
+    ):
         assert (tmp_path / figure).stat().st_size > 1000
 
 

@@ -66,7 +66,13 @@ def test_rules_lists_alive_rules_with_data(grown):
 
 def test_rules_of_a_grown_crisp_discrete_base():
     model = HFQL(
-        "MountainCar-v0", variant="HQL", grid=2, max_rules=12, expansion_policy="td_error", min_samples=5, seed=0
+        "MountainCar-v0",
+        variant="HQL",
+        grid=2,
+        max_rules=12,
+        expansion_policy="td_error",
+        min_samples=5,
+        seed=0,
     ).learn(1500)
     assert model.n_rules > 4
     rules = model.rules(action_names=["left", "none", "right"])
