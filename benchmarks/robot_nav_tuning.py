@@ -1,16 +1,23 @@
 """The HFQL sweeps behind the RobotNav and LaneKeeping settings of ``vs_baselines.py``.
 
-Each candidate trains for the task's HFQL budget on seeds 0 .. seeds-1 and is evaluated
-greedily on held-out env seeds (1000, 1001, ...) exactly as in ``vs_baselines.py``; the table
-gives the final success rate / return (mean over seeds), the steps to the threshold and the
-rule count. One process, one core.
+Each candidate trains on seeds 0 .. seeds-1 for a budget and is evaluated greedily on held-out
+env seeds (1000, 1001, ...) exactly as in ``vs_baselines.py``. Rows (candidate, budget)
+accumulate in ``results/vs_baselines_tuning_<task>.json`` and the markdown table beside it, so
+a sweep can be run in parts. One process, one core; about 30 s per RobotNav run of 200k steps.
 
-Run (the committed table):
+Run (the committed tables):
 
-    .venv/bin/python benchmarks/robot_nav_tuning.py                      # RobotNav
-    .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping
+    .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 2 --only 0,8,10,12,14,20 --budget 200000
+    .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 5 --only 16 --budget 300000
+    .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 5 --only 21,22,23 --budget 200000
+    .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 2
+    .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 5 --only 5
 
-Pick candidates with ``--only 0,3``; ``--seeds 2`` and ``--budget 100000`` shorten a sweep.
+Findings on RobotNav: the failures are collisions; lambda 0.9 makes the greedy policy swing
+between 20 % and 95 % success over training; a hierarchical rule base over the full sensor
+range stays near 70 %; clipping the ranges at 1.2 m (where obstacles matter) reaches about
+90 % on some seeds, and gamma 0.95 with a slightly optimistic q_init makes it hold on all five
+(row 23, the setting of vs_baselines.py).
 """
 
 from __future__ import annotations

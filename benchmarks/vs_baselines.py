@@ -26,6 +26,7 @@ Other options: ``--tasks MountainCar,RobotNav`` ``--algos hfql,dqn`` ``--seeds 5
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import math
@@ -316,7 +317,8 @@ def evaluate(model, envs: list[gym.Env], seed_base: int = EVAL_SEED_BASE) -> tup
 def build_model(task: Task, algo: str, seed: int, hyperparams: dict[str, Any] | None = None):
     """The model of ``algo`` on ``task`` (hyperparams: this table's, or the ones given)."""
     env = make_env(task, algo)
-    params = dict(getattr(task, algo) if hyperparams is None else hyperparams)
+    # A deep copy: SB3 writes into policy_kwargs (SAC adds use_sde), and the table is shared.
+    params = copy.deepcopy(getattr(task, algo) if hyperparams is None else hyperparams)
     if algo == "hfql":
         from sb3_hfql import HFQL
 
@@ -589,6 +591,31 @@ def goals(summary: dict, tasks: dict[str, Task]) -> list[dict[str, Any]]:
     return out
 
 
+def sac_comparisons(summary: dict, tasks: dict[str, Task]) -> list[str]:
+    """One line per task with both HFQL and SAC: who reached the threshold in fewer steps / seconds."""
+    lines = []
+    for name in tasks:
+        algos = summary.get(name, {})
+        if "hfql" not in algos or "sac" not in algos:
+            continue
+        hfql, sac = algos["hfql"], algos["sac"]
+        h_steps, s_steps = hfql["median_steps_to_threshold"], sac["median_steps_to_threshold"]
+        if s_steps is None:
+            verdict = f"SAC does not reach the threshold within its {sac['budget']:,} steps"
+        elif h_steps is None or s_steps < h_steps:
+            verdict = "SAC needs fewer env steps"
+        elif s_steps == h_steps:
+            verdict = "both need the same env steps"
+        else:
+            verdict = "HFQL needs fewer env steps"
+        lines.append(
+            f"- {name}: {verdict}: median steps to threshold HFQL {_steps(h_steps, hfql)}, "
+            f"SAC {_steps(s_steps, sac)}; training seconds to it HFQL "
+            f"{_secs(hfql['median_seconds_to_threshold'])}, SAC {_secs(sac['median_seconds_to_threshold'])}."
+        )
+    return lines
+
+
 def _steps(value: float | None, algo_summary: dict) -> str:
     reached = f" ({algo_summary['reached']}/{algo_summary['seeds']} seeds reached)"
     return ("not reached" if value is None else f"{value:,.0f}") + reached
@@ -640,6 +667,9 @@ def write_markdown(path: str, summary: dict, goal_list: list, tasks: dict[str, T
     lines += ["", "## Goals", ""]
     for goal in goal_list:
         lines.append(f"- **{'MET' if goal['met'] else 'NOT MET'}**: {goal['goal']}. {goal['numbers']}.")
+    comparisons = sac_comparisons(summary, tasks)
+    if comparisons:
+        lines += ["", "## HFQL against SAC (not among the goals)", "", *comparisons]
     lines += ["", "## Thresholds", ""]
     for task in tasks.values():
         lines.append(f"- {task.name} (`{task.env_id}`): {_fmt_threshold(task)}, {task.threshold_note}.")
@@ -690,10 +720,12 @@ def plot(path: str, task: Task, results: list[dict]) -> None:
         seconds = np.array([[p["seconds"] for p in r["curve"][:length]] for r in runs]).mean(axis=0)
         mean = values.mean(axis=0)
         half = np.array([interval95(list(column))[1] for column in values.T]) if len(runs) > 1 else 0 * mean
+        # A t-interval can leave the observed range (success above 1): clip it to the seeds' span.
+        low, high = np.maximum(mean - half, values.min(axis=0)), np.minimum(mean + half, values.max(axis=0))
         name = f"{algo.upper()} ({len(runs)} seeds)"
         for axis, x in ((axes[0], steps), (axes[1], seconds)):
             axis.plot(x, mean, color=colours[algo], label=name)
-            axis.fill_between(x, mean - half, mean + half, color=colours[algo], alpha=0.2)
+            axis.fill_between(x, low, high, color=colours[algo], alpha=0.2)
     for axis in axes:
         axis.axhline(task.threshold, color="grey", linestyle="--", linewidth=1, label="threshold")
         axis.set_ylabel(f"{label} (held-out seeds)")
@@ -702,7 +734,9 @@ def plot(path: str, task: Task, results: list[dict]) -> None:
     axes[1].set_xlabel("training wall-clock [s] (log)")
     axes[1].set_xscale("log")
     axes[0].legend(loc="best", fontsize=8)
-    figure.suptitle(f"{task.name} ({task.env_id}): mean and 95 % interval over seeds")
+    figure.suptitle(
+        f"{task.name} ({task.env_id}): mean over seeds, 95 % t-interval clipped to the seeds' range"
+    )
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)

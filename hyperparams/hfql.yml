@@ -36,12 +36,19 @@ sb3_hfql/PaperMountainCar-v0:
   trace_lambda: 0.9
   q_init: 1.0
 
-# Five inputs (left/front/right range, goal distance, heading error): 3 sets each, 5 on the
-# heading. measured: 85 % and 70 % of 20 episodes reach the goal (3 sets on the heading: 50 %
-# and 15 %; optimistic q_init = 10 or 100: at most 20 %).
+# Five inputs (left/front/right range, goal distance, heading error), grown one input at a time
+# to the 2,000-rule budget; the range inputs are clipped at 1.2 m (0.4 of the sensor range).
+# measured: 92.3 % success on 200 held-out layouts, 5 seeds, 200k steps
+# (python benchmarks/robot_nav_tuning.py --task RobotNav --seeds 5 --only 23).
 sb3_hfql/RobotNav-v0:
-  n_timesteps: !!float 1.5e5
+  n_timesteps: !!float 2e5
   policy: FuzzyPolicy
-  grid: [3, 3, 3, 3, 5]
-  trace_lambda: 0.9
-  q_init: 0.0
+  grid: [3, 3, 3, 2, 5]
+  max_rules: 2000
+  split_dims: widest
+  splits_per_episode: 2
+  expansion_policy: td_error
+  observation_bounds: [[0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416]]
+  trace_lambda: 0.5
+  gamma: 0.95
+  q_init: 1.0
