@@ -25,6 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from zoo_settings import DQN_ZOO_MOUNTAIN_CAR
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
 parser.add_argument("--quick", action="store_true")
@@ -42,19 +43,7 @@ parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "
 # MountainCar-v0: the settings of hyperparams/hfql.yml.
 MC_HFQL = dict(grid=12, trace_lambda=0.9, q_init=0.0)
 # RL Baselines3 Zoo's tuned DQN for MountainCar-v0 (hyperparams/dqn.yml).
-MC_DQN = dict(
-    learning_rate=4e-3,
-    batch_size=128,
-    buffer_size=10_000,
-    learning_starts=1000,
-    gamma=0.98,
-    target_update_interval=600,
-    train_freq=16,
-    gradient_steps=8,
-    exploration_fraction=0.2,
-    exploration_final_eps=0.07,
-    policy_kwargs=dict(net_arch=[256, 256]),
-)
+MC_DQN = DQN_ZOO_MOUNTAIN_CAR
 
 
 def _one_thread() -> None:

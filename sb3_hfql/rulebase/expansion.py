@@ -23,7 +23,6 @@ import numba
 import numpy as np
 
 from sb3_hfql.kernels import (
-    ACTIVATION,
     DISAGREEMENT,
     RAW_N,
     RAW_SUM,
@@ -227,8 +226,3 @@ def specialise(rulebase, learner, policy, mode, max_rules, n_splits, min_samples
         else:
             blocked[best] = True
     return done
-
-
-def activation_mass(learner) -> np.ndarray:
-    """Total normalised activation per node (a readable 'how much was this rule used')."""
-    return np.asarray(learner.rule_stats[:, ACTIVATION])
