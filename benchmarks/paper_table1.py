@@ -72,6 +72,31 @@ RULE_BASES = {
     ("HFQL", 100): dict(membership="triangular", grid=3, max_rules=100),
 }
 HIERARCHICAL = dict(expansion_policy="variance", min_samples=5, splits_per_episode=1)
+# The "bang-bang" rows: optimistic q, two candidate actions (full push either way; the paper's
+# mountain car is solved by pushing along the velocity, braking near the top) and FQL(lambda)
+# with replacing traces, so a crisp rule the car stays in for many steps does not overshoot.
+BANG_BANG = dict(q_init=1.0, action_centres=[[-1.0, 1.0]], trace_lambda=0.95, trace_kind="replacing")
+
+
+def bang_bang_specs() -> list[tuple[str, int, dict]]:
+    """The rows with BANG_BANG settings: (name, budget, HFQL arguments)."""
+    policies = {
+        "variance": dict(HIERARCHICAL),
+        "td_error": dict(HIERARCHICAL, expansion_policy="td_error"),
+        "disagreement": dict(HIERARCHICAL, expansion_policy="disagreement", min_samples=20),
+    }
+    specs = [
+        ("QL ±1 λ", 25, dict(RULE_BASES[("QL", 25)], **BANG_BANG)),
+        ("FQL ±1 λ", 25, dict(RULE_BASES[("FQL", 25)], **BANG_BANG)),
+    ]
+    specs += [
+        (f"HQL ±1 λ {name}", 25, dict(RULE_BASES[("HQL", 25)], **BANG_BANG, **policy))
+        for name, policy in policies.items()
+    ]
+    specs.append(
+        ("HFQL ±1 λ td_error", 25, dict(RULE_BASES[("HFQL", 25)], **BANG_BANG, **policies["td_error"]))
+    )
+    return specs
 
 
 @dataclass
@@ -219,6 +244,7 @@ def main() -> None:
                 RULE_BASES[("HFQL", 100)], q_init=1.0, **dict(HIERARCHICAL, expansion_policy="disagreement")
             ),
         ),
+        *bang_bang_specs(),
     ]
     for name, budget, rule_base in beyond_specs:
         beyond.append(run_row(name, budget, dict(base, **rule_base), starts, seeds, args, args.trials))
@@ -234,25 +260,26 @@ def main() -> None:
         s_trials, s_runs = 3, 10
         s_starts, s_seeds = protocol_inputs(s_trials, s_runs, args.episodes, args.seed + 1)
         grid_values = {"alpha": [0.05, 0.1, 0.3], "gamma": [0.95, 0.98, 0.99], "epsilon": [0.05, 0.1, 0.2]}
-        for algorithm, budget in [("FQL", 25), ("HQL", 25)]:
+        subjects = [
+            ("FQL 25", dict(RULE_BASES[("FQL", 25)], q_init=0.0)),
+            ("HQL 25", dict(RULE_BASES[("HQL", 25)], q_init=0.0, **HIERARCHICAL)),
+            ("HQL ±1 λ td_error 25", dict(RULE_BASES[("HQL", 25)], **BANG_BANG, **HIERARCHICAL)),
+        ]
+        subjects[-1][1]["expansion_policy"] = "td_error"
+        for label, rule_base in subjects:
             for knob, values in grid_values.items():
                 for value in values:
                     alpha = value if knob == "alpha" else args.alpha
                     gamma = value if knob == "gamma" else args.gamma
                     epsilon = value if knob == "epsilon" else args.epsilon
-                    kwargs = dict(
-                        learning_rate=alpha, gamma=gamma, q_init=0.0, **RULE_BASES[(algorithm, budget)]
-                    )
-                    if "max_rules" in kwargs:
-                        kwargs.update(HIERARCHICAL)
+                    kwargs = dict(rule_base, learning_rate=alpha, gamma=gamma)
                     result = run_batch(
                         kwargs, s_starts, s_seeds, epsilon, test_grid(10), test_max_steps=args.test_max_steps
                     )
-                    row = Row(algorithm, budget, kwargs, result, s_trials)
-                    summary = row.summary()
+                    summary = Row(label, 25, kwargs, result, s_trials).summary()
                     sensitivity.append(dict(summary, knob=knob, value=value, epsilon=epsilon))
                     print(
-                        f"sensitivity {algorithm}{budget} {knob}={value}: {summary['steps']:.1f} steps, "
+                        f"sensitivity {label} {knob}={value}: {summary['steps']:.1f} steps, "
                         f"{summary['completed']:.1f} %",
                         flush=True,
                     )
@@ -260,7 +287,7 @@ def main() -> None:
     # --- Figures 4-6 ------------------------------------------------------------------------------------
     figures = []
     if not args.no_figures:
-        figures = make_figures(args, base, starts, seeds, rows, out, suffix)
+        figures = make_figures(args, base, starts, seeds, rows, beyond, out, suffix)
 
     write_report(
         args,
@@ -277,7 +304,7 @@ def main() -> None:
     )
 
 
-def make_figures(args, base, starts, seeds, rows, out, suffix) -> list[str]:
+def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -298,6 +325,12 @@ def make_figures(args, base, starts, seeds, rows, out, suffix) -> list[str]:
         path = out / f"fig6_partition_{key[0].lower()}{key[1]}{suffix}.png"
         plot_partition(by_key[key].result.model(0), path=path, **names)
         written.append(path.name)
+    # ... and the partition the bang-bang HQL row grew.
+    for row in beyond:
+        if row.name == "HQL ±1 λ td_error":
+            path = out / f"fig6_partition_hql25_bang_bang{suffix}.png"
+            plot_partition(row.result.model(0), path=path, **names)
+            written.append(path.name)
     # Fig. 5: learning curves of QL and FQL (25 and 100 rules), trial 0's runs, a test every k episodes.
     n_runs = args.runs
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
@@ -375,7 +408,12 @@ def write_report(
         f"env steps at {train_steps / max(engine_seconds, 1e-9) / 1e6:.1f} million env steps per second "
         "(training only; the greedy tests come on top).",
         "",
-        "## Beyond the paper: optimistic start and other expansion policies",
+        "## Beyond the paper: optimistic start, other expansion policies, bang-bang candidates",
+        "",
+        "q=1 rows start every q at 1 (the largest reward) with the paper's three candidates. "
+        "*±1 λ* rows also take two candidates (-1, +1: full push either way), start at q=1 and learn "
+        'with FQL(λ), λ = 0.95, replacing traces (`trace_kind="replacing"`). Same alpha, gamma, '
+        "epsilon and protocol as above.",
         "",
         "| Row | Rules (budget) | Rules (mean) | Steps | % completed |",
         "|---|---|---|---|---|",
@@ -399,14 +437,16 @@ def write_report(
     if sensitivity:
         lines += [
             "",
-            "## Sensitivity (3 trials x 10 runs, one knob varied at a time, q starts at 0)",
+            "## Sensitivity (3 trials x 10 runs, one knob varied at a time)",
+            "",
+            "FQL 25 and HQL 25 with the paper's settings (q starts at 0); the bang-bang HQL row with its own.",
             "",
             "| Row | Knob | Value | Steps | % completed |",
             "|---|---|---|---|---|",
         ]
         for s in sensitivity:
             lines.append(
-                f"| {s['row']} {s['rules_budget']} | {s['knob']} | {s['value']} | {fmt(s['steps'], s['steps_ci'])} | "
+                f"| {s['row']} | {s['knob']} | {s['value']} | {fmt(s['steps'], s['steps_ci'])} | "
                 f"{fmt(s['completed'], s['completed_ci'])} |"
             )
     if figures:

@@ -47,6 +47,7 @@ _HYPER_FLAGS = (
     "action_centres",
     "q_init",
     "trace_lambda",
+    "trace_kind",
     "exploration_fraction",
     "exploration_initial_eps",
     "exploration_final_eps",

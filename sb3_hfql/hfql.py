@@ -28,6 +28,8 @@ from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES, special
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 
 # The paper's four algorithms (Table I) as settings of this class.
+TRACE_KINDS = ("accumulating", "replacing")
+
 VARIANTS: dict[str, dict[str, Any]] = {
     "QL": {"membership": "crisp", "max_rules": None},
     "FQL": {"membership": "triangular", "max_rules": None},
@@ -86,6 +88,8 @@ class HFQL(BaseAlgorithm):
     :param q_init: initial q of every rule and action; optimistic values make the agent try
         what it has not tried (MountainCarContinuous needs it)
     :param trace_lambda: eligibility-trace decay lambda of FQL(lambda); 0 is the paper's FQL
+    :param trace_kind: ``"accumulating"`` (Glorennec & Jouffe's FQL(lambda)) or ``"replacing"``
+        traces (Singh & Sutton); crisp rule bases with lambda near 1 want replacing ones
     :param exploration_fraction: fraction of training over which epsilon falls linearly
     :param exploration_initial_eps: epsilon at the start
     :param exploration_final_eps: epsilon at the end
@@ -124,6 +128,7 @@ class HFQL(BaseAlgorithm):
         observation_bounds: tuple | None = None,
         q_init: float = 100.0,
         trace_lambda: float = 0.0,
+        trace_kind: str = "accumulating",
         exploration_fraction: float = 0.1,
         exploration_initial_eps: float = 0.1,
         exploration_final_eps: float = 0.0,
@@ -182,6 +187,7 @@ class HFQL(BaseAlgorithm):
         self.observation_bounds = observation_bounds
         self.q_init = q_init
         self.trace_lambda = trace_lambda
+        self.trace_kind = trace_kind
         self.exploration_fraction = exploration_fraction
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
@@ -196,6 +202,8 @@ class HFQL(BaseAlgorithm):
             raise ValueError(f"gamma must be in [0, 1), got {self.gamma}")
         if not 0.0 <= self.trace_lambda <= 1.0:
             raise ValueError(f"trace_lambda must be in [0, 1], got {self.trace_lambda}")
+        if self.trace_kind not in TRACE_KINDS:
+            raise ValueError(f"trace_kind must be one of {list(TRACE_KINDS)}, got {self.trace_kind!r}")
         if self.expansion_policy not in EXPANSION_POLICIES:
             raise ValueError(
                 f"expansion_policy must be one of {sorted(EXPANSION_POLICIES)}, got {self.expansion_policy!r}"
@@ -240,6 +248,7 @@ class HFQL(BaseAlgorithm):
             float((1.0 - self.convergence_tolerance) / (1.0 - self.gamma)),
             bool(self.policy.discrete),
             scale,
+            self.trace_kind == "replacing",
         )
         n_dims = self.policy.layout.n_dims
         mode = self.split_dims if self.split_dims != "auto" else ("all" if n_dims <= 2 else "widest")
@@ -378,6 +387,7 @@ class HFQL(BaseAlgorithm):
 
             np.logical_not(dones, out=reuse)
             n_finished = int(np.count_nonzero(dones)) if any_done else 0
+            callback.update_locals(locals())  # as SB3's collect_rollouts: callbacks read dones, infos, ...
             stop = not callback.on_step()
             if n_finished:
                 for _ in range(n_finished):

@@ -37,9 +37,11 @@ HOT = {"cache": True, "_nrt": False}
 
 Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats", "rng"])
 
-# Scalars that do not change during a run. discrete: 1 when the action space is Discrete.
+# Scalars that do not change during a run. discrete: 1 when the action space is Discrete;
+# replacing_traces: replacing rather than accumulating eligibility traces.
 Settings = namedtuple(
-    "Settings", ["gamma", "trace_decay", "converged_level", "discrete", "disagreement_scale"]
+    "Settings",
+    ["gamma", "trace_decay", "converged_level", "discrete", "disagreement_scale", "replacing_traces"],
 )
 
 # Scratch space for n_envs parallel episodes (leading axis) plus shared search buffers.
@@ -296,7 +298,19 @@ def update_one(
         stats[i, DISAGREEMENT] += rate * (disagreement - stats[i, DISAGREEMENT])
 
     if settings.trace_decay > 0.0:
-        _trace_update(q, ws, env, rules, mu, chosen, count, alpha * delta, settings.trace_decay, done)
+        _trace_update(
+            q,
+            ws,
+            env,
+            rules,
+            mu,
+            chosen,
+            count,
+            alpha * delta,
+            settings.trace_decay,
+            settings.replacing_traces,
+            done,
+        )
     else:
         for n in range(count):  # eq. 6
             q[rules[n], chosen[n]] += alpha * mu[n] * delta
@@ -330,8 +344,14 @@ def update_one(
 
 
 @numba.njit(cache=True, inline="always")
-def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, done):
-    """FQL(lambda) (Glorennec & Jouffe): accumulating traces over a sparse list of rules."""
+def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, done):
+    """FQL(lambda) (Glorennec & Jouffe) over a sparse list of rules.
+
+    Accumulating traces add a rule's activation to its chosen action's trace. Replacing traces
+    (Singh & Sutton, 1996) set it to max(trace, activation) and clear the rule's other actions:
+    a crisp rule the system stays in for many steps then keeps a trace of at most 1, where an
+    accumulating one grows towards 1 / (1 - gamma lambda) and overshoots.
+    """
     trace = ws.trace[env]
     listed = ws.trace_rules[env]
     n_listed = ws.trace_count[env]
@@ -344,7 +364,13 @@ def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, done):
         if fresh:
             listed[n_listed] = i
             n_listed += 1
-        trace[i, chosen[n]] += mu[n]
+        if replacing:
+            for j in range(trace.shape[1]):
+                if j != chosen[n]:
+                    trace[i, j] = 0.0
+            trace[i, chosen[n]] = max(trace[i, chosen[n]], mu[n])
+        else:
+            trace[i, chosen[n]] += mu[n]
     kept = 0
     for m in range(n_listed):
         i = listed[m]

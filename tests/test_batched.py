@@ -36,6 +36,9 @@ SETTINGS = {
         membership="triangular", grid=2, max_rules=25, min_samples=3, expansion_policy="td_error"
     ),
     "FQL(lambda)": dict(membership="triangular", grid=4, trace_lambda=0.8),
+    "HQL(lambda) replacing": dict(
+        membership="crisp", grid=2, max_rules=25, min_samples=3, trace_lambda=0.95, trace_kind="replacing"
+    ),
 }
 
 

@@ -381,6 +381,12 @@ CASES = [
         r"observation_bounds must be a pair \(low, high\) of scalars or length-2 sequences",
     ),
     (
+        "unknown-trace-kind",
+        lambda k: HFQL(Point2DEnv(), trace_lambda=0.9, trace_kind="dutch"),
+        ValueError,
+        r"trace_kind must be one of \['accumulating', 'replacing'\], got 'dutch'",
+    ),
+    (
         "max-rules-not-whole",
         lambda k: HFQL(Point2DEnv(), grid=2, max_rules=4.5),
         ValueError,

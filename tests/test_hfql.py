@@ -21,6 +21,7 @@ from stable_baselines3.common.callbacks import (
     BaseCallback,
     CheckpointCallback,
     EvalCallback,
+    StopTrainingOnMaxEpisodes,
     StopTrainingOnRewardThreshold,
 )
 from stable_baselines3.common.env_util import make_vec_env
@@ -265,6 +266,17 @@ def test_callback_stops_training(n_envs):
     model.learn(1000, callback=callback)
     assert callback.n_calls == 5
     assert model.num_timesteps == 5 * n_envs
+
+
+@pytest.mark.parametrize("n_envs", [1, 3])
+def test_callbacks_see_rollout_locals(n_envs):
+    # SB3's StopTrainingOnMaxEpisodes reads self.locals["dones"], as user callbacks read infos/rewards.
+    model = HFQL(make_vec_env("MountainCar-v0", n_envs=n_envs, env_kwargs={"max_episode_steps": 50}), seed=0)
+    stop = StopTrainingOnMaxEpisodes(max_episodes=4)
+    model.learn(100_000, callback=stop)
+    assert model._episode_num >= 4 * n_envs and model.num_timesteps < 100_000
+    for key in ("dones", "infos", "rewards", "new_obs"):
+        assert key in stop.locals, key
 
 
 def test_logger_keys(tmp_path):

@@ -205,10 +205,15 @@ def workspace_of(policy, traces=False):
     )
 
 
-def settings_of(policy, gamma, trace_decay=0.0, converged_level=None):
+def settings_of(policy, gamma, trace_decay=0.0, converged_level=None, replacing=False):
     level = 0.99 / (1.0 - gamma) if converged_level is None else converged_level
     return Settings(
-        float(gamma), float(trace_decay), float(level), bool(policy.discrete), scale_of(policy.centres_np)
+        float(gamma),
+        float(trace_decay),
+        float(level),
+        bool(policy.discrete),
+        scale_of(policy.centres_np),
+        bool(replacing),
     )
 
 
@@ -492,16 +497,19 @@ def test_raw_scores_only_accumulate_once_m1_and_m2_have_converged(policy_rng, x,
     st.integers(0, 2**32 - 1),
     st.integers(0, 14),
     st.booleans(),
+    st.booleans(),
 )
-def test_traces_against_a_dense_fql_lambda_reference(policy_rng, decay, epsilon, seed, done_at, truncated):
-    """Traces accumulate, decay by trace_decay and are cut at an episode's end (done), while
-    the bootstrap is only dropped on termination, not on truncation."""
+def test_traces_against_a_dense_fql_lambda_reference(
+    policy_rng, decay, epsilon, seed, done_at, truncated, replacing
+):
+    """Traces accumulate (or replace), decay by trace_decay and are cut at an episode's end
+    (done), while the bootstrap is only dropped on termination, not on truncation."""
     policy, _ = policy_rng
     rng = np.random.default_rng(seed)
     learner = policy.learner
     ws = workspace_of(policy, traces=True)
     gamma, alpha = 0.95, 0.3
-    s = settings_of(policy, gamma, trace_decay=decay)
+    s = settings_of(policy, gamma, trace_decay=decay, replacing=replacing)
     d, n = policy.layout.n_dims, n_nodes(policy)
     q = learner.q.copy()
     trace = np.zeros_like(q)
@@ -514,7 +522,8 @@ def test_traces_against_a_dense_fql_lambda_reference(policy_rng, decay, epsilon,
         y = rng.uniform(-1.0, 1.0, d)
         reward = rng.normal()
         delta = update(policy, ws, y, reward, terminated, done, alpha, s)
-        # the dense reference: e <- e + phi; q <- q + alpha dQ e; e <- decay e; cut below the floor
+        # the dense reference: e <- e + phi (replacing: e[i, a] <- max(e[i, a], phi), e[i, other] <- 0);
+        # q <- q + alpha dQ e; e <- decay e; cut below the floor
         active = np.flatnonzero(wx > 0)
         q_sa = sum(wx[i] * q[i, chosen[i]] for i in active)
         expected = (
@@ -523,7 +532,12 @@ def test_traces_against_a_dense_fql_lambda_reference(policy_rng, decay, epsilon,
             - q_sa
         )
         assert delta == pytest.approx(expected, abs=1e-9)
-        trace[active, chosen[active]] += wx[active]
+        if replacing:
+            kept = trace[active, chosen[active]]
+            trace[active] = 0.0
+            trace[active, chosen[active]] = np.maximum(kept, wx[active])
+        else:
+            trace[active, chosen[active]] += wx[active]
         q += alpha * expected * trace
         trace *= decay
         trace[trace.max(axis=1) < TRACE_FLOOR] = 0.0

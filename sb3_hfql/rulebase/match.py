@@ -36,10 +36,10 @@ def membership(rulebase, node, t):
             if t[k] < c - w or t[k] >= c + w:
                 return 0.0
         else:
-            s = 1.0 - abs(t[k] - c) / w
-            if s <= 0.0:
+            gap = abs(t[k] - c)
+            if gap >= w:  # outside the support: no division for the children a descent rejects
                 return 0.0
-            mu *= s
+            mu *= 1.0 - gap / w
     return mu
 
 
