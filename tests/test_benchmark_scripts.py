@@ -31,7 +31,12 @@ def test_paper_table1_quick(tmp_path):
         assert row in report
     raw = json.loads((tmp_path / "table1_quick.json").read_text())
     assert len(raw["paper_rows"]) == 8 and raw["env_steps_per_second"] > 0
-    assert {r["row"] for r in raw["beyond_rows"]} >= {"HQL q=1 td_error", "HFQL q=1 disagreement"}
+    assert {r["row"] for r in raw["beyond_rows"]} >= {
+        "HQL q=1 td_error",
+        "HFQL q=1 disagreement",
+        "HQL ±1 λ td_error",
+    }
+    assert raw["beyond_rows"][-2]["kwargs"]["trace_kind"] == "replacing"
     for figure in (
         "fig4_value_ql25_quick.png",
         "fig5_learning_curves_quick.png",
@@ -55,7 +60,19 @@ def test_soak_quick(tmp_path):
     assert "Verdict" in (tmp_path / "soak_quick.md").read_text()
 
 
-@pytest.mark.parametrize("script", ["paper_table1.py", "sb3_quality.py", "soak.py"])
+def test_reference_policies_quick(tmp_path):
+    result = run_script("reference_policies.py", "--quick", "--output-dir", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-3000:]
+    rows = {
+        r["policy"]: r for r in json.loads((tmp_path / "reference_policies_quick.json").read_text())["rows"]
+    }
+    # pushing along the velocity needs no grid: the same 51.8 steps at any resolution
+    assert rows["push along the velocity"]["steps"] == pytest.approx(51.82)
+    assert all(r["completed"] == 100.0 for r in rows.values())
+    assert rows["minimum time"]["steps"] < rows["the paper's reward, gamma 0.98"]["steps"]
+
+
+@pytest.mark.parametrize("script", ["paper_table1.py", "sb3_quality.py", "soak.py", "reference_policies.py"])
 def test_scripts_explain_themselves(script):
     result = run_script(script, "--help", timeout=120)
     assert result.returncode == 0 and "--quick" in result.stdout

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import socket
+import subprocess
 import sys
 
 import gymnasium as gym
@@ -78,3 +80,42 @@ def test_ray_backend_missing_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
     with pytest.raises(SystemExit, match="pip install 'sb3-hfql\\[ray\\]'"):
         vs_baselines.run_jobs([("MountainCar", "hfql", 0, True)], 1, "ray", None)
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def test_ray_backend_on_a_local_cluster(tmp_path):
+    """--backend ray --ray-address on a real (one-node) Ray cluster gives the process backend's numbers."""
+    pytest.importorskip("ray")
+    ray_cli = os.path.join(os.path.dirname(sys.executable), "ray")
+    env = dict(os.environ, RAY_AUTH_MODE="disabled", RAY_USAGE_STATS_ENABLED="0")
+    port = _free_port()
+    head = [ray_cli, "start", "--head", f"--port={port}", "--num-cpus=2", "--include-dashboard=false"]
+    subprocess.run([*head, "--disable-usage-stats"], env=env, check=True, capture_output=True, timeout=180)
+    script = os.path.join(os.path.dirname(vs_baselines.__file__), "vs_baselines.py")
+    common = ["--quick", "--tasks", "PaperMountainCar", "--algos", "hfql"]
+    try:
+        done = subprocess.run(
+            [sys.executable, script, *common, "--backend", "ray", "--ray-address", f"127.0.0.1:{port}"]
+            + ["--out-dir", str(tmp_path / "ray")],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], env=env, capture_output=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Connected to Ray cluster" in done.stderr
+    on_ray = json.loads((tmp_path / "ray" / "vs_baselines_quick.json").read_text())
+    assert on_ray["meta"]["workers"] == f"ray (127.0.0.1:{port})"
+    local = vs_baselines.main([*common, "--workers", "1", "--out-dir", str(tmp_path / "local")])
+
+    def learned(runs):
+        return sorted((r["seed"], r["final_returns"], [p["ret"] for p in r["curve"]]) for r in runs)
+
+    assert learned(on_ray["runs"]) == learned(local["results"])
