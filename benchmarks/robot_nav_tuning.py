@@ -12,6 +12,7 @@ Run (the committed tables):
     .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 5 --only 21,22,23 --budget 200000
     .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 2
     .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 5 --only 5
+    .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 5 --only 5,10,11,12   # evaluations every 500 steps
 
 Findings on RobotNav: the failures are collisions; lambda 0.9 makes the greedy policy swing
 between 20 % and 95 % success over training; a hierarchical rule base over the full sensor
@@ -94,6 +95,10 @@ LANE_KEEPING = [
         splits_per_episode=4,
         expansion_policy="td_error",
     ),
+    # Fewer, wider rules learn faster: the rates need only two sets, and a larger step size.
+    dict(grid=[5, 5, 2, 2], q_init=100.0, learning_rate=0.3),
+    dict(grid=[5, 5, 2, 2], q_init=100.0, learning_rate=0.3, trace_lambda=0.5),
+    dict(grid=[5, 5, 3, 3], q_init=100.0, learning_rate=0.3),
 ]
 
 CANDIDATES = {"RobotNav": ROBOT_NAV, "LaneKeeping": LANE_KEEPING}
@@ -142,6 +147,7 @@ def main() -> None:
             returns=[r["final_return"] for r in runs],
             steps_to_threshold=[r["steps_to_threshold"] for r in runs],
             rules=max(r["n_rules"] for r in runs),
+            eval_every=min(task.eval_every, max(budget // 5, 1)),  # as vs_baselines.run evaluates
             train_seconds=float(np.mean([r["train_seconds"] for r in runs])),
         )
         entry = stored[f"{index}@{budget}"]
@@ -163,22 +169,24 @@ def main() -> None:
         f"`python benchmarks/robot_nav_tuning.py --task {task.name} [--only i,j]`: each row trains on "
         f"seeds 0 .. n-1 for its budget, then evaluates greedily on {task.final_episodes} held-out episodes "
         f"(env seeds 1000+); threshold {metric} >= {task.threshold:g}. Raw numbers: "
-        f"`{os.path.basename(stem)}.json`.",
+        f"`{os.path.basename(stem)}.json`. Steps to threshold: the first periodic evaluation at or above "
+        "it, per seed; rows without an evaluation interval were stored before it was recorded.",
         "",
         f"| # | settings | steps | final {metric}: mean (per seed) | final return | steps to threshold "
-        "| rules | train time |",
-        "|---|---|---|---|---|---|---|---|",
+        "| evaluated every | rules | train time |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, entry in sorted(stored.items(), key=lambda item: tuple(map(int, item[0].split("@")))):
         index = int(name.split("@")[0])
         if index >= len(candidates) or entry["settings"] != describe(candidates[index]):
             continue
         finals = entry["finals"]
+        reached = ", ".join("-" if s is None else f"{s:,}" for s in entry["steps_to_threshold"])
+        every = f"{entry['eval_every']:,}" if "eval_every" in entry else "-"
         lines.append(
             f"| {index} | `{entry['settings']}` | {entry['budget']:,} "
             f"| {np.mean(finals):.3f} ({', '.join(f'{f:.2f}' for f in finals)}) "
-            f"| {np.mean(entry['returns']):.1f} "
-            f"| {', '.join('-' if s is None else f'{s // 1000}k' for s in entry['steps_to_threshold'])} "
+            f"| {np.mean(entry['returns']):.1f} | {reached} | {every} "
             f"| {entry['rules']} | {entry['train_seconds']:.1f} s |"
         )
     with open(stem + ".md", "w") as handle:

@@ -66,6 +66,8 @@ class Args:
     """where the markdown table, the JSON and the PNGs go"""
     report_only: bool = False
     """run nothing: rewrite the table and the plots from the JSON already in --out-dir"""
+    merge: bool = False
+    """rerun only the --tasks x --algos cells and keep every other cell of the JSON in --out-dir"""
 
 
 EVAL_SEED_BASE = 1000  # held-out env seeds: evaluation episode k resets with seed 1000 + k
@@ -192,10 +194,11 @@ TASKS: dict[str, Task] = {
             threshold=295.0,
             threshold_note="the registered reward_threshold",
             budgets={"hfql": 30_000, "dqn": 20_000, "sac": 5_000},
-            hfql=dict(grid=[7, 7, 3, 3], q_init=100.0),  # robot_nav_tuning.py --task LaneKeeping, row 5
+            # robot_nav_tuning.py --task LaneKeeping, row 11 (row 5, 441 rules, reached at 1-3k steps)
+            hfql=dict(grid=[5, 5, 2, 2], q_init=100.0, learning_rate=0.3, trace_lambda=0.5),
             dqn=DQN_ZOO_LUNAR_LANDER,
             sac=SAC_DEFAULTS,
-            eval_every=2_000,
+            eval_every=500,  # episodes are 300 steps: the algorithms reach 295 within a few thousand
             eval_episodes=5,
             final_episodes=20,
         ),
@@ -593,6 +596,11 @@ def write_markdown(path: str, summary: dict, goal_list: list, tasks: dict[str, T
         f"Regenerate: `{meta['command']}` ({meta['seeds']} seeds per cell, {meta['workers']} worker(s), "
         f"{meta['wall_clock_minutes']:.1f} min wall-clock on {meta['machine']}). Raw numbers: "
         f"`{meta['json']}`; learning curves: `vs_baselines_<task>.png`.",
+        *[
+            f"Then rerun with `{r['command']}` ({r['wall_clock_minutes']:.1f} min, {r['workers']} worker(s)): "
+            f"{', '.join(r['cells'])}."
+            for r in meta.get("reruns", [])
+        ],
         "",
         "Final = greedy evaluation after the whole budget on held-out env seeds (1000, 1001, ...), mean "
         "over seeds +- the 95 % t-interval. Steps / time to threshold = the first periodic evaluation "
@@ -769,9 +777,32 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         json=f"{stem}.json",
         notes=NOTES if not args.quick else [],
     )
+    if args.merge:
+        results, tasks, meta = merged(args.out_dir, stem, results, tasks, meta)
     out = write_reports(args.out_dir, stem, results, tasks, meta)
     print(f"wrote {args.out_dir}/{stem}.md, .json, _<task>.png in {wall_clock / 60:.1f} min", file=sys.stderr)
     return out
+
+
+def merged(out_dir: str, stem: str, results: list[dict], tasks: dict[str, Task], meta: dict):
+    """The stored run with this run's (task, algorithm) cells replaced; the rerun is noted in meta."""
+    path = os.path.join(out_dir, f"{stem}.json")
+    if not os.path.exists(path):
+        raise SystemExit(f"--merge needs an earlier run to merge into, and {path} does not exist")
+    with open(path) as handle:
+        stored = json.load(handle)
+    fresh = {(r["task"], r["algo"]) for r in results}
+    kept = [r for r in stored["runs"] if (r["task"], r["algo"]) not in fresh]
+    names = [name for name in TASKS if name in tasks or any(r["task"] == name for r in kept)]
+    rerun = dict(
+        command=meta["command"],
+        cells=sorted(f"{task} {algo}" for task, algo in fresh),
+        workers=meta["workers"],
+        wall_clock_minutes=meta["wall_clock_minutes"],
+    )
+    combined = dict(stored["meta"], notes=meta["notes"], reruns=[*stored["meta"].get("reruns", []), rerun])
+    quick = stem.endswith("_quick")
+    return kept + results, {n: quick_task(TASKS[n]) if quick else TASKS[n] for n in names}, combined
 
 
 def write_reports(out_dir: str, stem: str, results: list[dict], tasks: dict[str, Task], meta: dict) -> dict:

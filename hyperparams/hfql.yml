@@ -52,3 +52,15 @@ sb3_hfql/RobotNav-v0:
   trace_lambda: 0.5
   gamma: 0.95
   q_init: 1.0
+
+# highway-env's lane-keeping through sb3_hfql's bounded view (pip install "sb3-hfql[highway]").
+# measured: 299.8 of 300 on 20 held-out episodes, 5 seeds, 30k steps; every seed above 295 at
+# the first evaluation, after 500 steps (python benchmarks/robot_nav_tuning.py --task LaneKeeping
+# --seeds 5 --only 11).
+sb3_hfql/LaneKeeping-v0:
+  n_timesteps: !!float 3e4
+  policy: FuzzyPolicy
+  grid: [5, 5, 2, 2]
+  q_init: 100.0
+  learning_rate: 0.3
+  trace_lambda: 0.5

@@ -119,3 +119,41 @@ def test_ray_backend_on_a_local_cluster(tmp_path):
         return sorted((r["seed"], r["final_returns"], [p["ret"] for p in r["curve"]]) for r in runs)
 
     assert learned(on_ray["runs"]) == learned(local["results"])
+
+
+def test_merge_reruns_only_the_chosen_cells(tmp_path):
+    out = str(tmp_path)
+    with pytest.raises(SystemExit, match="--merge needs an earlier run to merge into"):
+        vs_baselines.main(
+            ["--quick", "--tasks", "MountainCar", "--algos", "hfql", "--merge", "--out-dir", out]
+        )
+    vs_baselines.main(
+        ["--quick", "--tasks", "MountainCar,PaperMountainCar", "--algos", "hfql", "--out-dir", out]
+    )
+    first = json.loads((tmp_path / "vs_baselines_quick.json").read_text())
+    vs_baselines.main(
+        [
+            "--quick",
+            "--tasks",
+            "PaperMountainCar",
+            "--algos",
+            "hfql",
+            "--workers",
+            "1",
+            "--merge",
+            "--out-dir",
+            out,
+        ]
+    )
+    merged = json.loads((tmp_path / "vs_baselines_quick.json").read_text())
+    assert sorted(merged["tasks"]) == ["MountainCar", "PaperMountainCar"]
+    assert len(merged["runs"]) == len(first["runs"]) == 4
+    kept = [r for r in merged["runs"] if r["task"] == "MountainCar"]
+    assert kept == [r for r in first["runs"] if r["task"] == "MountainCar"]
+    (rerun,) = merged["meta"]["reruns"]
+    assert rerun["cells"] == ["PaperMountainCar hfql"] and "--merge" in rerun["command"]
+    assert merged["meta"]["command"] == first["meta"]["command"]
+    assert (
+        "Then rerun with `python benchmarks/vs_baselines.py --quick --tasks PaperMountainCar"
+        in (tmp_path / "vs_baselines_quick.md").read_text()
+    )
