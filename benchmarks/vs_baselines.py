@@ -848,7 +848,11 @@ NOTES: list[str] = [
     "(`vs_baselines_tuning_RobotNav.md`, `vs_baselines_tuning_LaneKeeping.md`); the mountain cars from "
     "`hyperparams/hfql.yml` (MountainCar-v0 on a 16 x 16 grid instead of 12 x 12). RobotNav uses a "
     "hierarchical rule base capped at 2,000 rules (the issue's budget), split one input at a time, so "
-    "memory (rule arrays sized by the budget) and time per step stay bounded.",
+    "memory (rule arrays sized by the budget) and time per step stay bounded. Those sweeps train on "
+    "the seeds used here (0-4) and score on held-out env seeds, as this table does; DQN's and SAC's "
+    "settings are the zoo's and SB3's, not tuned here.",
+    "- Steps to threshold can only be a multiple of the evaluation interval: every HFQL seed on "
+    "LaneKeeping was above 295 at the first evaluation (500 steps), so it may need fewer.",
     "- Wall-clock is training only (evaluations excluded), one process per run with torch limited to "
     "one thread, on a 2-core machine whose other core was running other jobs: ratios are more "
     "reliable than absolute seconds.",
