@@ -31,27 +31,6 @@ A MODEL is a .zip written by `train` (HFQL.save) or an export (.json + .npz) wri
 `export` (pickle-free). Run `sb3-hfql COMMAND --help` for each command's options.
 """
 
-# Flags of `train` that are HFQL constructor arguments: flag dest -> parser of the value.
-_HYPER_FLAGS = (
-    "learning_rate",
-    "gamma",
-    "variant",
-    "membership",
-    "grid",
-    "max_rules",
-    "expansion_policy",
-    "splits_per_episode",
-    "split_dims",
-    "min_samples",
-    "convergence_tolerance",
-    "action_centres",
-    "q_init",
-    "trace_lambda",
-    "trace_kind",
-    "exploration_fraction",
-    "exploration_initial_eps",
-    "exploration_final_eps",
-)
 # Keys of an RL Zoo hyperparameter file that `train --config` understands besides HFQL's.
 _ZOO_KEYS = {"n_timesteps", "policy", "n_envs"}
 
@@ -126,6 +105,48 @@ def _assignment(text: str) -> tuple[str, Any]:
 
 
 # -- the parser --------------------------------------------------------------------------------
+# `train`'s flags that are HFQL constructor arguments (--learning-rate for learning_rate, ...).
+_HYPER_OPTIONS: dict[str, dict[str, Any]] = {
+    "variant": dict(
+        choices=["QL", "FQL", "HQL", "HFQL"],
+        help="one of the paper's four algorithms (sets --membership and whether rules grow)",
+    ),
+    "membership": dict(choices=["triangular", "crisp"], help="fuzzy triangular sets or crisp cells"),
+    "grid": dict(
+        type=_int_list, metavar="N[,N...]", help="initial sets per input: one count, or one per input"
+    ),
+    "max_rules": dict(
+        type=_optional_int,
+        metavar="N",
+        help="rule budget of a growing (hierarchical) rule base; 'none' keeps the grid",
+    ),
+    "learning_rate": dict(type=_finite_float, metavar="ALPHA"),
+    "gamma": dict(type=_finite_float, help="discount factor"),
+    "q_init": dict(
+        type=_finite_float, metavar="Q", help="initial q of every rule (optimistic values drive exploration)"
+    ),
+    "trace_lambda": dict(
+        type=_finite_float,
+        metavar="LAMBDA",
+        help="eligibility-trace decay of FQL(lambda); 0 is the paper's FQL",
+    ),
+    "trace_kind": dict(choices=["accumulating", "replacing"], help="eligibility traces of FQL(lambda)"),
+    "expansion_policy": dict(
+        choices=["variance", "td_error", "disagreement"], help="which rule a growing rule base splits"
+    ),
+    "splits_per_episode": dict(type=int, metavar="N"),
+    "split_dims": dict(choices=["all", "widest", "auto"]),
+    "min_samples": dict(type=int, metavar="N"),
+    "convergence_tolerance": dict(type=_finite_float, metavar="EPS"),
+    "action_centres": dict(
+        type=_int_list, metavar="N[,N...]", help="Box actions: candidate values per action dimension"
+    ),
+    "exploration_fraction": dict(type=_finite_float, metavar="F"),
+    "exploration_initial_eps": dict(type=_finite_float, metavar="EPS"),
+    "exploration_final_eps": dict(type=_finite_float, metavar="EPS"),
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog=PROG,
@@ -154,74 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
         "env", metavar="ENV", help="a Gymnasium id, e.g. MountainCarContinuous-v0 or sb3_hfql/RobotNav-v0"
     )
     hyper = train.add_argument_group("hyperparameters (HFQL's defaults when not given)")
-    hyper.add_argument(
-        "--variant",
-        choices=["QL", "FQL", "HQL", "HFQL"],
-        default=argparse.SUPPRESS,
-        help="one of the paper's four algorithms (sets --membership and whether rules grow)",
-    )
-    hyper.add_argument(
-        "--membership",
-        choices=["triangular", "crisp"],
-        default=argparse.SUPPRESS,
-        help="fuzzy triangular sets or crisp cells",
-    )
-    hyper.add_argument(
-        "--grid",
-        type=_int_list,
-        default=argparse.SUPPRESS,
-        metavar="N[,N...]",
-        help="initial sets per input: one count, or one per input",
-    )
-    hyper.add_argument(
-        "--max-rules",
-        type=_optional_int,
-        default=argparse.SUPPRESS,
-        metavar="N",
-        help="rule budget of a growing (hierarchical) rule base; 'none' keeps the grid",
-    )
-    hyper.add_argument("--learning-rate", type=_finite_float, default=argparse.SUPPRESS, metavar="ALPHA")
-    hyper.add_argument("--gamma", type=_finite_float, default=argparse.SUPPRESS, help="discount factor")
-    hyper.add_argument(
-        "--q-init",
-        type=_finite_float,
-        default=argparse.SUPPRESS,
-        metavar="Q",
-        help="initial q of every rule (optimistic values drive exploration)",
-    )
-    hyper.add_argument(
-        "--trace-lambda",
-        type=_finite_float,
-        default=argparse.SUPPRESS,
-        metavar="LAMBDA",
-        help="eligibility-trace decay of FQL(lambda); 0 is the paper's FQL",
-    )
-    hyper.add_argument(
-        "--expansion-policy",
-        choices=["variance", "td_error", "disagreement"],
-        default=argparse.SUPPRESS,
-        help="which rule a growing rule base splits",
-    )
-    hyper.add_argument("--splits-per-episode", type=int, default=argparse.SUPPRESS, metavar="N")
-    hyper.add_argument("--split-dims", choices=["all", "widest", "auto"], default=argparse.SUPPRESS)
-    hyper.add_argument("--min-samples", type=int, default=argparse.SUPPRESS, metavar="N")
-    hyper.add_argument(
-        "--convergence-tolerance", type=_finite_float, default=argparse.SUPPRESS, metavar="EPS"
-    )
-    hyper.add_argument(
-        "--action-centres",
-        type=_int_list,
-        default=argparse.SUPPRESS,
-        metavar="N[,N...]",
-        help="Box actions: candidate values per action dimension",
-    )
-    hyper.add_argument("--exploration-fraction", type=_finite_float, default=argparse.SUPPRESS, metavar="F")
-    hyper.add_argument(
-        "--exploration-initial-eps", type=_finite_float, default=argparse.SUPPRESS, metavar="EPS"
-    )
-    hyper.add_argument(
-        "--exploration-final-eps", type=_finite_float, default=argparse.SUPPRESS, metavar="EPS"
-    )
+    for dest, options in _HYPER_OPTIONS.items():
+        hyper.add_argument("--" + dest.replace("_", "-"), default=argparse.SUPPRESS, **options)
     hyper.add_argument(
         "--set",
         type=_assignment,
@@ -432,7 +387,7 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
         raise CLIError(f"config: policy must be FuzzyPolicy, got {policy!r}")
     for key, value in args.set:
         config[key] = value
-    for dest in _HYPER_FLAGS:
+    for dest in _HYPER_OPTIONS:
         if hasattr(args, dest):  # flags default to SUPPRESS: present only when given
             config[dest] = getattr(args, dest)
     if isinstance(config.get("learning_rate"), str):

@@ -151,6 +151,30 @@ def test_config_file_sections_and_flags_win(tmp_path, capsys):
     assert model.gamma == 0.95 and model.q_init == 0.0
 
 
+def test_every_hyperparameter_flag_reaches_hfql(tmp_path, capsys):
+    code, _, err = run(
+        capsys,
+        "train",
+        "MountainCar-v0",
+        "--trace-lambda",
+        "0.9",
+        "--trace-kind",
+        "replacing",
+        "--split-dims",
+        "widest",
+        "--exploration-final-eps",
+        "0.02",
+        "--steps",
+        "100",
+        "--output",
+        str(tmp_path / "m"),
+    )
+    assert code == 0, err
+    model = HFQL.load(tmp_path / "m")
+    assert model.trace_kind == "replacing" and model.trace_lambda == 0.9
+    assert model.split_dims == "widest" and model.exploration_final_eps == 0.02
+
+
 def test_shipped_zoo_config_works_for_cli_train(tmp_path, capsys):
     code, _, err = run(
         capsys,
@@ -199,6 +223,7 @@ def test_train_from_rules_spec(tmp_path, capsys):
         (["train", "MountainCar-v0", "--learning-rate"], "expected one argument"),
         (["train", "MountainCar-v0", "--bogus", "3"], "unrecognized arguments"),
         (["frobnicate"], "invalid choice"),
+        (["train", "MountainCar-v0", "--trace-kind", "dutch"], "invalid choice: 'dutch'"),
         ([], "required"),
         (["train", "MountainCar-v0", "--grid", "1", "--steps", "10"], "grid[0] = 1"),
         (["train", "MountainCar-v0", "--set", "colour=1"], "unknown hyperparameter"),
