@@ -289,19 +289,13 @@ def main() -> None:
     if not args.no_figures:
         figures = make_figures(args, base, starts, seeds, rows, beyond, out, suffix)
 
-    write_report(
-        args,
-        rows,
-        beyond,
-        sensitivity,
-        figures,
-        out,
-        suffix,
-        compile_seconds,
-        protocol_seconds,
-        engine_seconds,
-        train_steps,
+    timing = dict(
+        compile_seconds=compile_seconds,
+        protocol_seconds=protocol_seconds,
+        engine_seconds=engine_seconds,
+        train_steps=train_steps,
     )
+    write_report(args, rows, beyond, sensitivity, figures, out, suffix, timing)
 
 
 def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[str]:
@@ -362,19 +356,10 @@ def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[s
     return written
 
 
-def write_report(
-    args,
-    rows,
-    beyond,
-    sensitivity,
-    figures,
-    out,
-    suffix,
-    compile_seconds,
-    protocol_seconds,
-    engine_seconds,
-    train_steps,
-) -> None:
+def write_report(args, rows, beyond, sensitivity, figures, out, suffix, timing: dict) -> None:
+    """table1.md and table1.json; timing: compile/protocol/engine seconds and training env steps."""
+    compile_seconds, protocol_seconds = timing["compile_seconds"], timing["protocol_seconds"]
+    engine_seconds, train_steps = timing["engine_seconds"], timing["train_steps"]
     command = "python benchmarks/paper_table1.py" + (" --quick" if args.quick else "")
     lines = [
         "# Table I of Waldock, Carse & Melhuish (2005), reproduced",

@@ -190,9 +190,8 @@ def choose_actions(rules, mu, chosen, count, learner, ws, epsilon, centres, disc
 
 
 @numba.njit(cache=True, inline="always")
-def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete, action_out):
-    """Match set of an observation, then choose_actions: the start of one learning step."""
-    count = find_match_set(observation, rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
+def _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out):
+    """choose_actions for the match set M1 of env, which holds count rules."""
     ws.m1_count[env] = count
     choose_actions(
         ws.m1_rules[env],
@@ -209,6 +208,13 @@ def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete,
 
 
 @numba.njit(cache=True, inline="always")
+def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete, action_out):
+    """Match set of an observation, then choose_actions: the start of one learning step."""
+    count = find_match_set(observation, rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
+    _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out)
+
+
+@numba.njit(cache=True, inline="always")
 def act_next(learner, ws, env, epsilon, centres, discrete, action_out):
     """act_one for the observation update_one just matched, reusing that match set.
 
@@ -219,19 +225,7 @@ def act_next(learner, ws, env, epsilon, centres, discrete, action_out):
     for n in range(count):
         ws.m1_rules[env, n] = ws.m2_rules[env, n]
         ws.m1_mu[env, n] = ws.m2_mu[env, n]
-    ws.m1_count[env] = count
-    choose_actions(
-        ws.m1_rules[env],
-        ws.m1_mu[env],
-        ws.m1_action[env],
-        count,
-        learner,
-        ws,
-        epsilon,
-        centres,
-        discrete,
-        action_out,
-    )
+    _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out)
 
 
 @numba.njit(cache=True, inline="always")

@@ -44,6 +44,20 @@ def membership(rulebase, node, t):
 
 
 @numba.njit(cache=True, inline="always")
+def _take(rulebase, node, mu, out_rules, out_mu, count, stack, n_stack):
+    """An active node: a rule joins the match set, an internal node's children go on the stack."""
+    if rulebase.alive[node] == 1:
+        out_rules[count] = node
+        out_mu[count] = mu
+        return count + 1, n_stack
+    start = rulebase.child_start[node]
+    for c in range(rulebase.child_count[node]):
+        stack[n_stack] = rulebase.child_index[start + c]
+        n_stack += 1
+    return count, n_stack
+
+
+@numba.njit(cache=True, inline="always")
 def match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
     """Fill out_rules/out_mu with the active rules at lattice point t; return their count.
 
@@ -73,17 +87,8 @@ def match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
                     mu *= 1.0 - fraction
             root += m * rulebase.root_strides[k]
         mu *= rulebase.weight[root]
-        if mu <= 0.0:
-            continue
-        if rulebase.alive[root] == 1:
-            out_rules[count] = root
-            out_mu[count] = mu
-            count += 1
-        else:
-            start = rulebase.child_start[root]
-            for c in range(rulebase.child_count[root]):
-                stack[n_stack] = rulebase.child_index[start + c]
-                n_stack += 1
+        if mu > 0.0:
+            count, n_stack = _take(rulebase, root, mu, out_rules, out_mu, count, stack, n_stack)
     while n_stack > 0:
         n_stack -= 1
         node = stack[n_stack]
@@ -91,17 +96,8 @@ def match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
             continue
         stamp[node] = stamp_value
         mu = membership(rulebase, node, t)
-        if mu <= 0.0:
-            continue
-        if rulebase.alive[node] == 1:
-            out_rules[count] = node
-            out_mu[count] = mu
-            count += 1
-        else:
-            start = rulebase.child_start[node]
-            for c in range(rulebase.child_count[node]):
-                stack[n_stack] = rulebase.child_index[start + c]
-                n_stack += 1
+        if mu > 0.0:
+            count, n_stack = _take(rulebase, node, mu, out_rules, out_mu, count, stack, n_stack)
     return count
 
 
