@@ -72,7 +72,19 @@ def test_reference_policies_quick(tmp_path):
     assert rows["minimum time"]["steps"] < rows["the paper's reward, gamma 0.98"]["steps"]
 
 
-@pytest.mark.parametrize("script", ["paper_table1.py", "sb3_quality.py", "soak.py", "reference_policies.py"])
+def test_kernel_costs_quick(tmp_path):
+    result = run_script("kernel_costs.py", "--quick", "--output-dir", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-3000:]
+    rows = {r["rule_base"]: r for r in json.loads((tmp_path / "kernel_costs_quick.json").read_text())["rows"]}
+    assert rows["QL 100 (crisp 10 x 10)"]["mean_match_set"] == 1.0
+    assert rows["FQL 100 (triangular 10 x 10)"]["mean_match_set"] == 4.0  # 2 x 2 overlapping sets
+    assert rows["HFQL 100 (triangular, grown)"]["rules"] == 100
+    assert all(r["step_ns"] > 0 and r["match_set_ns"] > 0 for r in rows.values())
+
+
+@pytest.mark.parametrize(
+    "script", ["paper_table1.py", "sb3_quality.py", "soak.py", "reference_policies.py", "kernel_costs.py"]
+)
 def test_scripts_explain_themselves(script):
     result = run_script(script, "--help", timeout=120)
     assert result.returncode == 0 and "--quick" in result.stdout
