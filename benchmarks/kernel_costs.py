@@ -18,12 +18,12 @@ once before timing, so compilation is excluded. Medians of --repeats timings.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numba
 import numpy as np
+from report_files import write_report
 
 from sb3_hfql.batched import random_starts, run_batch, run_episode, test_grid
 from sb3_hfql.kernels import HOT, find_match_set
@@ -127,10 +127,7 @@ def main() -> None:
         f"{r['match_set_ns']:.0f} | {r['step_ns']:.0f} |"
         for r in rows
     ]
-    args.output_dir.mkdir(parents=True, exist_ok=True)
-    (args.output_dir / f"kernel_costs{suffix}.md").write_text("\n".join(lines) + "\n")
-    raw = {"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}
-    (args.output_dir / f"kernel_costs{suffix}.json").write_text(json.dumps(raw, indent=1))
+    write_report(args.output_dir, f"kernel_costs{suffix}", lines, args, rows)
 
 
 if __name__ == "__main__":

@@ -21,12 +21,12 @@ of the value between grid nodes and the three actions -1, 0, +1.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numba
 import numpy as np
+from report_files import write_report
 
 from envs.mountain_car import POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT, mountain_car_step
 from sb3_hfql.batched import test_grid
@@ -144,10 +144,7 @@ def main() -> None:
         "|---|---|---|",
     ]
     lines += [f"| {r['policy']} | {r['steps']:.1f} | {r['completed']:.1f} |" for r in rows]
-    args.output_dir.mkdir(parents=True, exist_ok=True)
-    (args.output_dir / f"reference_policies{suffix}.md").write_text("\n".join(lines) + "\n")
-    raw = {"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}
-    (args.output_dir / f"reference_policies{suffix}.json").write_text(json.dumps(raw, indent=1))
+    write_report(args.output_dir, f"reference_policies{suffix}", lines, args, rows)
 
 
 if __name__ == "__main__":
