@@ -76,6 +76,7 @@ HIERARCHICAL = dict(expansion_policy="variance", min_samples=5, splits_per_episo
 # mountain car is solved by pushing along the velocity, braking near the top) and FQL(lambda)
 # with replacing traces, so a crisp rule the car stays in for many steps does not overshoot.
 BANG_BANG = dict(q_init=1.0, action_centres=[[-1.0, 1.0]], trace_lambda=0.95, trace_kind="replacing")
+GOAL_ROW = "HQL ±1 λ td_error"  # the bang-bang row the sensitivity table and Fig. 6 also show
 
 
 def bang_bang_specs() -> list[tuple[str, int, dict]]:
@@ -263,9 +264,8 @@ def main() -> None:
         subjects = [
             ("FQL 25", dict(RULE_BASES[("FQL", 25)], q_init=0.0)),
             ("HQL 25", dict(RULE_BASES[("HQL", 25)], q_init=0.0, **HIERARCHICAL)),
-            ("HQL ±1 λ td_error 25", dict(RULE_BASES[("HQL", 25)], **BANG_BANG, **HIERARCHICAL)),
+            *[(f"{name} {budget}", spec) for name, budget, spec in bang_bang_specs() if name == GOAL_ROW],
         ]
-        subjects[-1][1]["expansion_policy"] = "td_error"
         for label, rule_base in subjects:
             for knob, values in grid_values.items():
                 for value in values:
@@ -321,7 +321,7 @@ def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[s
         written.append(path.name)
     # ... and the partition the bang-bang HQL row grew.
     for row in beyond:
-        if row.name == "HQL ±1 λ td_error":
+        if row.name == GOAL_ROW:
             path = out / f"fig6_partition_hql25_bang_bang{suffix}.png"
             plot_partition(row.result.model(0), path=path, **names)
             written.append(path.name)

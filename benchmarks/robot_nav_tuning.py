@@ -32,7 +32,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from vs_baselines import TASKS, run  # noqa: E402
+from vs_baselines import TASKS, evaluation_interval, run  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
@@ -147,7 +147,7 @@ def main() -> None:
             returns=[r["final_return"] for r in runs],
             steps_to_threshold=[r["steps_to_threshold"] for r in runs],
             rules=max(r["n_rules"] for r in runs),
-            eval_every=min(task.eval_every, max(budget // 5, 1)),  # as vs_baselines.run evaluates
+            eval_every=evaluation_interval(task, budget),
             train_seconds=float(np.mean([r["train_seconds"] for r in runs])),
         )
         entry = stored[f"{index}@{budget}"]

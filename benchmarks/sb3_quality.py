@@ -42,8 +42,6 @@ parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "
 
 # MountainCar-v0: the settings of hyperparams/hfql.yml.
 MC_HFQL = dict(grid=12, trace_lambda=0.9, q_init=0.0)
-# RL Baselines3 Zoo's tuned DQN for MountainCar-v0 (hyperparams/dqn.yml).
-MC_DQN = DQN_ZOO_MOUNTAIN_CAR
 
 
 def _one_thread() -> None:
@@ -101,7 +99,7 @@ def train_dqn(seed: int, steps: int, curve_every: int) -> dict:
     _one_thread()
     points: list = []
     tic = time.perf_counter()
-    model = DQN("MlpPolicy", "MountainCar-v0", seed=seed, device="cpu", **MC_DQN)
+    model = DQN("MlpPolicy", "MountainCar-v0", seed=seed, device="cpu", **DQN_ZOO_MOUNTAIN_CAR)
     model.learn(steps, callback=_curve_callback("MountainCar-v0", curve_every, 5, seed, points))
     seconds = time.perf_counter() - tic
     return {
@@ -140,7 +138,7 @@ def measure_speed(steps: int, repeats: int = 3) -> dict:
         return n / (time.perf_counter() - tic)
 
     def dqn_rate(n: int) -> float:
-        model = DQN("MlpPolicy", "MountainCar-v0", seed=0, device="cpu", **MC_DQN)
+        model = DQN("MlpPolicy", "MountainCar-v0", seed=0, device="cpu", **DQN_ZOO_MOUNTAIN_CAR)
         model.learn(2_000)
         tic = time.perf_counter()
         model.learn(n, reset_num_timesteps=False)

@@ -309,6 +309,11 @@ def parameter_count(model, algo: str) -> int:
     return int(sum(p.numel() for net in networks for p in net.parameters()) + extra)
 
 
+def evaluation_interval(task: Task, budget: int) -> int:
+    """Env steps between two periodic evaluations: at least five however small the budget (SAC's)."""
+    return min(task.eval_every, max(budget // 5, 1))
+
+
 def run(
     task: Task,
     algo: str,
@@ -325,8 +330,7 @@ def run(
     budget = int(budget or task.budgets[algo])
     eval_envs = [make_env(task, algo, evaluation=True) for _ in range(task.eval_episodes)]
     curve: list[dict[str, float]] = []
-    # At least five evaluations however small the budget (SAC's reduced ones).
-    every = min(task.eval_every, max(budget // 5, 1))
+    every = evaluation_interval(task, budget)
 
     class PeriodicEvaluation(BaseCallback):
         def _on_training_start(self) -> None:
@@ -499,14 +503,18 @@ def summarise(results: list[dict], tasks: dict[str, Task]) -> dict[str, dict[str
     return summary
 
 
+def _against(summary: dict, tasks: dict[str, Task], other: str):
+    """(task name, HFQL's summary, the other algorithm's) for every task where both ran."""
+    for name in tasks:
+        algos = summary.get(name, {})
+        if "hfql" in algos and other in algos:
+            yield name, algos["hfql"], algos[other]
+
+
 def goals(summary: dict, tasks: dict[str, Task]) -> list[dict[str, Any]]:
     """The issue's goals, each with met True/False and the numbers behind it."""
     out = []
-    for name in tasks:
-        algos = summary.get(name, {})
-        if "hfql" not in algos or "dqn" not in algos:
-            continue
-        hfql, dqn = algos["hfql"], algos["dqn"]
+    for name, hfql, dqn in _against(summary, tasks, "dqn"):
         h_steps, d_steps = hfql["median_steps_to_threshold"], dqn["median_steps_to_threshold"]
         h_secs, d_secs = hfql["median_seconds_to_threshold"], dqn["median_seconds_to_threshold"]
         # DQN not reaching within its budget shows "fewer" only if HFQL got there within it.
@@ -558,11 +566,7 @@ def goals(summary: dict, tasks: dict[str, Task]) -> list[dict[str, Any]]:
 def sac_comparisons(summary: dict, tasks: dict[str, Task]) -> list[str]:
     """One line per task with both HFQL and SAC: who reached the threshold in fewer steps / seconds."""
     lines = []
-    for name in tasks:
-        algos = summary.get(name, {})
-        if "hfql" not in algos or "sac" not in algos:
-            continue
-        hfql, sac = algos["hfql"], algos["sac"]
+    for name, hfql, sac in _against(summary, tasks, "sac"):
         h_steps, s_steps = hfql["median_steps_to_threshold"], sac["median_steps_to_threshold"]
         if s_steps is None:
             verdict = f"SAC does not reach the threshold within its {sac['budget']:,} steps"

@@ -106,6 +106,8 @@ def _assignment(text: str) -> tuple[str, Any]:
 
 # -- the parser --------------------------------------------------------------------------------
 # `train`'s flags that are HFQL constructor arguments (--learning-rate for learning_rate, ...).
+# The choices are spelled out so that `--help` imports neither torch nor numba; a test checks
+# them against the library's own tables (VARIANTS, MEMBERSHIPS, TRACE_KINDS, ...).
 _HYPER_OPTIONS: dict[str, dict[str, Any]] = {
     "variant": dict(
         choices=["QL", "FQL", "HQL", "HFQL"],

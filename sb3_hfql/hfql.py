@@ -27,9 +27,9 @@ from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES, special
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 
-# The paper's four algorithms (Table I) as settings of this class.
 TRACE_KINDS = ("accumulating", "replacing")
 
+# The paper's four algorithms (Table I) as settings of this class.
 VARIANTS: dict[str, dict[str, Any]] = {
     "QL": {"membership": "crisp", "max_rules": None},
     "FQL": {"membership": "triangular", "max_rules": None},
@@ -387,7 +387,17 @@ class HFQL(BaseAlgorithm):
 
             np.logical_not(dones, out=reuse)
             n_finished = int(np.count_nonzero(dones)) if any_done else 0
-            callback.update_locals(locals())  # as SB3's collect_rollouts: callbacks read dones, infos, ...
+            # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them
+            # learn's locals: self, total_timesteps, ...); a dict, not locals(), in this hot loop.
+            callback.update_locals(
+                {
+                    "actions": env_actions,
+                    "new_obs": new_obs,
+                    "rewards": rewards,
+                    "dones": dones,
+                    "infos": infos,
+                }
+            )
             stop = not callback.on_step()
             if n_finished:
                 for _ in range(n_finished):

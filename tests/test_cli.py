@@ -175,6 +175,24 @@ def test_every_hyperparameter_flag_reaches_hfql(tmp_path, capsys):
     assert model.split_dims == "widest" and model.exploration_final_eps == 0.02
 
 
+def test_flag_choices_are_the_librarys():
+    from sb3_hfql.cli import _HYPER_OPTIONS
+    from sb3_hfql.hfql import TRACE_KINDS, VARIANTS
+    from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES
+    from sb3_hfql.rulebase.geometry import MEMBERSHIPS
+
+    library = {
+        "variant": set(VARIANTS),
+        "membership": set(MEMBERSHIPS),
+        "trace_kind": set(TRACE_KINDS),
+        "expansion_policy": set(EXPANSION_POLICIES),
+        "split_dims": {*SPLIT_MODES, "auto"},
+    }
+    assert {dest for dest, options in _HYPER_OPTIONS.items() if "choices" in options} == set(library)
+    for dest, values in library.items():
+        assert set(_HYPER_OPTIONS[dest]["choices"]) == values, dest
+
+
 def test_shipped_zoo_config_works_for_cli_train(tmp_path, capsys):
     code, _, err = run(
         capsys,

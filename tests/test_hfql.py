@@ -275,8 +275,9 @@ def test_callbacks_see_rollout_locals(n_envs):
     stop = StopTrainingOnMaxEpisodes(max_episodes=4)
     model.learn(100_000, callback=stop)
     assert model._episode_num >= 4 * n_envs and model.num_timesteps < 100_000
-    for key in ("dones", "infos", "rewards", "new_obs"):
+    for key in ("dones", "infos", "rewards", "new_obs", "actions", "self", "total_timesteps"):
         assert key in stop.locals, key
+    assert stop.locals["self"] is model and stop.locals["dones"].shape == (n_envs,)
 
 
 def test_logger_keys(tmp_path):
