@@ -3,28 +3,44 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The CPU build of torch, installed first: an unpinned torch would pull a multi-GB CUDA build.
+TORCH := torch==2.13.0
 
-.PHONY: install test demo lint bench clean
+.PHONY: install test unit-tests docs examples wheel-check demo lint bench clean
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	# The CPU build of torch first: an unpinned torch would pull a multi-GB CUDA build.
-	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e ".[dev,bench,highway,zoo,ray]"
+	$(BIN)/python -m pip install -q $(TORCH)
+	$(BIN)/python -m pip install -q -e ".[dev,bench,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)
 
-test: $(STAMP)
-	$(BIN)/python -m pytest tests
+# The README's test command (CI runs exactly this): the unit tests, the docs (warnings are errors),
+# the examples, and the built wheel in a fresh virtualenv outside the repository.
+test: unit-tests wheel-check
+
+unit-tests: $(STAMP)
+	$(BIN)/python -m pytest tests -n 2
+
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs docs/_build/html
+
+examples: $(STAMP)
+	$(BIN)/python examples/run_all.py
+
+wheel-check: $(STAMP)
+	bash scripts/check_wheel.sh "$(BIN)/python" "$(TORCH)"
 
 demo: $(STAMP)
 	$(BIN)/python -m sb3_hfql.demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check sb3_hfql envs tests benchmarks
-	$(BIN)/ruff format --check sb3_hfql envs tests benchmarks
+	$(BIN)/ruff check sb3_hfql envs tests benchmarks examples
+	$(BIN)/ruff format --check sb3_hfql envs tests benchmarks examples
+	$(BIN)/mypy sb3_hfql
+	$(BIN)/mypy envs
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build dist *.egg-info docs/_build

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from report_files import write_report
+from harness import write_report
 
 from sb3_hfql.batched import random_starts, run_batch, run_episode, test_grid
 from sb3_hfql.kernels import HOT, find_match_set
@@ -75,7 +75,7 @@ def measure(name: str, kwargs: dict, args) -> dict:
     points = rng.uniform(low, high, size=(args.points, len(low)))
     timed_starts = random_starts(rng, args.timed_episodes)
     obs, next_obs, action = np.zeros(2), np.zeros(2), np.zeros(policy.centres_np.shape[1])
-    call = (policy.rulebase, policy.learner, ws, trained._settings, policy.centres_np)
+    call = (policy.rulebase, policy.learner, ws, trained.kernel_settings, policy.centres_np)
 
     _match_sets(points[:10], policy.rulebase, ws, ws.m1_rules[0], ws.m1_mu[0])  # compile
     _episodes(*call, timed_starts[:1], 0.1, obs, next_obs, action)

@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from report_files import write_report
+from harness import write_report
+from sb3_hfql.envs.mountain_car import POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT, mountain_car_step
 
-from envs.mountain_car import POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT, mountain_car_step
 from sb3_hfql.batched import test_grid
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])

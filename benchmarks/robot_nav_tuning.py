@@ -30,14 +30,13 @@ import sys
 import time
 
 import numpy as np
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from vs_baselines import TASKS, evaluation_interval, run  # noqa: E402
+from harness import evaluation_interval, run
+from vs_baselines import TASKS
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
 # Hierarchical rule bases only on RobotNav (the issue: at most 2,000 rules). The uniform
-# [3, 3, 3, 3, 5] grid (405 rules) of hyperparams/hfql.yml is the reference first row.
+# [3, 3, 3, 3, 5] grid (405 rules), v0.1's RobotNav setting, is the reference first row.
 _UNIFORM = dict(grid=[3, 3, 3, 3, 5], trace_lambda=0.9, q_init=0.0)
 _HIERARCHICAL = dict(_UNIFORM, trace_lambda=0.5, max_rules=2000, split_dims="widest", splits_per_episode=2)
 _RANGE_BOUNDS = ([0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416])

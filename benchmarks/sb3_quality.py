@@ -7,7 +7,7 @@ Run:
 1. MountainCarContinuous-v0, HFQL with default hyperparameters, seeds 0-9, 50,000 steps each:
    deterministic evaluation over 10 episodes; the bar is a mean >= 90 for at least 9 of 10 seeds.
 2. MountainCar-v0 (Discrete actions), seeds 0-9, 100,000 steps, HFQL with the settings of
-   hyperparams/hfql.yml (FQL(lambda)): the bar is >= -120 for at least 8 of 10 seeds; plus the
+   sb3_hfql/hyperparams/hfql.yml (FQL(lambda)): the bar is >= -120 for at least 8 of 10 seeds; plus the
    learning curve (deterministic evaluation every --curve-every steps) against SB3's DQN with the
    RL Zoo's tuned settings for MountainCar-v0, over --dqn-seeds seeds and 120,000 steps.
 3. Speed, in one run: env steps per second of HFQL.learn on MountainCarContinuous-v0 against
@@ -25,7 +25,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from zoo_settings import DQN_ZOO_MOUNTAIN_CAR
+from harness import DQN_ZOO_MOUNTAIN_CAR
+
+from sb3_hfql.hyperparams import tuned_hyperparameters
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
 parser.add_argument("--quick", action="store_true")
@@ -40,8 +42,8 @@ parser.add_argument("--speed-steps", type=int, default=30_000)
 parser.add_argument("--workers", type=int, default=2)
 parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results")
 
-# MountainCar-v0: the settings of hyperparams/hfql.yml.
-MC_HFQL = dict(grid=12, trace_lambda=0.9, q_init=0.0)
+# MountainCar-v0: the tuned settings shipped in the package.
+MC_HFQL = tuned_hyperparameters("MountainCar-v0")
 
 
 def _one_thread() -> None:

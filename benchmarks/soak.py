@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import csv
 import platform
-import sys
 import time
 from pathlib import Path
 
@@ -29,8 +28,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from sb3_hfql import HFQL  # noqa: E402
+from sb3_hfql import HFQL
 
 ENV_ID = "sb3_hfql/RobotNav-v0"
 FIELDS = ("steps", "seconds", "rss_mb", "steps_per_second", "n_rules", "episodes")

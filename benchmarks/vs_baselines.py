@@ -26,7 +26,6 @@ Other options: ``--tasks MountainCar,RobotNav`` ``--algos hfql,dqn`` ``--seeds 5
 from __future__ import annotations
 
 import argparse
-import copy
 import dataclasses
 import json
 import math
@@ -35,12 +34,23 @@ import platform
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
+from harness import (
+    ALGOS,
+    DQN_ZOO_LUNAR_LANDER,
+    DQN_ZOO_MOUNTAIN_CAR,
+    SAC_DEFAULTS,
+    SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
+    Task,
+    interval95,
+    median_or_none,
+    plot_curves,
+    run,
+    run_jobs,
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -70,47 +80,13 @@ class Args:
     """rerun only the --tasks x --algos cells and keep every other cell of the JSON in --out-dir"""
 
 
-EVAL_SEED_BASE = 1000  # held-out env seeds: evaluation episode k resets with seed 1000 + k
-ALGOS = ("hfql", "dqn", "sac")
-
-
 # ---------------------------------------------------------------------------------------------
 # Tasks and hyperparameters
 # ---------------------------------------------------------------------------------------------
+# HFQL: the tuned settings shipped in the package (hfql=None) unless a task says otherwise.
 # DQN: RL Baselines3 Zoo's tuned MountainCar-v0 settings; the zoo has no DQN entry for the other
 # tasks, so the two other mountain cars take the same ones and RobotNav / LaneKeeping the zoo's
 # LunarLander-v3 settings (its tuned entry closest in size) with its gradient-step ratio halved.
-from zoo_settings import DQN_ZOO_LUNAR_LANDER, DQN_ZOO_MOUNTAIN_CAR, SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS  # noqa: E402
-
-SAC_DEFAULTS = dict(buffer_size=50_000, learning_starts=1000)
-
-
-@dataclass(frozen=True)
-class Task:
-    name: str
-    env_id: str
-    metric: str
-    """what the threshold is on: "return" (mean episode return) or "success" (success rate)"""
-    threshold: float
-    threshold_note: str
-    budgets: dict[str, int]
-    """env steps per algorithm (a missing algorithm is not run on this task)"""
-    hfql: dict[str, Any]
-    dqn: dict[str, Any]
-    sac: dict[str, Any]
-    eval_every: int
-    eval_episodes: int
-    final_episodes: int
-    eval_max_steps: int | None = None
-    """step limit of the evaluation episodes (None: the registered one)"""
-    dqn_bins: int = 3
-    """DQN on a Box action: this many evenly spaced values per action dimension (the same
-    candidates as HFQL's default action centres: low, middle, high)"""
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    reports_success: bool = True
-    """the env sets info["is_success"] (Gymnasium's mountain cars do not)"""
-
-
 TASKS: dict[str, Task] = {
     task.name: task
     for task in [
@@ -121,8 +97,7 @@ TASKS: dict[str, Task] = {
             threshold=-110.0,
             threshold_note="Gymnasium's reward_threshold",
             budgets={"hfql": 150_000, "dqn": 100_000},
-            # FQL(lambda) on a uniform 16 x 16 grid; 12 x 12 reached -110 on 3 of 5 seeds in 100k steps.
-            hfql=dict(grid=16, trace_lambda=0.9, q_init=0.0),
+            hfql=None,
             dqn=DQN_ZOO_MOUNTAIN_CAR,
             sac={},
             eval_every=5_000,
@@ -137,7 +112,7 @@ TASKS: dict[str, Task] = {
             threshold=90.0,
             threshold_note="Gymnasium's reward_threshold",
             budgets={"hfql": 50_000, "dqn": 30_000, "sac": 5_000},
-            hfql=dict(),  # the defaults: grid 7, q_init 100 (optimistic), 3 action centres
+            hfql=None,
             dqn=DQN_ZOO_MOUNTAIN_CAR,
             sac=SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
             eval_every=2_500,
@@ -152,7 +127,7 @@ TASKS: dict[str, Task] = {
             threshold=0.9,
             threshold_note="success rate (goal reached within 1000 steps) from random starts",
             budgets={"hfql": 100_000, "dqn": 30_000, "sac": 5_000},
-            hfql=dict(grid=10, trace_lambda=0.9, q_init=1.0),
+            hfql=None,
             dqn=DQN_ZOO_MOUNTAIN_CAR,
             sac=SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
             eval_every=5_000,
@@ -167,20 +142,7 @@ TASKS: dict[str, Task] = {
             threshold=0.9,
             threshold_note="success rate (goal reached without collision) on held-out layouts",
             budgets={"hfql": 200_000, "dqn": 50_000, "sac": 5_000},
-            # benchmarks/robot_nav_tuning.py, row 23: a hierarchical rule base grown to 2,000
-            # rules one dimension at a time, on ranges clipped at 1.2 m (nearer obstacles are
-            # the ones that matter); gamma 0.95 keeps the greedy policy from swinging.
-            hfql=dict(
-                grid=[3, 3, 3, 2, 5],
-                max_rules=2000,
-                split_dims="widest",
-                splits_per_episode=2,
-                expansion_policy="td_error",
-                observation_bounds=([0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416]),
-                trace_lambda=0.5,
-                gamma=0.95,
-                q_init=1.0,
-            ),
+            hfql=None,  # benchmarks/robot_nav_tuning.py
             dqn=DQN_ZOO_LUNAR_LANDER,
             sac=SAC_DEFAULTS,
             eval_every=10_000,
@@ -194,8 +156,7 @@ TASKS: dict[str, Task] = {
             threshold=295.0,
             threshold_note="the registered reward_threshold",
             budgets={"hfql": 30_000, "dqn": 20_000, "sac": 5_000},
-            # robot_nav_tuning.py --task LaneKeeping, row 11 (row 5, 441 rules, reached at 1-3k steps)
-            hfql=dict(grid=[5, 5, 2, 2], q_init=100.0, learning_rate=0.3, trace_lambda=0.5),
+            hfql=None,  # robot_nav_tuning.py --task LaneKeeping, row 11
             dqn=DQN_ZOO_LUNAR_LANDER,
             sac=SAC_DEFAULTS,
             eval_every=500,  # episodes are 300 steps: the algorithms reach 295 within a few thousand
@@ -221,171 +182,8 @@ def quick_task(task: Task) -> Task:
 
 
 # ---------------------------------------------------------------------------------------------
-# Environments
+# Running many
 # ---------------------------------------------------------------------------------------------
-class DiscretisedAction(gym.ActionWrapper):
-    """A Box action space as Discrete(bins ** dims): every combination of ``bins`` evenly spaced
-    values per dimension (with 3 bins: low, middle, high, HFQL's default action centres)."""
-
-    def __init__(self, env: gym.Env, bins: int = 3):
-        super().__init__(env)
-        space = env.action_space
-        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
-            raise ValueError(f"DiscretisedAction needs a 1-D Box action space, got {space}")
-        axes = [np.linspace(lo, hi, bins) for lo, hi in zip(space.low, space.high, strict=True)]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, space.shape[0])
-        self.table = grid.astype(space.dtype)
-        self.action_space = gym.spaces.Discrete(len(self.table))
-
-    def action(self, action):
-        return self.table[int(action)]
-
-
-def make_env(task: Task, algo: str, evaluation: bool = False) -> gym.Env:
-    import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ ids)
-
-    kwargs = dict(task.env_kwargs)
-    if evaluation and task.eval_max_steps is not None:
-        kwargs["max_episode_steps"] = task.eval_max_steps
-    env = gym.make(task.env_id, **kwargs)
-    if algo == "dqn" and isinstance(env.action_space, gym.spaces.Box):
-        env = DiscretisedAction(env, task.dqn_bins)
-    return env
-
-
-def evaluate(model, envs: list[gym.Env], seed_base: int = EVAL_SEED_BASE) -> tuple[float, float, list]:
-    """Greedy episodes, episode k on env k reset with seed ``seed_base + k``, stepped in lockstep
-    so one batched ``predict`` serves them all. Returns (mean return, success rate, returns)."""
-    n = len(envs)
-    obs = [env.reset(seed=seed_base + k)[0] for k, env in enumerate(envs)]
-    returns = np.zeros(n)
-    success = np.zeros(n, dtype=bool)
-    active = list(range(n))
-    while active:
-        actions, _ = model.predict(np.stack([obs[k] for k in active]), deterministic=True)
-        still = []
-        for action, k in zip(actions, active, strict=True):
-            obs[k], reward, terminated, truncated, info = envs[k].step(action)
-            returns[k] += reward
-            if terminated or truncated:
-                success[k] = bool(info.get("is_success", False))
-            else:
-                still.append(k)
-        active = still
-    return float(returns.mean()), float(success.mean()), returns.tolist()
-
-
-# ---------------------------------------------------------------------------------------------
-# One run
-# ---------------------------------------------------------------------------------------------
-def build_model(task: Task, algo: str, seed: int, hyperparams: dict[str, Any] | None = None):
-    """The model of ``algo`` on ``task`` (hyperparams: this table's, or the ones given)."""
-    env = make_env(task, algo)
-    # A deep copy: SB3 writes into policy_kwargs (SAC adds use_sde), and the table is shared.
-    params = copy.deepcopy(getattr(task, algo) if hyperparams is None else hyperparams)
-    if algo == "hfql":
-        from sb3_hfql import HFQL
-
-        return HFQL("FuzzyPolicy", env, seed=seed, **params)
-    if algo == "dqn":
-        from stable_baselines3 import DQN
-
-        return DQN("MlpPolicy", env, seed=seed, device="cpu", **params)
-    if algo == "sac":
-        from stable_baselines3 import SAC
-
-        return SAC("MlpPolicy", env, seed=seed, device="cpu", **params)
-    raise ValueError(f"unknown algorithm {algo!r}; expected one of {ALGOS}")
-
-
-def parameter_count(model, algo: str) -> int:
-    """Learned numbers: HFQL's q-values of its rules, or the sizes of the trained networks."""
-    if algo == "hfql":
-        return int(model.n_rules * model.policy.n_actions)
-    if algo == "dqn":
-        return int(sum(p.numel() for p in model.q_net.parameters()))
-    networks = [model.actor, model.critic]  # SAC; critic_target is a copy
-    extra = 1 if getattr(model, "log_ent_coef", None) is not None else 0
-    return int(sum(p.numel() for net in networks for p in net.parameters()) + extra)
-
-
-def evaluation_interval(task: Task, budget: int) -> int:
-    """Env steps between two periodic evaluations: at least five however small the budget (SAC's)."""
-    return min(task.eval_every, max(budget // 5, 1))
-
-
-def run(
-    task: Task,
-    algo: str,
-    seed: int,
-    hyperparams: dict[str, Any] | None = None,
-    budget: int | None = None,
-) -> dict[str, Any]:
-    """Train one seed with periodic held-out evaluations; returns its raw numbers."""
-    import torch
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    torch.set_num_threads(1)
-    model = build_model(task, algo, seed, hyperparams)
-    budget = int(budget or task.budgets[algo])
-    eval_envs = [make_env(task, algo, evaluation=True) for _ in range(task.eval_episodes)]
-    curve: list[dict[str, float]] = []
-    every = evaluation_interval(task, budget)
-
-    class PeriodicEvaluation(BaseCallback):
-        def _on_training_start(self) -> None:
-            self.started = time.perf_counter()
-            self.eval_seconds = 0.0
-            self.next_eval = every
-
-        def training_seconds(self) -> float:
-            return time.perf_counter() - self.started - self.eval_seconds
-
-        def _on_step(self) -> bool:
-            if self.num_timesteps >= self.next_eval:
-                self.next_eval += every
-                seconds = self.training_seconds()
-                tick = time.perf_counter()
-                mean_return, success_rate, _ = evaluate(self.model, eval_envs)
-                self.eval_seconds += time.perf_counter() - tick
-                curve.append(
-                    dict(steps=self.num_timesteps, seconds=seconds, ret=mean_return, success=success_rate)
-                )
-            return True
-
-    callback = PeriodicEvaluation()
-    model.learn(budget, callback=callback)
-    train_seconds = callback.training_seconds()
-    final_envs = [make_env(task, algo, evaluation=True) for _ in range(task.final_episodes)]
-    final_return, final_success, final_returns = evaluate(model, final_envs)
-    if not curve or curve[-1]["steps"] < model.num_timesteps:  # the final evaluation ends the curve
-        curve.append(
-            dict(steps=model.num_timesteps, seconds=train_seconds, ret=final_return, success=final_success)
-        )
-    for env in eval_envs + final_envs:
-        env.close()
-    model.env.close()
-    key = "ret" if task.metric == "return" else "success"
-    reached = next((point for point in curve if point[key] >= task.threshold), None)
-    return dict(
-        task=task.name,
-        algo=algo,
-        seed=seed,
-        budget=budget,
-        curve=curve,
-        final_return=final_return,
-        final_success=final_success,
-        final_returns=final_returns,
-        final_metric=final_return if task.metric == "return" else final_success,
-        steps_to_threshold=None if reached is None else int(reached["steps"]),
-        seconds_to_threshold=None if reached is None else float(reached["seconds"]),
-        train_seconds=train_seconds,
-        steps_per_second=budget / max(train_seconds, 1e-9),
-        parameters=parameter_count(model, algo),
-        n_rules=int(model.n_rules) if algo == "hfql" else None,
-    )
-
-
 def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     """Picklable entry point of a worker: (task name, algorithm, seed, quick)."""
     name, algo, seed, quick = job
@@ -394,83 +192,8 @@ def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------
-# Running many
-# ---------------------------------------------------------------------------------------------
-def _worker_init() -> None:
-    import torch
-
-    torch.set_num_threads(1)
-
-
-def run_jobs(jobs: list[tuple], workers: int, backend: str, ray_address: str | None) -> list[dict]:
-    """Every job on the chosen backend; results in completion order, progress on stderr."""
-    results: list[dict] = []
-
-    def report(result: dict) -> None:
-        results.append(result)
-        metric = result["final_metric"]
-        print(
-            f"[{len(results)}/{len(jobs)}] {result['task']:>21} {result['algo']:>4} seed {result['seed']}: "
-            f"final {metric:.3f}, threshold at {result['steps_to_threshold']} steps, "
-            f"{result['train_seconds']:.1f} s",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    if backend == "ray":
-        try:
-            import ray
-        except ImportError as error:
-            raise SystemExit(
-                "--backend ray needs Ray, which is not installed: pip install 'sb3-hfql[ray]' "
-                "(or pip install 'ray[default]'), or use --backend process"
-            ) from error
-        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
-        remote = ray.remote(num_cpus=1)(run_job)
-        pending = [remote.remote(job) for job in jobs]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            report(ray.get(done[0]))
-        return results
-    if backend != "process":
-        raise SystemExit(f"--backend must be 'process' or 'ray', got {backend!r}")
-    if workers == 1:  # in this process: no spawn, and the same timings as a worker's
-        _worker_init()
-        for job in jobs:
-            report(run_job(job))
-        return results
-    import multiprocessing
-
-    context = multiprocessing.get_context("spawn")  # torch and numba are not fork-safe
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init) as pool:
-        futures = [pool.submit(run_job, job) for job in jobs]
-        for future in as_completed(futures):
-            report(future.result())
-    return results
-
-
-# ---------------------------------------------------------------------------------------------
 # Statistics and reports
 # ---------------------------------------------------------------------------------------------
-def interval95(values: list[float]) -> tuple[float, float]:
-    """Mean and half-width of the 95 % t-interval over seeds."""
-    from scipy import stats
-
-    array = np.asarray(values, dtype=np.float64)
-    if len(array) < 2:
-        return float(array.mean()), float("nan")
-    half = stats.t.ppf(0.975, len(array) - 1) * array.std(ddof=1) / math.sqrt(len(array))
-    return float(array.mean()), float(half)
-
-
-def median_or_none(values: list[float | None]) -> float | None:
-    """Median with unreached (None) counted as infinite: None if half or more did not reach."""
-    finite = sorted(math.inf if v is None else float(v) for v in values)
-    n = len(finite)
-    middle = finite[n // 2] if n % 2 else 0.5 * (finite[n // 2 - 1] + finite[n // 2])
-    return None if math.isinf(middle) else float(middle)
-
-
 def summarise(results: list[dict], tasks: dict[str, Task]) -> dict[str, dict[str, dict]]:
     summary: dict[str, dict[str, dict]] = {}
     for name in tasks:
@@ -556,7 +279,7 @@ def goals(summary: dict, tasks: dict[str, Task]) -> list[dict[str, Any]]:
                 numbers=(
                     f"final success {100 * nav['final_success_mean']:.1f} % +- {100 * nav['final_success_ci95']:.1f} "
                     f"(95 % CI, {nav['seeds']} seeds x {tasks['RobotNav'].final_episodes} episodes), "
-                    f"{nav['n_rules']} rules at most (budget {tasks['RobotNav'].hfql.get('max_rules')})"
+                    f"{nav['n_rules']} rules at most (budget {tasks['RobotNav'].settings('hfql').get('max_rules')})"
                 ),
             )
         )
@@ -649,7 +372,7 @@ def write_markdown(path: str, summary: dict, goal_list: list, tasks: dict[str, T
     lines += ["", "## Settings", ""]
     for task in tasks.values():
         lines.append(
-            f"- {task.name}: HFQL `{_kwargs(task.hfql) or 'defaults'}`; DQN `{_kwargs(task.dqn)}`"
+            f"- {task.name}: HFQL `{_kwargs(task.settings('hfql')) or 'defaults'}`; DQN `{_kwargs(task.dqn)}`"
             + (f" on {task.dqn_bins} actions per action dimension" if "sac" in task.budgets else "")
             + (f"; SAC `{_kwargs(task.sac) or 'defaults'}`" if "sac" in task.budgets else "")
             + f"; evaluation every {task.eval_every:,} steps on {task.eval_episodes} episodes, "
@@ -672,47 +395,6 @@ def _fmt_threshold(task: Task) -> str:
 
 def _kwargs(params: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in params.items())
-
-
-def plot(path: str, task: Task, results: list[dict]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    key, label = ("ret", "mean return") if task.metric == "return" else ("success", "success rate")
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
-    colours = {"hfql": "tab:blue", "dqn": "tab:orange", "sac": "tab:green"}
-    for algo in ALGOS:
-        runs = [r for r in results if r["task"] == task.name and r["algo"] == algo and r["curve"]]
-        if not runs:
-            continue
-        length = min(len(r["curve"]) for r in runs)
-        steps = np.array([p["steps"] for p in runs[0]["curve"][:length]])
-        values = np.array([[p[key] for p in r["curve"][:length]] for r in runs])
-        seconds = np.array([[p["seconds"] for p in r["curve"][:length]] for r in runs]).mean(axis=0)
-        mean = values.mean(axis=0)
-        half = np.array([interval95(list(column))[1] for column in values.T]) if len(runs) > 1 else 0 * mean
-        # A t-interval can leave the observed range (success above 1): clip it to the seeds' span.
-        low, high = np.maximum(mean - half, values.min(axis=0)), np.minimum(mean + half, values.max(axis=0))
-        name = f"{algo.upper()} ({len(runs)} seeds)"
-        for axis, x in ((axes[0], steps), (axes[1], seconds)):
-            axis.plot(x, mean, color=colours[algo], label=name)
-            axis.fill_between(x, low, high, color=colours[algo], alpha=0.2)
-    for axis in axes:
-        axis.axhline(task.threshold, color="grey", linestyle="--", linewidth=1, label="threshold")
-        axis.set_ylabel(f"{label} (held-out seeds)")
-        axis.grid(alpha=0.3)
-    axes[0].set_xlabel("env steps")
-    axes[1].set_xlabel("training wall-clock [s] (log)")
-    axes[1].set_xscale("log")
-    axes[0].legend(loc="best", fontsize=8)
-    figure.suptitle(
-        f"{task.name} ({task.env_id}): mean over seeds, 95 % t-interval clipped to the seeds' range"
-    )
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -768,7 +450,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     jobs.sort(key=lambda job: -tasks[job[0]].budgets[job[1]] / speed[job[1]])
     workers = args.workers or os.cpu_count() or 1
     print(f"{len(jobs)} runs on {workers if args.backend == 'process' else 'ray'} worker(s)", file=sys.stderr)
-    results = run_jobs(jobs, workers, args.backend, args.ray_address)
+    results = run_jobs(run_job, jobs, workers, args.backend, args.ray_address)
     wall_clock = time.perf_counter() - started
 
     command = "python benchmarks/vs_baselines.py " + " ".join(sys.argv[1:] if argv is None else argv)
@@ -829,7 +511,7 @@ def write_reports(out_dir: str, stem: str, results: list[dict], tasks: dict[str,
         )
     write_markdown(os.path.join(out_dir, f"{stem}.md"), summary, goal_list, tasks, meta)
     for name, task in tasks.items():
-        plot(os.path.join(out_dir, f"{stem}_{name}.png"), task, results)
+        plot_curves(os.path.join(out_dir, f"{stem}_{name}.png"), task, results)
     return dict(summary=summary, goals=goal_list, results=results, wall_clock=60 * meta["wall_clock_minutes"])
 
 
@@ -848,9 +530,9 @@ NOTES: list[str] = [
     "- DQN budgets are below HFQL's on some tasks (time again). A DQN that does not reach the "
     "threshold within its budget counts as needing more steps only where HFQL reached it within that "
     "same budget; its wall-clock is then bounded below by its whole training time.",
-    "- HFQL settings: RobotNav and LaneKeeping from `benchmarks/robot_nav_tuning.py` "
-    "(`vs_baselines_tuning_RobotNav.md`, `vs_baselines_tuning_LaneKeeping.md`); the mountain cars from "
-    "`hyperparams/hfql.yml` (MountainCar-v0 on a 16 x 16 grid instead of 12 x 12). RobotNav uses a "
+    "- HFQL settings: the tuned ones shipped in `sb3_hfql/hyperparams/hfql.yml` (RobotNav's and "
+    "LaneKeeping's from `benchmarks/robot_nav_tuning.py`: `vs_baselines_tuning_RobotNav.md`, "
+    "`vs_baselines_tuning_LaneKeeping.md`). RobotNav uses a "
     "hierarchical rule base capped at 2,000 rules (the issue's budget), split one input at a time, so "
     "memory (rule arrays sized by the budget) and time per step stay bounded. Those sweeps train on "
     "the seeds used here (0-4) and score on held-out env seeds, as this table does; DQN's and SAC's "

@@ -11,31 +11,31 @@ import gymnasium as gym
 
 _REGISTRATIONS: dict[str, dict] = {
     "sb3_hfql/PaperMountainCar-v0": {
-        "entry_point": "envs.mountain_car:PaperMountainCarEnv",
+        "entry_point": "sb3_hfql.envs.mountain_car:PaperMountainCarEnv",
         "max_episode_steps": 10_000,
     },
     "sb3_hfql/PaperMountainCarDiscrete-v0": {
-        "entry_point": "envs.mountain_car:PaperMountainCarDiscreteEnv",
+        "entry_point": "sb3_hfql.envs.mountain_car:PaperMountainCarDiscreteEnv",
         "max_episode_steps": 10_000,
     },
     "sb3_hfql/RobotNav-v0": {
-        "entry_point": "envs.robot_nav:RobotNavEnv",
+        "entry_point": "sb3_hfql.envs.robot_nav:RobotNavEnv",
         "max_episode_steps": 400,
         "reward_threshold": 13.0,
     },
     "sb3_hfql/RobotNavEmpty-v0": {
-        "entry_point": "envs.robot_nav:RobotNavEnv",
+        "entry_point": "sb3_hfql.envs.robot_nav:RobotNavEnv",
         "max_episode_steps": 400,
         "reward_threshold": 14.0,
         "kwargs": {"n_obstacles": 0},
     },
     "sb3_hfql/LaneKeeping-v0": {
-        "entry_point": "envs.highway:LaneKeepingEnv",
+        "entry_point": "sb3_hfql.envs.highway:LaneKeepingEnv",
         "max_episode_steps": 300,
         "reward_threshold": 295.0,
     },
     "sb3_hfql/Racetrack-v0": {
-        "entry_point": "envs.highway:RacetrackEnv",
+        "entry_point": "sb3_hfql.envs.highway:RacetrackEnv",
         "max_episode_steps": 300,
         "reward_threshold": 280.0,
     },

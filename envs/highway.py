@@ -125,6 +125,7 @@ class _LowDimHighwayEnv(gym.Env):
     """What both environments share: the inner env, the action, seeding, rendering, the step limit."""
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    observation_space: spaces.Box
 
     def __init__(self, render_mode: str | None, max_episode_steps: int) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:

@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from gymnasium import spaces
 
-from envs.rendering import Canvas, Viewport
+from .rendering import Canvas, Viewport
 
 POSITION_LOW = -1.2  # the left wall
 POSITION_HIGH = 0.5  # the goal
@@ -60,6 +60,8 @@ class _PaperMountainCarBase(gym.Env):
     """Everything but the action space: subclasses define it and ``_force``."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    observation_space: spaces.Box
 
     def __init__(self, render_mode: str | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -236,7 +238,7 @@ class PaperMountainCarEnv(_PaperMountainCarBase):
 
     ```python
     >>> import gymnasium as gym
-    >>> import envs
+    >>> import sb3_hfql.envs
     >>> env = gym.make("sb3_hfql/PaperMountainCar-v0", render_mode="rgb_array")
     >>> observation, info = env.reset(seed=0, options={"state": (-0.5, 0.0)})
     >>> observation

@@ -59,7 +59,7 @@ class Canvas:
         # A band one pixel wide holds a pixel centre in every column and row, so no gaps.
         self._paint(rows, cols, distance_sq <= half**2, color)
 
-    def polyline(self, points: Sequence[Point], color: Color, width: float = 1) -> None:
+    def polyline(self, points: Sequence[Point] | np.ndarray, color: Color, width: float = 1) -> None:
         """Segments joining consecutive ``points`` (open: the last point is not joined to the first)."""
         points = [_as_point(p) for p in points]
         for p0, p1 in zip(points[:-1], points[1:], strict=False):

@@ -155,7 +155,7 @@ class RobotNavEnv(gym.Env):
 
     ```python
     >>> import gymnasium as gym
-    >>> import envs
+    >>> import sb3_hfql.envs
     >>> env = gym.make("sb3_hfql/RobotNav-v0", n_obstacles=4, arena_size=10.0, n_rays=9,
     ...                sensor_range=3.0, field_of_view=np.pi, render_mode="rgb_array")
     >>> env.reset(seed=0)[0].shape
@@ -411,7 +411,7 @@ class RobotNavEnv(gym.Env):
         return np.array(placed, dtype=np.float64).reshape(-1, 3)
 
     def _render_frame(self) -> np.ndarray:
-        from envs.rendering import Canvas, Viewport
+        from .rendering import Canvas, Viewport
 
         size = 500
         canvas = Canvas(size, size, background=(255, 255, 255))

@@ -18,11 +18,11 @@ from typing import Any
 import numba
 import numpy as np
 
-from envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
+from sb3_hfql.envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
 from sb3_hfql.hfql import HFQL
 from sb3_hfql.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
 from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
-from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, specialise
+from sb3_hfql.rulebase.expansion import specialise
 from sb3_hfql.rulebase.geometry import N_RULES, RuleBase
 
 ENV_ID = "sb3_hfql/PaperMountainCar-v0"
@@ -260,13 +260,7 @@ def run_batch(
     arrays = {name: np.stack([getattr(policy, name).numpy()] * n_learners) for name in LEARNER_BUFFERS}
     arrays["rng_state"] = np.stack([seed_state(int(s) & 0x7FFFFFFF).view(np.int64) for s in seeds])
     rb = policy.rulebase
-    expansion = (
-        EXPANSION_POLICIES[template.expansion_policy],
-        template._split_mode,
-        int(template.max_rules or 0),
-        int(template.splits_per_episode),
-        float(template.min_samples),
-    )
+    expansion = template.expansion_settings
     n_tests = n_episodes // test_every if test_every > 0 else 0
     curves = np.full((n_learners, max(n_tests, 1), 2), np.nan)
     env_steps = np.zeros(n_learners, dtype=np.int64)
@@ -292,13 +286,13 @@ def run_batch(
         arrays["convergence"],
         arrays["rule_stats"],
         arrays["rng_state"].view(np.uint64),
-        template._settings,
+        template.kernel_settings,
         policy.centres_np,
         starts,
         float(alpha),
         float(epsilon),
         int(max_episode_steps),
-        template.max_rules is not None,
+        template.hierarchical,
         expansion,
         template.trace_lambda > 0,
         test_points,
@@ -332,7 +326,7 @@ def _final_test(template: HFQL, arrays: dict, lane: int, test_points: np.ndarray
     return greedy_test(
         policy.rulebase,
         policy.learner,
-        policy._predict_ws,
+        policy.predict_workspace,
         policy.centres_np,
         test_points,
         max_steps,

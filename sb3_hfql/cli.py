@@ -15,13 +15,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sb3_hfql.config import EXPANSION_POLICIES, MEMBERSHIPS, SPLIT_DIMS, TRACE_KINDS, VARIANTS
+from sb3_hfql.hyperparams import ZOO_KEYS
+
 PROG = "sb3-hfql"
 
 EPILOG = """\
 examples:
   sb3-hfql train MountainCarContinuous-v0 --steps 50000 --progress-bar --output runs/mcc
   sb3-hfql train sb3_hfql/PaperMountainCar-v0 --variant HFQL --max-rules 100 --steps 200000
-  sb3-hfql train MountainCar-v0 --config hyperparams/hfql.yml --output runs/mc
+  sb3-hfql train MountainCar-v0 --tuned --output runs/mc
   sb3-hfql evaluate runs/mcc.zip MountainCarContinuous-v0 --episodes 20
   sb3-hfql rules runs/mcc.zip --sort-by visits --top 15 --input-names position,velocity --action-names push
   sb3-hfql plot runs/mcc.zip --output-dir runs/mcc_plots --input-names position,velocity
@@ -31,17 +34,18 @@ A MODEL is a .zip written by `train` (HFQL.save) or an export (.json + .npz) wri
 `export` (pickle-free). Run `sb3-hfql COMMAND --help` for each command's options.
 """
 
-# Keys of an RL Zoo hyperparameter file that `train --config` understands besides HFQL's.
-_ZOO_KEYS = {"n_timesteps", "policy", "n_envs"}
-
 
 class CLIError(Exception):
     """A problem the user can fix: printed as one line, exit code 2."""
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str):  # argparse declares NoReturn: this raises
         raise CLIError(f"{self.prog}: error: {message} (see '{self.prog} --help')")
+
+
+# Keys of an RL Zoo section that `train --config/--tuned` understands besides HFQL's arguments.
+_RUN_KEYS = frozenset({"n_timesteps", "policy", "n_envs"})
 
 
 # -- value parsers ---------------------------------------------------------------------------
@@ -63,6 +67,13 @@ def _optional_int(text: str) -> int | None:
         return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer or 'none', got {text!r}") from None
+
+
+def _whole_number(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
 
 
 def _positive_int(text: str) -> int:
@@ -106,14 +117,14 @@ def _assignment(text: str) -> tuple[str, Any]:
 
 # -- the parser --------------------------------------------------------------------------------
 # `train`'s flags that are HFQL constructor arguments (--learning-rate for learning_rate, ...).
-# The choices are spelled out so that `--help` imports neither torch nor numba; a test checks
-# them against the library's own tables (VARIANTS, MEMBERSHIPS, TRACE_KINDS, ...).
+# The choices come from sb3_hfql.config, which imports neither torch nor numba, so `--help` stays
+# light; HFQL checks every value again and its ValueError becomes the one-line error.
 _HYPER_OPTIONS: dict[str, dict[str, Any]] = {
     "variant": dict(
-        choices=["QL", "FQL", "HQL", "HFQL"],
+        choices=list(VARIANTS),
         help="one of the paper's four algorithms (sets --membership and whether rules grow)",
     ),
-    "membership": dict(choices=["triangular", "crisp"], help="fuzzy triangular sets or crisp cells"),
+    "membership": dict(choices=list(MEMBERSHIPS), help="fuzzy triangular sets or crisp cells"),
     "grid": dict(
         type=_int_list, metavar="N[,N...]", help="initial sets per input: one count, or one per input"
     ),
@@ -132,13 +143,11 @@ _HYPER_OPTIONS: dict[str, dict[str, Any]] = {
         metavar="LAMBDA",
         help="eligibility-trace decay of FQL(lambda); 0 is the paper's FQL",
     ),
-    "trace_kind": dict(choices=["accumulating", "replacing"], help="eligibility traces of FQL(lambda)"),
-    "expansion_policy": dict(
-        choices=["variance", "td_error", "disagreement"], help="which rule a growing rule base splits"
-    ),
-    "splits_per_episode": dict(type=int, metavar="N"),
-    "split_dims": dict(choices=["all", "widest", "auto"]),
-    "min_samples": dict(type=int, metavar="N"),
+    "trace_kind": dict(choices=list(TRACE_KINDS), help="eligibility traces of FQL(lambda)"),
+    "expansion_policy": dict(choices=list(EXPANSION_POLICIES), help="which rule a growing rule base splits"),
+    "splits_per_episode": dict(type=_whole_number, metavar="N"),
+    "split_dims": dict(choices=list(SPLIT_DIMS)),
+    "min_samples": dict(type=_whole_number, metavar="N"),
     "convergence_tolerance": dict(type=_finite_float, metavar="EPS"),
     "action_centres": dict(
         type=_int_list, metavar="N[,N...]", help="Box actions: candidate values per action dimension"
@@ -195,10 +204,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="YAML of HFQL arguments; an RL Zoo file (sections per env id) uses ENV's section",
     )
     run.add_argument(
+        "--tuned",
+        action="store_true",
+        help="start from the tuned settings shipped for ENV (sb3_hfql/hyperparams/hfql.yml); "
+        "--config and flags override them",
+    )
+    run.add_argument(
         "--rules-spec",
         metavar="FILE",
         default=None,
-        help="start from hand-written rules (YAML/JSON; see sb3_hfql.export)",
+        help="start from hand-written rules (YAML/JSON; see sb3_hfql.rule_spec)",
     )
     run.add_argument(
         "--steps",
@@ -357,15 +372,15 @@ def _safe_name(env_id: str) -> str:
 
 
 def _read_config(path: str, env_id: str) -> dict[str, Any]:
-    import yaml
+    from sb3_hfql.safe_yaml import load_yaml
 
     file = Path(path)
     if not file.is_file():
         raise CLIError(f"config file {path} does not exist")
     try:
-        data = yaml.safe_load(file.read_text(encoding="utf-8")) or {}
-    except yaml.YAMLError as error:
-        raise CLIError(f"config file {path} is not valid YAML: {str(error).splitlines()[0]}") from None
+        data = load_yaml(file.read_text(encoding="utf-8"), what=f"config file {path}") or {}
+    except UnicodeDecodeError:
+        raise CLIError(f"config file {path} is not text (UTF-8)") from None
     if not isinstance(data, dict):
         raise CLIError(f"config file {path} must be a mapping of hyperparameters")
     sections = {k: v for k, v in data.items() if isinstance(v, dict) and k not in ("policy_kwargs",)}
@@ -378,10 +393,19 @@ def _read_config(path: str, env_id: str) -> dict[str, Any]:
 
 
 def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None, int]:
-    from sb3_hfql.export import exportable_parameters
+    from sb3_hfql.config import hyperparameter_names
+    from sb3_hfql.hfql import HFQL
+    from sb3_hfql.hyperparams import tuned_hyperparameters
 
-    allowed = set(exportable_parameters()) | {"tensorboard_log", "verbose"}
-    config = _read_config(args.config, args.env) if args.config else {}
+    allowed = set(hyperparameter_names(HFQL)) | {"tensorboard_log", "verbose"}
+    config: dict[str, Any] = {}
+    if args.tuned:
+        try:
+            config.update(tuned_hyperparameters(args.env, with_run_keys=True))
+        except KeyError as error:
+            raise CLIError(str(error.args[0])) from None
+    if args.config:
+        config.update(_read_config(args.config, args.env))
     steps = config.pop("n_timesteps", None)
     n_envs = int(config.pop("n_envs", 1))
     policy = config.pop("policy", "FuzzyPolicy")
@@ -396,7 +420,12 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
         raise CLIError(
             f"learning_rate must be a number, got {config['learning_rate']!r} (zoo schedules are not read here)"
         )
-    unknown = sorted(set(config) - allowed - _ZOO_KEYS)
+    zoo_only = sorted(set(config) & (ZOO_KEYS - _RUN_KEYS))
+    if zoo_only:
+        raise CLIError(
+            f"{zoo_only} are RL Zoo settings that `train` does not apply; use sb3-hfql-zoo for them"
+        )
+    unknown = sorted(set(config) - allowed - _RUN_KEYS)
     if unknown:
         raise CLIError(f"unknown hyperparameter(s) {unknown}; HFQL takes {sorted(allowed)}")
     if isinstance(config.get("grid"), list):
@@ -412,7 +441,7 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
 
 # -- commands --------------------------------------------------------------------------------------
 def cmd_train(args: argparse.Namespace) -> int:
-    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
 
     from sb3_hfql import HFQL
@@ -435,7 +464,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         model = HFQL.from_rules(env, args.rules_spec, **kwargs)
     else:
         model = HFQL("FuzzyPolicy", env, **kwargs)
-    callbacks = []
+    callbacks: list[BaseCallback] = []
     if args.checkpoint_freq:
         callbacks.append(
             CheckpointCallback(
@@ -472,9 +501,9 @@ def make_env_fn(env_id: str):
 
 
 def _check_spaces(model, env, model_path: str, env_id: str) -> None:
-    from sb3_hfql.export import _spaces_equal
+    from sb3_hfql.serialization import spaces_equal
 
-    if not _spaces_equal(model.observation_space, env.observation_space) or not _spaces_equal(
+    if not spaces_equal(model.observation_space, env.observation_space) or not spaces_equal(
         model.action_space, env.action_space
     ):
         raise CLIError(

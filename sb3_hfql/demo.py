@@ -34,6 +34,7 @@ def main(argv: list[str] | None = None) -> None:
     eval_env = Monitor(gym.make("MountainCarContinuous-v0"))
     eval_env.reset(seed=args.seed + 1000)
     mean, std = evaluate_policy(model, eval_env, n_eval_episodes=10, deterministic=True)
+    assert isinstance(mean, float) and isinstance(std, float)
     verdict = "solved" if mean >= 90 else "not solved"
     print(
         f"Deterministic evaluation over 10 episodes: {mean:.1f} +- {std:.1f} ({verdict}; the threshold is 90)"

@@ -9,8 +9,9 @@ import sys
 import time
 import uuid
 import warnings
-from collections.abc import Iterable, Sequence
-from typing import Any, ClassVar, TypeVar
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 import torch as th
@@ -18,24 +19,34 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import LinearSchedule, safe_mean
+from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_hfql import rule_spec, serialization
+from sb3_hfql.config import (
+    DEVICES,
+    EXPANSION_POLICIES,
+    SPLIT_DIMS,
+    SPLIT_MODES,
+    TRACE_KINDS,
+    VARIANT_DEFAULT_MAX_RULES,
+    VARIANTS,
+    RuleBaseConfig,
+    check_choice,
+    check_int,
+    check_learning_rate,
+    check_policy_kwargs,
+    check_real,
+    check_seed,
+    checked_learning_rate,
+)
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES, specialise
+from sb3_hfql.rulebase.expansion import Expansion, specialise
+from sb3_hfql.rulebase.geometry import check_memory
+from sb3_hfql.rules import RuleList, extract_rules
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
-
-TRACE_KINDS = ("accumulating", "replacing")
-
-# The paper's four algorithms (Table I) as settings of this class.
-VARIANTS: dict[str, dict[str, Any]] = {
-    "QL": {"membership": "crisp", "max_rules": None},
-    "FQL": {"membership": "triangular", "max_rules": None},
-    "HQL": {"membership": "crisp"},
-    "HFQL": {"membership": "triangular"},
-}
 
 
 class HFQL(BaseAlgorithm):
@@ -61,14 +72,16 @@ class HFQL(BaseAlgorithm):
     ========  =====================  ==============================
 
     Call forms: ``HFQL("MountainCarContinuous-v0")`` (env first, the default policy) and
-    SB3's ``HFQL("FuzzyPolicy", env)``.
+    SB3's ``HFQL("FuzzyPolicy", env)``. Every argument is checked when the model is built
+    (and again when it is loaded): a bad value raises a ValueError that names the argument.
 
     :param policy: ``"FuzzyPolicy"`` (or the class ``FuzzyQPolicy``); an env or env id here
         is taken as ``env`` with the default policy
     :param env: the environment to learn from (a Gymnasium env, a VecEnv or a registered id)
-    :param learning_rate: alpha of eq. 6, a float or a schedule of the remaining progress
-    :param gamma: discount factor
-    :param membership: ``"triangular"`` (fuzzy) or ``"crisp"`` (tabular)
+    :param learning_rate: alpha of eq. 6, a number in (0, 1] or a schedule of the remaining progress
+    :param gamma: discount factor, in [0, 1)
+    :param membership: ``"triangular"`` (fuzzy) or ``"crisp"`` (tabular); None: triangular, or
+        the ``variant``'s
     :param grid: initial partitions per observation dimension (int, or one per dimension);
         default 7 for a uniform rule base, 2 for a hierarchical one
     :param max_rules: rule budget; ``None`` keeps the uniform grid (QL/FQL)
@@ -87,18 +100,20 @@ class HFQL(BaseAlgorithm):
         observation space is unbounded; observations outside it are clipped onto its edge
     :param q_init: initial q of every rule and action; optimistic values make the agent try
         what it has not tried (MountainCarContinuous needs it)
-    :param trace_lambda: eligibility-trace decay lambda of FQL(lambda); 0 is the paper's FQL
+    :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the paper's FQL
     :param trace_kind: ``"accumulating"`` (Glorennec & Jouffe's FQL(lambda)) or ``"replacing"``
         traces (Singh & Sutton); crisp rule bases with lambda near 1 want replacing ones
-    :param exploration_fraction: fraction of training over which epsilon falls linearly
+    :param exploration_fraction: fraction of training over which epsilon falls linearly (0: the
+        final epsilon from the start)
     :param exploration_initial_eps: epsilon at the start
     :param exploration_final_eps: epsilon at the end
     :param variant: one of ``"QL"``, ``"FQL"``, ``"HQL"``, ``"HFQL"`` to take that row's
-        ``membership``/``max_rules`` settings (``max_rules`` still yours for HQL/HFQL; default 25)
-    :param policy_kwargs: extra arguments of the policy
+        ``membership`` and growth (``max_rules`` still yours for HQL/HFQL; default 25)
+    :param policy_kwargs: extra arguments of the policy; the rule base's settings are HFQL's own
+        arguments and are refused here
     :param stats_window_size: episodes averaged by the rollout logs
     :param tensorboard_log: directory for TensorBoard logs
-    :param seed: seed of the environments and of the kernels' random stream
+    :param seed: seed of the environments and of the kernels' random stream, in [0, 2**32)
     :param verbose: 0 silent, 1 training logs
     :param device: only ``"cpu"`` (or ``"auto"``): the rule base runs in numba on the CPU
     :param _init_setup_model: build the policy now (``load`` passes False)
@@ -116,15 +131,15 @@ class HFQL(BaseAlgorithm):
         env: GymEnv | str | None = None,
         learning_rate: float | Schedule = 0.1,
         gamma: float = 0.99,
-        membership: str = "triangular",
-        grid: int | Sequence[int] | None = None,
+        membership: str | None = None,
+        grid: int | tuple[int, ...] | None = None,
         max_rules: int | None = None,
         expansion_policy: str = "variance",
         splits_per_episode: int = 1,
         split_dims: str = "auto",
         min_samples: int = 20,
         convergence_tolerance: float = 0.05,
-        action_centres: int | Sequence | None = None,
+        action_centres: int | tuple | None = None,
         observation_bounds: tuple | None = None,
         q_init: float = 100.0,
         trace_lambda: float = 0.0,
@@ -141,37 +156,24 @@ class HFQL(BaseAlgorithm):
         device: th.device | str = "cpu",
         _init_setup_model: bool = True,
     ):
-        if not isinstance(policy, (str, type)) or (
-            isinstance(policy, str) and policy not in self.policy_aliases
-        ):
-            if env is not None:
-                raise ValueError(
-                    f"policy must be one of {sorted(self.policy_aliases)} or a FuzzyQPolicy subclass, got {policy!r}"
-                )
-            policy, env = "FuzzyPolicy", policy  # HFQL(env) / HFQL("MountainCarContinuous-v0")
-        if variant is not None:
-            if variant not in VARIANTS:
-                raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {variant!r}")
-            membership = VARIANTS[variant]["membership"]
-            if variant in ("QL", "FQL"):
-                max_rules = None
-            elif max_rules is None:
-                max_rules = 25
-        if str(device) not in ("cpu", "auto"):
+        policy, env = _policy_and_env(policy, env, self.policy_aliases)
+        membership, max_rules = _apply_variant(variant, membership, max_rules)
+        if str(device) not in DEVICES:
             raise ValueError(
                 f"HFQL runs its rule base with numba on the CPU; device={device!r} is not supported, use 'cpu'"
             )
+        # SB3's own arguments are checked before SB3 stores them (and before the env is made).
         super().__init__(
-            policy,
+            policy,  # type: ignore[arg-type]  # _policy_and_env resolved the env-first call form
             env,
-            learning_rate=learning_rate,
-            policy_kwargs=policy_kwargs,
-            stats_window_size=stats_window_size,
+            learning_rate=check_learning_rate(learning_rate),
+            policy_kwargs=check_policy_kwargs(policy_kwargs),
+            stats_window_size=check_int("stats_window_size", stats_window_size, 1),
             tensorboard_log=tensorboard_log,
-            verbose=verbose,
+            verbose=check_int("verbose", verbose, 0),
             device="cpu",
             support_multi_env=True,
-            seed=seed,
+            seed=check_seed(seed),
             supported_action_spaces=None,
         )
         self.gamma = gamma
@@ -192,57 +194,77 @@ class HFQL(BaseAlgorithm):
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
         self.variant = variant
-        self.exploration_rate = exploration_initial_eps
         self._validate()
+        self.exploration_rate = self.exploration_initial_eps
         if _init_setup_model:
             self._setup_model()
 
     def _validate(self) -> None:
-        if not 0.0 <= self.gamma < 1.0:
-            raise ValueError(f"gamma must be in [0, 1), got {self.gamma}")
-        if not 0.0 <= self.trace_lambda <= 1.0:
-            raise ValueError(f"trace_lambda must be in [0, 1], got {self.trace_lambda}")
-        if self.trace_kind not in TRACE_KINDS:
-            raise ValueError(f"trace_kind must be one of {list(TRACE_KINDS)}, got {self.trace_kind!r}")
-        if self.expansion_policy not in EXPANSION_POLICIES:
-            raise ValueError(
-                f"expansion_policy must be one of {sorted(EXPANSION_POLICIES)}, got {self.expansion_policy!r}"
-            )
-        if self.split_dims not in (*SPLIT_MODES, "auto"):
-            raise ValueError(f"split_dims must be 'all', 'widest' or 'auto', got {self.split_dims!r}")
-        if not 0.0 < self.convergence_tolerance < 1.0:
-            raise ValueError(f"convergence_tolerance must be in (0, 1), got {self.convergence_tolerance}")
-        for name in ("exploration_initial_eps", "exploration_final_eps"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
-        if self.splits_per_episode < 0 or self.min_samples < 0:
-            raise ValueError("splits_per_episode and min_samples must be >= 0")
+        """Check every setting and store its normalised form (tuples for sequences, plain numbers).
 
-    # -- model construction ---------------------------------------------------------------------
-    def _setup_model(self) -> None:
-        self._setup_lr_schedule()
-        self.set_random_seed(self.seed)
-        self.exploration_schedule = LinearSchedule(
-            self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
+        Runs in the constructor and again in ``_setup_model``, so a model loaded from a file is
+        checked too.
+        """
+        self.seed = check_seed(self.seed)
+        self.learning_rate = check_learning_rate(self.learning_rate)
+        self.policy_kwargs = check_policy_kwargs(self.policy_kwargs)
+        self.gamma = check_real("gamma", self.gamma, 0.0, 1.0, high_open=True)
+        if self.variant is not None:
+            check_choice("variant", self.variant, list(VARIANTS))
+            _apply_variant(self.variant, self.membership, self.max_rules)  # consistent after a load?
+        rule_base = self.rule_base_config
+        self.membership, self.grid, self.max_rules = rule_base.membership, rule_base.grid, rule_base.max_rules
+        self.action_centres, self.observation_bounds = rule_base.action_centres, rule_base.observation_bounds
+        self.q_init = rule_base.q_init
+        self.expansion_policy = check_choice(
+            "expansion_policy", self.expansion_policy, list(EXPANSION_POLICIES)
         )
-        grid = self.grid if self.grid is not None else (7 if self.max_rules is None else 2)
-        kernel_seed = self.seed if self.seed is not None else int(np.random.randint(0, 2**31 - 1))
-        kwargs = dict(
-            membership=self.membership,
-            grid=grid,
+        self.splits_per_episode = check_int("splits_per_episode", self.splits_per_episode, 0)
+        self.split_dims = check_choice("split_dims", self.split_dims, SPLIT_DIMS)
+        self.min_samples = check_int("min_samples", self.min_samples, 0)
+        self.convergence_tolerance = check_real(
+            "convergence_tolerance", self.convergence_tolerance, 0.0, 1.0, low_open=True, high_open=True
+        )
+        self.trace_lambda = check_real("trace_lambda", self.trace_lambda, 0.0, 1.0)
+        self.trace_kind = check_choice("trace_kind", self.trace_kind, TRACE_KINDS)
+        self.exploration_fraction = check_real("exploration_fraction", self.exploration_fraction, 0.0, 1.0)
+        for name in ("exploration_initial_eps", "exploration_final_eps"):
+            setattr(self, name, check_real(name, getattr(self, name), 0.0, 1.0))
+
+    @property
+    def rule_base_config(self) -> RuleBaseConfig:
+        """The rule base's settings, from this model's arguments: what its policy is built from."""
+        return RuleBaseConfig(
+            membership=self.membership if self.membership is not None else "triangular",
+            grid=self.grid,
             max_rules=self.max_rules,
             action_centres=self.action_centres,
             observation_bounds=self.observation_bounds,
             q_init=self.q_init,
-            seed=kernel_seed,
         )
-        kwargs.update(self.policy_kwargs)
-        self.policy = self.policy_class(self.observation_space, self.action_space, **kwargs)  # type: ignore[assignment]
+
+    # -- model construction ---------------------------------------------------------------------
+    def _setup_model(self) -> None:
+        self._validate()
+        self._setup_lr_schedule()
+        self.set_random_seed(self.seed)
+        self.exploration_schedule = exploration_schedule(
+            self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
+        )
+        kernel_seed = self.seed if self.seed is not None else int(np.random.randint(0, 2**31 - 1))
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space,
+            self.action_space,
+            rule_base=self.rule_base_config,
+            seed=kernel_seed,
+            **self.policy_kwargs,
+        )
         self.policy = self.policy.to(self.device)
         self._workspace = None
         centres = self.policy.centres_np
-        scale = float(np.abs(centres[:, None, :] - centres[None, :, :]).sum(axis=-1).max()) or 1.0
-        self._settings = Settings(
+        # Largest L1 distance between two candidates (they form a product grid): scales disagreement.
+        scale = float((centres.max(axis=0) - centres.min(axis=0)).sum()) or 1.0
+        self._kernel_settings = Settings(
             float(self.gamma),
             float(self.gamma * self.trace_lambda),
             float((1.0 - self.convergence_tolerance) / (1.0 - self.gamma)),
@@ -252,22 +274,51 @@ class HFQL(BaseAlgorithm):
         )
         n_dims = self.policy.layout.n_dims
         mode = self.split_dims if self.split_dims != "auto" else ("all" if n_dims <= 2 else "widest")
-        self._split_mode = SPLIT_MODES[mode]
+        self._expansion = Expansion(
+            EXPANSION_POLICIES[self.expansion_policy],
+            SPLIT_MODES[mode],
+            int(self.max_rules or 0),
+            int(self.splits_per_episode),
+            float(self.min_samples),
+        )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_workspace", "_settings", "exploration_schedule"]
+        return [
+            *super()._excluded_save_params(),
+            "_workspace",
+            "_kernel_settings",
+            "_expansion",
+            "exploration_schedule",
+        ]
+
+    @property
+    def kernel_settings(self) -> Settings:
+        """The constants the update kernels take (gamma, trace decay, convergence level, ...)."""
+        return self._kernel_settings
+
+    @property
+    def expansion_settings(self) -> Expansion:
+        """What ``specialise`` takes: expansion policy, split mode, budget, splits per call, evidence."""
+        return self._expansion
+
+    @property
+    def hierarchical(self) -> bool:
+        """True when the rule base grows (``max_rules`` is set: HQL, HFQL)."""
+        return self.max_rules is not None
 
     def _workspace_for(self, n_envs: int):
         ws = self._workspace
         if ws is None or ws.m1_count.shape[0] != n_envs:
             layout = self.policy.layout
+            traces = self.trace_lambda > 0
+            check_memory(layout, self.policy.n_actions, self.policy.centres_np.shape[1], n_envs, traces)
             ws = make_workspace(
                 n_envs,
                 layout.n_dims,
                 layout.node_capacity,
                 layout.child_capacity,
                 self.policy.n_actions,
-                traces=self.trace_lambda > 0,
+                traces,
             )
             self._workspace = ws
         return ws
@@ -279,19 +330,12 @@ class HFQL(BaseAlgorithm):
 
     def specialise(self, n_splits: int | None = None) -> int:
         """Split up to ``n_splits`` rules (default ``splits_per_episode``) now; returns how many."""
-        if self.max_rules is None:
+        if not self.hierarchical:
             return 0
-        return int(
-            specialise(
-                self.policy.rulebase,
-                self.policy.learner,
-                EXPANSION_POLICIES[self.expansion_policy],
-                self._split_mode,
-                int(self.max_rules),
-                int(self.splits_per_episode if n_splits is None else n_splits),
-                float(self.min_samples),
-            )
-        )
+        expansion = self._expansion
+        if n_splits is not None:
+            expansion = expansion._replace(splits_per_episode=check_int("n_splits", n_splits, 0))
+        return int(specialise(self.policy.rulebase, self.policy.learner, *expansion))
 
     # -- training -----------------------------------------------------------------------------
     def learn(
@@ -305,114 +349,151 @@ class HFQL(BaseAlgorithm):
     ) -> SelfHFQL:
         """Learn for ``total_timesteps`` env steps (summed over the VecEnv's envs).
 
+        Each step: act on the current observations, step the envs, update the rule base on the
+        transitions (eq. 4-9), hand the step to the callbacks; when episodes end, specialise
+        (hierarchical rule bases) and log.
+
         :param log_interval: episodes between two log dumps
         """
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
         callback.on_training_start(locals(), globals())
+        rollout = self._start_rollout()
+        while self.num_timesteps < total_timesteps:
+            alpha, epsilon = self._current_rates()
+            step = self._collect_step(rollout, epsilon)
+            self._train_step(rollout, step, alpha)
+            self._update_info_buffer(step.infos, step.dones)
+            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
+            # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them
+            # learn's locals: self, total_timesteps, ...); a dict, not locals(), in this hot loop.
+            callback.update_locals(step.callback_locals())
+            keep_going = callback.on_step()
+            if step.n_finished:
+                self._end_episodes(rollout, step.n_finished, log_interval)
+            if not keep_going:
+                break
+        callback.on_training_end()
+        return self
+
+    def _start_rollout(self) -> _Rollout:
+        """The buffers and compiled kernels of one ``learn`` call, for the VecEnv as it is now."""
         assert self.env is not None
         env: VecEnv = self.env
         policy = self.policy
-        rulebase, learner, centres = policy.rulebase, policy.learner, policy.centres_np
-        ws = self._workspace_for(env.num_envs)
-        settings = self._settings
-        discrete = policy.discrete
         n_envs = env.num_envs
-        action_width = 1 if discrete else centres.shape[1]
-        actions = np.zeros((n_envs, action_width))
-        td_sum, td_count = 0.0, 0
-        hierarchical = self.max_rules is not None
         obs = np.ascontiguousarray(self._last_obs, dtype=np.float64)
         policy.check_observations(obs)
-        # Where an episode goes on and the rule base did not change, the next observation's
-        # match set (found by the update) is the next action's: act_next reuses it.
+        width = 1 if policy.discrete else policy.centres_np.shape[1]
+        workspace = self._workspace_for(n_envs)
+        actions = np.zeros((n_envs, width))
         reuse = np.zeros(n_envs, dtype=np.bool_)
         terminated = np.zeros(n_envs, dtype=np.bool_)
-        rewards64 = np.zeros(n_envs)
-        act = compiled(act_batch, obs, rulebase, learner, ws, 0.0, centres, discrete, reuse, actions)
-        update = compiled(
-            update_batch,
-            obs,
-            rewards64,
-            terminated,
-            terminated,
-            rulebase,
-            learner,
-            ws,
-            0.0,
-            settings,
-            centres,
+        rewards = np.zeros(n_envs)
+        kernel_args = policy.rulebase, policy.learner, workspace
+        return _Rollout(
+            env=env,
+            workspace=workspace,
+            obs=obs,
+            actions=actions,
+            reuse=reuse,
+            terminated=terminated,
+            rewards=rewards,
+            act=compiled(
+                act_batch, obs, *kernel_args, 0.0, policy.centres_np, policy.discrete, reuse, actions
+            ),
+            update=compiled(
+                update_batch,
+                obs,
+                rewards,
+                terminated,
+                terminated,
+                *kernel_args,
+                0.0,
+                self._kernel_settings,
+                policy.centres_np,
+            ),
         )
 
-        while self.num_timesteps < total_timesteps:
-            epsilon = float(self.exploration_schedule(self._current_progress_remaining))
-            if epsilon != self.exploration_rate:
-                self.exploration_rate = epsilon
-                policy.exploration_rate = epsilon
-            alpha = float(self.lr_schedule(self._current_progress_remaining))
-            if not np.isfinite(alpha):
-                raise ValueError(
-                    f"HFQL's learning rate must be a finite number, got {alpha} from learning_rate"
-                )
-            act(obs, rulebase, learner, ws, epsilon, centres, discrete, reuse, actions)
-            env_actions = actions[:, 0].astype(np.int64) if discrete else actions.copy()
-            new_obs, rewards, dones, infos = env.step(env_actions)
-            self.num_timesteps += n_envs
+    def _current_rates(self) -> tuple[float, float]:
+        """(alpha, epsilon) from the schedules at the current progress."""
+        progress = self._current_progress_remaining
+        epsilon = float(self.exploration_schedule(progress))
+        if epsilon != self.exploration_rate:
+            self.exploration_rate = epsilon
+            self.policy.exploration_rate = epsilon
+        return checked_learning_rate(self.lr_schedule(progress)), epsilon
 
-            dones = np.asarray(dones, dtype=np.bool_)
-            any_done = bool(dones.any())
-            next_obs = np.array(new_obs, dtype=np.float64, order="C")
-            terminated[:] = False
-            if any_done:
-                for idx in np.flatnonzero(dones):
-                    next_obs[idx] = infos[idx]["terminal_observation"]
-                    terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
-            rewards64[:] = rewards
-            td = update(
-                next_obs, rewards64, terminated, dones, rulebase, learner, ws, alpha, settings, centres
-            )
-            if td < 0.0:  # the kernel refused a non-finite input before updating anything
-                self._raise_non_finite(rewards64, next_obs)
-            td_sum += td
-            td_count += n_envs
-            self._update_info_buffer(infos, dones)
-            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
-            if any_done:  # the finished envs' rows of new_obs are reset observations: check them too
-                obs = np.ascontiguousarray(new_obs, dtype=np.float64)
-                policy.check_observations(obs)
-            else:
-                obs = next_obs
-            self._last_obs = new_obs  # type: ignore[assignment]
+    def _collect_step(self, rollout: _Rollout, epsilon: float) -> _Step:
+        """Act on ``rollout.obs`` (eq. 3 or the best blended candidate) and step the envs once."""
+        policy = self.policy
+        rollout.act(
+            rollout.obs,
+            policy.rulebase,
+            policy.learner,
+            rollout.workspace,
+            epsilon,
+            policy.centres_np,
+            policy.discrete,
+            rollout.reuse,
+            rollout.actions,
+        )
+        actions = rollout.actions
+        env_actions = actions[:, 0].astype(np.int64) if policy.discrete else actions.copy()
+        new_obs, rewards, dones, infos = rollout.env.step(env_actions)
+        self.num_timesteps += rollout.env.num_envs
+        dones = np.asarray(dones, dtype=np.bool_)
+        # The observation each transition ends in: on episode ends, the true last one, not the reset.
+        next_obs = np.array(new_obs, dtype=np.float64, order="C")
+        rollout.terminated[:] = False
+        n_finished = int(np.count_nonzero(dones))
+        if n_finished:
+            for idx in np.flatnonzero(dones):
+                next_obs[idx] = infos[idx]["terminal_observation"]
+                rollout.terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
+        rollout.rewards[:] = rewards
+        return _Step(env_actions, new_obs, rewards, dones, infos, next_obs, n_finished)  # type: ignore[arg-type]
 
-            np.logical_not(dones, out=reuse)
-            n_finished = int(np.count_nonzero(dones)) if any_done else 0
-            # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them
-            # learn's locals: self, total_timesteps, ...); a dict, not locals(), in this hot loop.
-            callback.update_locals(
-                {
-                    "actions": env_actions,
-                    "new_obs": new_obs,
-                    "rewards": rewards,
-                    "dones": dones,
-                    "infos": infos,
-                }
-            )
-            stop = not callback.on_step()
-            if n_finished:
-                for _ in range(n_finished):
-                    self._episode_num += 1
-                    if hierarchical and self.specialise() > 0:
-                        reuse[:] = False
-                    if log_interval is not None and self._episode_num % log_interval == 0:
-                        self._td_error = td_sum / max(td_count, 1)
-                        td_sum, td_count = 0.0, 0
-                        self.dump_logs()
-            if stop:
-                break
+    def _train_step(self, rollout: _Rollout, step: _Step, alpha: float) -> None:
+        """Update the rule base on the step's transitions (eq. 4-7, 9), then move to the next observations."""
+        policy = self.policy
+        td = rollout.update(
+            step.next_obs,
+            rollout.rewards,
+            rollout.terminated,
+            step.dones,
+            policy.rulebase,
+            policy.learner,
+            rollout.workspace,
+            alpha,
+            self._kernel_settings,
+            policy.centres_np,
+        )
+        if td < 0.0:  # the kernel refused a non-finite input before updating anything
+            self._raise_non_finite(rollout.rewards, step.next_obs)
+        rollout.td_sum += td
+        rollout.td_count += rollout.env.num_envs
+        if step.n_finished:  # the finished envs' rows of new_obs are reset observations: check them too
+            rollout.obs = np.ascontiguousarray(step.new_obs, dtype=np.float64)
+            policy.check_observations(rollout.obs)
+        else:
+            rollout.obs = step.next_obs
+        self._last_obs = step.new_obs
+        # Where an episode goes on and the rule base did not change, the next observation's match
+        # set (found by the update) is the next action's: act_batch reuses it.
+        np.logical_not(step.dones, out=rollout.reuse)
 
-        callback.on_training_end()
-        return self
+    def _end_episodes(self, rollout: _Rollout, n_finished: int, log_interval: int | None) -> None:
+        """Per finished episode: Algorithm 2's specialisation (hierarchical rule bases), then the logs."""
+        for _ in range(n_finished):
+            self._episode_num += 1
+            if self.hierarchical and self.specialise() > 0:
+                rollout.reuse[:] = False  # the match sets found before the split are stale
+            if log_interval is not None and self._episode_num % log_interval == 0:
+                self._td_error = rollout.td_sum / max(rollout.td_count, 1)
+                rollout.td_sum, rollout.td_count = 0.0, 0
+                self.dump_logs()
 
     def _raise_non_finite(self, rewards: np.ndarray, next_obs: np.ndarray) -> None:
         """The error for the input update_batch refused (it checks the same before updating)."""
@@ -476,7 +557,7 @@ class HFQL(BaseAlgorithm):
             raise
 
     @classmethod
-    def load(  # type: ignore[override]
+    def load(
         cls: type[SelfHFQL],
         path: str | pathlib.Path | io.BufferedIOBase,
         env: GymEnv | None = None,
@@ -524,33 +605,25 @@ class HFQL(BaseAlgorithm):
         min_visits: int = 0,
         top: int | None = None,
         label_style: str = "words",
-    ):
+    ) -> RuleList:
         """The alive rules as a ``sb3_hfql.rules.RuleList`` (prints as text; ``.to_markdown()``)."""
-        from sb3_hfql.rules import extract_rules
-
         return extract_rules(self, input_names, action_names, labels, sort_by, min_visits, top, label_style)
 
     def export(self, path: str | pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
-        """Write ``<path>.json`` + ``<path>.npz`` (no pickle); see ``sb3_hfql.export``."""
-        from sb3_hfql.export import export_model
-
-        return export_model(self, path)
+        """Write ``<path>.json`` + ``<path>.npz`` (no pickle); see :mod:`sb3_hfql.serialization`."""
+        return serialization.export_model(self, path)
 
     @classmethod
     def from_export(
         cls: type[SelfHFQL], path: str | pathlib.Path, env: GymEnv | None = None, verify_checksum: bool = True
     ) -> SelfHFQL:
         """Load a model written by ``export``, unpickling nothing; ValueError if it was tampered with."""
-        from sb3_hfql.export import load_export
-
-        return load_export(cls, path, env=env, verify_checksum=verify_checksum)
+        return serialization.load_export(cls, path, env=env, verify_checksum=verify_checksum)
 
     @classmethod
     def from_rules(cls: type[SelfHFQL], env: GymEnv | str, spec: Any, **kwargs: Any) -> SelfHFQL:
-        """A model whose initial q makes a hand-written rule base greedy; see ``sb3_hfql.export``."""
-        from sb3_hfql.export import rules_from_spec
-
-        return rules_from_spec(spec, env, cls=cls, **kwargs)
+        """A model whose initial q makes a hand-written rule base greedy; see :mod:`sb3_hfql.rule_spec`."""
+        return rule_spec.rules_from_spec(spec, env, cls, **kwargs)
 
 
 def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
@@ -587,4 +660,87 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
         )
 
 
-__all__ = ["HFQL", "VARIANTS"]
+class _Step(NamedTuple):
+    """One env step of every env of the VecEnv, as ``learn`` hands it on."""
+
+    actions: np.ndarray
+    new_obs: np.ndarray  # what the VecEnv returned: reset observations where an episode ended
+    rewards: np.ndarray
+    dones: np.ndarray
+    infos: list[dict]
+    next_obs: np.ndarray  # float64: the observation each transition ends in (terminal ones included)
+    n_finished: int
+
+    def callback_locals(self) -> dict[str, Any]:
+        return {
+            "actions": self.actions,
+            "new_obs": self.new_obs,
+            "rewards": self.rewards,
+            "dones": self.dones,
+            "infos": self.infos,
+        }
+
+
+@dataclass
+class _Rollout:
+    """What one ``learn`` call keeps between steps: the VecEnv, buffers and compiled kernels."""
+
+    env: VecEnv
+    workspace: Any
+    obs: np.ndarray  # float64 observations the next actions are chosen for
+    actions: np.ndarray
+    reuse: np.ndarray  # per env: the next action may reuse the update's match set
+    terminated: np.ndarray
+    rewards: np.ndarray
+    act: Callable  # act_batch's compiled overload for these buffers
+    update: Callable  # update_batch's
+    td_sum: float = 0.0
+    td_count: int = 0
+
+
+def exploration_schedule(initial: float, final: float, fraction: float) -> Schedule:
+    """Epsilon as a function of the remaining progress: linear from initial to final over the first
+    ``fraction`` of training (0: final from the start)."""
+    if fraction == 0.0:
+        return ConstantSchedule(final)
+    return LinearSchedule(initial, final, fraction)
+
+
+def _policy_and_env(policy: Any, env: Any, aliases: dict[str, type]) -> tuple[Any, Any]:
+    """SB3's (policy, env), also for the env-first call form ``HFQL(env)``."""
+    if isinstance(policy, str) and policy in aliases:
+        return policy, env
+    if isinstance(policy, type):
+        if not issubclass(policy, FuzzyQPolicy):
+            raise ValueError(f"policy must be FuzzyQPolicy or a subclass of it, got {policy.__name__}")
+        return policy, env
+    if env is not None:
+        raise ValueError(
+            f"policy must be one of {sorted(aliases)} or a FuzzyQPolicy subclass, got {policy!r}"
+        )
+    return "FuzzyPolicy", policy  # HFQL(env) / HFQL("MountainCarContinuous-v0")
+
+
+def _apply_variant(variant: Any, membership: Any, max_rules: Any) -> tuple[Any, Any]:
+    """The membership and budget a variant implies, refusing arguments that contradict it."""
+    if variant is None:
+        return membership, max_rules
+    variant = check_choice("variant", variant, list(VARIANTS))
+    row = VARIANTS[variant]
+    if membership is not None and membership != row["membership"]:
+        raise ValueError(
+            f"variant={variant!r} is {row['membership']} but membership={membership!r} was also given; "
+            f"drop one of them"
+        )
+    if not row["hierarchical"] and max_rules is not None:
+        grown = "HQL" if row["membership"] == "crisp" else "HFQL"
+        raise ValueError(
+            f"variant={variant!r} is a uniform grid, but max_rules={max_rules!r} would make it grow; "
+            f"drop max_rules, or use variant={grown!r}"
+        )
+    if row["hierarchical"] and max_rules is None:
+        max_rules = VARIANT_DEFAULT_MAX_RULES
+    return row["membership"], max_rules
+
+
+__all__ = ["HFQL", "VARIANTS", "exploration_schedule"]

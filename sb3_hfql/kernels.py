@@ -15,6 +15,7 @@ Per-rule arrays (capacity rows, J candidate actions):
 from __future__ import annotations
 
 from collections import namedtuple
+from typing import Any
 
 import numba
 import numpy as np
@@ -33,7 +34,7 @@ TRACE_FLOOR = 1e-4
 # the arrays inside the rule-base tuples costs ~5x their arithmetic in the match-set loops
 # (measured: 226 ns against 44 ns per match set), so they are compiled without it; the
 # functions below them are inlined into them.
-HOT = {"cache": True, "_nrt": False}
+HOT: dict[str, Any] = {"cache": True, "_nrt": False}
 
 Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats", "rng"])
 

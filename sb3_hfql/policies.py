@@ -8,7 +8,6 @@ through numpy views that share their memory.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -16,16 +15,18 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 
+from sb3_hfql.config import SEED_LIMIT, RuleBaseConfig, check_int
 from sb3_hfql.kernels import N_RULE_STATS, Learner, greedy_batch, make_workspace, seed_state
 from sb3_hfql.rulebase.geometry import (
     N_RULES,
     RuleBase,
     RuleBaseLayout,
+    check_memory,
     initial_arrays,
     make_rulebase,
     validate_grid,
 )
-from sb3_hfql.spaces_check import action_centres_of, observation_bounds_of
+from sb3_hfql.spaces_check import action_centres_of, action_width, candidate_count, observation_bounds_of
 
 RULEBASE_BUFFERS = (
     "root_shape",
@@ -47,52 +48,57 @@ TRAINED_BUFFERS = RULEBASE_BUFFERS[2:] + LEARNER_BUFFERS
 class FuzzyQPolicy(BasePolicy):
     """A fuzzy (or crisp) rule base with one q-value per rule and candidate action.
 
+    HFQL builds it from :attr:`HFQL.rule_base_config <sb3_hfql.HFQL.rule_base_config>`, its own
+    arguments; ``policy_kwargs`` cannot set the rule base. Built directly (tests, tools), it takes
+    either a ``rule_base`` or the same fields as keyword arguments.
+
     :param observation_space: a 1-D Box; its bounds (or ``observation_bounds``) are partitioned
     :param action_space: Discrete (each action is a candidate) or a 1-D Box
-    :param membership: ``"triangular"`` fuzzy sets (FQL, HFQL) or ``"crisp"`` cells (QL, HQL)
-    :param grid: initial partitions per observation dimension (an int for all, or one per dimension)
-    :param max_rules: rule budget of a hierarchical rule base; ``None`` keeps the grid uniform
-    :param action_centres: Box only: candidates per action dimension (a count, or explicit values)
-    :param observation_bounds: ``(low, high)`` overriding the observation space's bounds (required
-        where those are infinite)
-    :param q_init: initial value of every q[i, j] (optimistic values drive exploration)
+    :param rule_base: the rule base's settings (membership, grid, budget, candidates, bounds, q_init)
     :param seed: seed of the policy's own random stream (exploration inside the kernels)
+    :param rule_base_fields: the fields of :class:`~sb3_hfql.config.RuleBaseConfig`, when
+        ``rule_base`` is not given
     """
+
+    # The registered buffers (nn.Module keeps them; declared here for type checkers).
+    obs_low: th.Tensor
+    obs_high: th.Tensor
+    lattice_high: th.Tensor
+    candidate_actions: th.Tensor
+    counts: th.Tensor
+    q: th.Tensor
+    raw_scores: th.Tensor
+    convergence: th.Tensor
+    rule_stats: th.Tensor
+    rng_state: th.Tensor
+    predict_rng_state: th.Tensor
 
     def __init__(
         self,
         observation_space: spaces.Space,
         action_space: spaces.Space,
-        membership: str = "triangular",
-        grid: int | Sequence[int] = 7,
-        max_rules: int | None = None,
-        action_centres: int | Sequence | None = None,
-        observation_bounds: tuple | None = None,
-        q_init: float = 0.0,
+        rule_base: RuleBaseConfig | None = None,
         seed: int = 0,
+        **rule_base_fields: Any,
     ):
         super().__init__(observation_space, action_space, squash_output=False)
-        low, high = observation_bounds_of(observation_space, observation_bounds)
-        n_dims = low.shape[0]
-        grid_tuple = (int(grid),) * n_dims if np.isscalar(grid) else tuple(int(g) for g in grid)  # type: ignore[arg-type]
-        if len(grid_tuple) != n_dims:
+        if rule_base is None:
+            rule_base = RuleBaseConfig(**rule_base_fields)
+        elif rule_base_fields:
             raise ValueError(
-                f"grid has {len(grid_tuple)} entries but the observation has {n_dims} dimensions; "
-                f"give one int for all dimensions or one per dimension"
+                f"FuzzyQPolicy got a rule_base and also {sorted(rule_base_fields)}; give one or the other"
             )
-        validate_grid(membership, grid_tuple, max_rules)
-        if not np.isfinite(q_init):
-            raise ValueError(f"q_init must be a finite number, got {q_init!r}")
-        self.membership = membership
-        self.grid = grid_tuple
-        self.max_rules = max_rules
-        self.action_centres = action_centres
-        self.observation_bounds = observation_bounds
-        self.q_init = float(q_init)
-        self.seed = int(seed)
-        self.layout = RuleBaseLayout(membership, grid_tuple, max_rules)
+        self.rule_base = rule_base
+        self.seed = check_int("seed", seed, 0, SEED_LIMIT - 1)
+        low, high = observation_bounds_of(observation_space, rule_base.observation_bounds)
+        n_dims = low.shape[0]
+        self.layout = RuleBaseLayout(rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules)
+        validate_grid(self.layout.membership, self.layout.grid, self.layout.max_rules)
         self.discrete = isinstance(action_space, spaces.Discrete)
-        centres = action_centres_of(action_space, action_centres)
+        check_memory(
+            self.layout, candidate_count(action_space, rule_base.action_centres), action_width(action_space)
+        )
+        centres = action_centres_of(action_space, rule_base.action_centres)
         self.exploration_rate = 0.0
 
         capacity = self.layout.node_capacity
@@ -103,7 +109,7 @@ class FuzzyQPolicy(BasePolicy):
         self.register_buffer("candidate_actions", th.as_tensor(centres))
         for name, array in initial_arrays(self.layout).items():
             self.register_buffer(name, th.as_tensor(array))
-        self.register_buffer("q", th.full((capacity, n_actions), self.q_init, dtype=th.float64))
+        self.register_buffer("q", th.full((capacity, n_actions), rule_base.q_init, dtype=th.float64))
         self.register_buffer("raw_scores", th.zeros((capacity, n_actions, 3), dtype=th.float64))
         self.register_buffer("convergence", th.zeros((capacity, n_actions), dtype=th.float64))
         self.register_buffer("rule_stats", th.zeros((capacity, N_RULE_STATS), dtype=th.float64))
@@ -111,6 +117,24 @@ class FuzzyQPolicy(BasePolicy):
         self.register_buffer("rng_state", th.as_tensor(seed_state(self.seed).view(np.int64)))
         self.register_buffer("predict_rng_state", th.as_tensor(seed_state(self.seed + 1).view(np.int64)))
         self._bind()
+
+    # -- the settings it was built from ---------------------------------------------------------
+    @property
+    def membership(self) -> str:
+        return self.layout.membership
+
+    @property
+    def grid(self) -> tuple[int, ...]:
+        """The initial sets per input actually built."""
+        return self.layout.grid
+
+    @property
+    def max_rules(self) -> int | None:
+        return self.layout.max_rules
+
+    @property
+    def q_init(self) -> float:
+        return self.rule_base.q_init
 
     # -- numpy views shared with the kernels --------------------------------------------------
     def _bind(self) -> None:
@@ -128,7 +152,7 @@ class FuzzyQPolicy(BasePolicy):
         )
         self._predict_learner = self.learner._replace(rng=self.predict_rng_state.numpy().view(np.uint64))
         self.centres_np = self.candidate_actions.numpy()
-        self._predict_ws = make_workspace(
+        self.predict_workspace = make_workspace(
             1,
             self.layout.n_dims,
             self.layout.node_capacity,
@@ -143,12 +167,12 @@ class FuzzyQPolicy(BasePolicy):
             for name in TRAINED_BUFFERS:
                 getattr(self, name).copy_(th.as_tensor(arrays[name]))
 
-    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
         result = super().load_state_dict(state_dict, strict=strict, assign=assign)
         self._bind()
         return result
 
-    def _apply(self, fn, recurse: bool = True):  # type: ignore[override]
+    def _apply(self, fn, recurse: bool = True):
         module = super()._apply(fn, recurse)
         if hasattr(self, "q"):
             if self.q.device.type != "cpu":
@@ -172,12 +196,7 @@ class FuzzyQPolicy(BasePolicy):
         return dict(
             observation_space=self.observation_space,
             action_space=self.action_space,
-            membership=self.membership,
-            grid=self.grid,
-            max_rules=self.max_rules,
-            action_centres=self.action_centres,
-            observation_bounds=self.observation_bounds,
-            q_init=self.q_init,
+            rule_base=self.rule_base,
             seed=self.seed,
         )
 
@@ -202,7 +221,7 @@ class FuzzyQPolicy(BasePolicy):
             obs,
             self.rulebase,
             self._predict_learner,
-            self._predict_ws,
+            self.predict_workspace,
             float(epsilon),
             self.centres_np,
             self.discrete,
@@ -212,7 +231,7 @@ class FuzzyQPolicy(BasePolicy):
             return actions[:, 0].astype(np.int64)
         return actions
 
-    def obs_to_tensor(self, observation):  # type: ignore[override]
+    def obs_to_tensor(self, observation):
         """SB3's conversion, after a ValueError for a dict or for values that are not real numbers."""
         if isinstance(observation, dict):
             raise ValueError(
@@ -239,7 +258,7 @@ class FuzzyQPolicy(BasePolicy):
         epsilon = 0.0 if deterministic else self.exploration_rate
         actions = self.act(observation.cpu().numpy(), epsilon)
         if not self.discrete:  # the Box's dtype (float32 usually), as SB3's other policies return
-            actions = actions.astype(self.action_space.dtype)  # type: ignore[arg-type]
+            actions = actions.astype(self.action_space.dtype)
         return th.as_tensor(actions)
 
 

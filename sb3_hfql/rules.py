@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from sb3_hfql.kernels import ACTIVATION, DISAGREEMENT, RAW_N, RAW_SUM, RAW_SUM_SQ, TD_ERROR, VISITS
+from sb3_hfql.rule_text import format_consequent, format_rule
 from sb3_hfql.rulebase.geometry import CRISP, N_NODES, N_RULES, UNIT
 
 _WORDS: dict[int, tuple[str, ...]] = {
@@ -165,7 +166,7 @@ class Rule:
         return self.q[self.greedy]
 
     def text(self) -> str:
-        antecedent = " AND ".join(f"{s.input} is {s.label}" for s in self.sets)
+        """``IF ... THEN ... (q = ..., visits ...)``: :mod:`sb3_hfql.rule_text`'s form."""
         extras = [f"q = {self.value:.2f}", f"visits {self.visits:,}"]
         if self.tied:
             extras.append(f"tied with {len(self.tied)} other action{'s' if len(self.tied) > 1 else ''}")
@@ -173,7 +174,8 @@ class Rule:
             extras.append(f"weight {_fmt(self.weight)}")
         if self.variance is not None:
             extras.append(f"SD {_fmt(self.variance)}")
-        return f"IF {antecedent} THEN {self.action_label} ({', '.join(extras)})"
+        rule = format_rule(((s.input, s.label) for s in self.sets), self.action_label)
+        return f"{rule} ({', '.join(extras)})"
 
     def __str__(self) -> str:
         return self.text()
@@ -299,6 +301,22 @@ def resolve_words(
     return words
 
 
+def root_labels(policy, style: str = "words") -> list[tuple[str, ...]]:
+    """Per input, the labels :func:`extract_rules` prints for its initial (root) sets."""
+    rb = policy.rulebase
+    n_dims = int(rb.centre.shape[1])
+    words = resolve_words(policy, resolve_input_names(n_dims, None))
+    shape = [int(k) for k in np.asarray(rb.root_shape)]
+    low, high = np.asarray(rb.obs_low), np.asarray(rb.obs_high)
+    crisp = int(rb.kind) == CRISP
+    out = []
+    for k in range(n_dims):
+        step = (high[k] - low[k]) / (shape[k] if crisp else shape[k] - 1)
+        centres = [low[k] + (i + (0.5 if crisp else 0.0)) * step for i in range(shape[k])]
+        out.append(tuple(set_label(i, 0, words[k], float(c), style) for i, c in enumerate(centres)))
+    return out
+
+
 def set_label(
     position: float, depth: int, words: Sequence[str] | None, centre: float, style: str = "words"
 ) -> str:
@@ -342,7 +360,7 @@ def candidate_labels(policy, action_names: Sequence[str] | None = None) -> list[
         )
     else:
         names = [str(name) for name in action_names]
-    return [" AND ".join(f"{names[k]} {_fmt(row[k])}" for k in range(dim)) for row in centres]
+    return [format_consequent(names, (_fmt(v) for v in row)) for row in centres]
 
 
 def extract_rules(
@@ -472,5 +490,6 @@ __all__ = [
     "format_rules",
     "resolve_input_names",
     "resolve_words",
+    "root_labels",
     "set_label",
 ]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from itertools import product
 
 import numpy as np
 from gymnasium import spaces
@@ -50,6 +49,14 @@ def observation_bounds_of(
             f"inputs really take, e.g. observation_bounds=({low.tolist()}, {high.tolist()}) with the "
             f"infinite entries replaced."
         )
+    with np.errstate(over="ignore"):
+        huge = ~np.isfinite(high - low)
+    if huge.any():
+        dims = np.flatnonzero(huge).tolist()
+        raise ValueError(
+            f"{source} on dimension(s) {dims} spans a width that does not fit in a float (low="
+            f"{low[huge].tolist()}, high={high[huge].tolist()}); give the range the inputs really take"
+        )
     flat = ~(high > low)
     if flat.any():
         dims = np.flatnonzero(flat).tolist()
@@ -60,48 +67,80 @@ def observation_bounds_of(
     return low, high
 
 
-def action_centres_of(action_space: spaces.Space, action_centres: int | Sequence | None) -> np.ndarray:
-    """The J candidate actions, shape (J, action_dim): every rule picks one of them.
+def action_width(action_space: spaces.Space) -> int:
+    """Numbers per action: 1 for Discrete, the Box's dimension otherwise."""
+    if isinstance(action_space, spaces.Box) and len(action_space.shape) == 1:
+        return int(action_space.shape[0])
+    return 1
 
-    Box: per dimension a count (evenly spaced from low to high, default 3: low, middle, high)
-    or explicit values; the candidates are all their combinations. Discrete: each action.
+
+def _centres_per_dimension(action_space: spaces.Space, action_centres: int | Sequence | None) -> list | None:
+    """Per Box action dimension, a count or a list of values; None for a Discrete space.
+
+    Raises the ValueErrors for unsupported spaces and for action_centres that do not fit them.
     """
     if isinstance(action_space, spaces.Discrete):
         if action_centres is not None:
             raise ValueError(
                 "action_centres applies to Box action spaces only; a Discrete space's actions are the centres"
             )
-        return np.arange(action_space.n, dtype=np.float64)[:, None] + float(action_space.start)
-    if isinstance(action_space, spaces.Box) and len(action_space.shape) == 1:
-        low = np.asarray(action_space.low, dtype=np.float64)
-        high = np.asarray(action_space.high, dtype=np.float64)
-        if not (np.isfinite(low).all() and np.isfinite(high).all()):
-            raise ValueError(f"the action space {action_space} must be bounded for HFQL's action centres")
-        dim = action_space.shape[0]
-        spec = 3 if action_centres is None else action_centres
-        per_dim = [spec] * dim if isinstance(spec, (int, np.integer)) else list(spec)
-        if len(per_dim) != dim:
-            raise ValueError(
-                f"action_centres has {len(per_dim)} entries but the action space has {dim} dimensions; "
-                f"give one count or one list of values per dimension"
-            )
-        axes = []
-        for k, entry in enumerate(per_dim):
-            if isinstance(entry, (int, np.integer)):
-                if entry < 2:
-                    raise ValueError(
-                        f"action_centres[{k}] = {entry}: need at least 2 candidate values per dimension"
-                    )
-                axes.append(np.linspace(low[k], high[k], int(entry)))
-            else:
-                values = np.asarray(entry, dtype=np.float64)
-                if values.ndim != 1 or len(values) < 1 or ((values < low[k]) | (values > high[k])).any():
-                    raise ValueError(
-                        f"action_centres[{k}] = {entry!r} must be a list of values inside [{low[k]}, {high[k]}]"
-                    )
-                axes.append(values)
-        return np.array(list(product(*axes)), dtype=np.float64)
-    raise ValueError(
-        f"HFQL supports Discrete and 1-D Box action spaces, got {action_space}. "
-        f"Wrap MultiDiscrete/MultiBinary actions into one Discrete action, or flatten the Box."
-    )
+        return None
+    if not (isinstance(action_space, spaces.Box) and len(action_space.shape) == 1):
+        raise ValueError(
+            f"HFQL supports Discrete and 1-D Box action spaces, got {action_space}. "
+            f"Wrap MultiDiscrete/MultiBinary actions into one Discrete action, or flatten the Box."
+        )
+    if not (np.isfinite(action_space.low).all() and np.isfinite(action_space.high).all()):
+        raise ValueError(f"the action space {action_space} must be bounded for HFQL's action centres")
+    dim = action_space.shape[0]
+    spec = 3 if action_centres is None else action_centres
+    per_dim = [spec] * dim if isinstance(spec, (int, np.integer)) else list(spec)
+    if len(per_dim) != dim:
+        raise ValueError(
+            f"action_centres has {len(per_dim)} entries but the action space has {dim} dimensions; "
+            f"give one count or one list of values per dimension"
+        )
+    return per_dim
+
+
+def candidate_count(action_space: spaces.Space, action_centres: int | Sequence | None) -> int:
+    """J, the number of candidate actions :func:`action_centres_of` would build, without building them."""
+    per_dim = _centres_per_dimension(action_space, action_centres)
+    if per_dim is None:
+        return int(action_space.n)  # type: ignore[attr-defined]
+    count = 1
+    for entry in per_dim:
+        count *= int(entry) if isinstance(entry, (int, np.integer)) else len(entry)
+    return count
+
+
+def action_centres_of(action_space: spaces.Space, action_centres: int | Sequence | None) -> np.ndarray:
+    """The J candidate actions, shape (J, action_dim): every rule picks one of them.
+
+    Box: per dimension a count (evenly spaced from low to high, default 3: low, middle, high)
+    or explicit values; the candidates are all their combinations. Discrete: each action.
+    """
+    per_dim = _centres_per_dimension(action_space, action_centres)
+    if per_dim is None:
+        n, start = action_space.n, action_space.start  # type: ignore[attr-defined]
+        return np.arange(n, dtype=np.float64)[:, None] + float(start)
+    low = np.asarray(action_space.low, dtype=np.float64)  # type: ignore[attr-defined]
+    high = np.asarray(action_space.high, dtype=np.float64)  # type: ignore[attr-defined]
+    axes = []
+    for k, entry in enumerate(per_dim):
+        if isinstance(entry, (int, np.integer)):
+            if entry < 2:
+                raise ValueError(
+                    f"action_centres[{k}] = {entry}: need at least 2 candidate values per dimension"
+                )
+            axes.append(np.linspace(low[k], high[k], int(entry)))
+        else:
+            values = np.asarray(entry, dtype=np.float64)
+            if values.ndim != 1 or len(values) < 1 or ((values < low[k]) | (values > high[k])).any():
+                raise ValueError(
+                    f"action_centres[{k}] = {entry!r} must be a list of values inside [{low[k]}, {high[k]}]"
+                )
+            axes.append(values)
+    # Every combination, first dimension outermost (itertools.product's order), built as one array.
+    grids = np.meshgrid(*axes, indexing="ij")
+    return np.stack(grids, axis=-1).reshape(-1, len(axes)).astype(np.float64)

@@ -1,75 +1,143 @@
-"""Train HFQL with RL Baselines3 Zoo: ``python -m sb3_hfql.zoo --env MountainCar-v0``.
+"""HFQL inside RL Baselines3 Zoo: training, tuning with Optuna, and replaying, as for SB3's algorithms.
 
-The zoo picks algorithms from ``rl_zoo3.utils.ALGOS`` and reads hyperparameters from
-``hyperparams/<algo>.yml`` inside its own package. This entry point adds ``"hfql": HFQL`` to
-that table, defaults ``--algo`` to ``hfql`` and, unless ``--conf-file`` is given, points the
-zoo at this project's ``hyperparams/hfql.yml``; every other flag is the zoo's own
-(``python -m sb3_hfql.zoo --help``), e.g.::
+The zoo picks algorithms from ``rl_zoo3.utils.ALGOS`` and Optuna samplers from
+``rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER``. :func:`register` adds ``"hfql"`` to both (and
+to the table that turns a stored trial back into hyperparameters); the entry points then run
+the zoo's own ``train()`` and ``enjoy()``, with ``--algo hfql`` and, unless ``--conf-file`` is
+given, the hyperparameters shipped in the package (``sb3_hfql/hyperparams/hfql.yml``). Every
+other flag is the zoo's (``sb3-hfql-zoo --help``)::
 
-    python -m sb3_hfql.zoo --env sb3_hfql/PaperMountainCar-v0 -n 200000 --seed 0 -f logs/
-    python -m sb3_hfql.zoo --env MountainCar-v0 -params learning_rate:0.05 trace_lambda:0.8
+    sb3-hfql-zoo --env MountainCar-v0 -n 100000 --seed 0 -f logs/            # train
+    sb3-hfql-zoo --env CartPole-v1 -optimize --n-trials 50 --n-jobs 2 -f logs/ # tune with Optuna
+    sb3-hfql-zoo --env Acrobot-v1 -optimize --storage sqlite:///hfql.db --study-name acrobot
+    sb3-hfql-zoo-enjoy --env MountainCar-v0 -f logs/ --no-render -n 1000       # replay the model
 
-The model is written where the zoo writes it: ``<log-folder>/hfql/<env>_<run>/<env>.zip``
-(a "/" in the env id becomes "-"); load it with ``HFQL.load``. Requires ``pip install rl_zoo3``.
+``-optimize`` samples HFQL's learning settings and rule base with :func:`sample_hfql_params`;
+``--storage`` shares one study between machines as for any zoo algorithm. The model is written
+where the zoo writes it: ``<log-folder>/hfql/<env>_<run>/<env>.zip`` (a "/" in the env id becomes
+"-"); load it with ``HFQL.load``. Requires ``pip install "sb3-hfql[zoo]"``.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
+
+from sb3_hfql.hyperparams import HYPERPARAMS_FILE
 
 ALGO = "hfql"
 
+# The rule-base budgets the sampler chooses from when it grows a rule base.
+SAMPLED_BUDGETS = (100, 300, 1000, 3000)
 
-def default_config() -> Path | None:
-    """This project's ``hyperparams/hfql.yml`` (beside the package in a source checkout), if present."""
-    candidate = Path(__file__).resolve().parent.parent / "hyperparams" / "hfql.yml"
-    return candidate if candidate.is_file() else None
+
+def default_config() -> Path:
+    """The packaged hyperparameter file (RL Zoo format), used unless ``--conf-file`` is given."""
+    return HYPERPARAMS_FILE
+
+
+def sample_hfql_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Optuna's suggestions for HFQL (the zoo's sampler signature): learning rate, discount, traces,
+    optimism, exploration, and a uniform or a grown rule base. Returns HFQL constructor arguments."""
+    params: dict[str, Any] = {
+        "learning_rate": trial.suggest_float("learning_rate", 0.01, 0.5, log=True),
+        "one_minus_gamma": trial.suggest_float("one_minus_gamma", 0.001, 0.1, log=True),
+        "trace_lambda": trial.suggest_categorical("trace_lambda", [0.0, 0.5, 0.8, 0.9, 0.95]),
+        "trace_kind": trial.suggest_categorical("trace_kind", ["accumulating", "replacing"]),
+        "q_init": trial.suggest_categorical("q_init", [0.0, 1.0, 10.0, 100.0]),
+        "exploration_initial_eps": trial.suggest_float("exploration_initial_eps", 0.0, 0.3),
+        "exploration_fraction": trial.suggest_float("exploration_fraction", 0.0, 0.5),
+        "rule_base": trial.suggest_categorical("rule_base", ["uniform", "grown"]),
+    }
+    if params["rule_base"] == "uniform":
+        params["grid"] = trial.suggest_int("grid", 3, 12)
+    else:
+        params["max_rules"] = trial.suggest_categorical("max_rules", list(SAMPLED_BUDGETS))
+        params["expansion_policy"] = trial.suggest_categorical("expansion_policy", ["td_error", "variance"])
+    return convert_hfql_params(params)
+
+
+def convert_hfql_params(sampled: dict[str, Any]) -> dict[str, Any]:
+    """A trial's raw parameters (as Optuna stores them) as HFQL constructor arguments."""
+    params = dict(sampled)
+    if "one_minus_gamma" in params:
+        params["gamma"] = 1.0 - params.pop("one_minus_gamma")
+    rule_base = params.pop("rule_base", None)
+    if rule_base == "uniform":
+        params.pop("max_rules", None)
+        params.pop("expansion_policy", None)
+    elif rule_base == "grown":
+        params.pop("grid", None)
+    return params
 
 
 def register() -> None:
-    """Add ``"hfql": HFQL`` to the zoo's ALGOS table (the dict train() and ExperimentManager share)."""
+    """Add HFQL to the zoo's tables: ``ALGOS["hfql"]``, its Optuna sampler and its trial converter."""
     try:
-        from rl_zoo3 import utils
+        from rl_zoo3 import hyperparams_opt, utils
     except ImportError as error:  # pragma: no cover - depends on the install
-        raise ImportError("the zoo entry point needs RL Baselines3 Zoo: pip install rl_zoo3") from error
+        raise ImportError(
+            'the zoo entry points need RL Baselines3 Zoo: pip install "sb3-hfql[zoo]"'
+        ) from error
 
     import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ env ids)
     from sb3_hfql import HFQL
 
     utils.ALGOS[ALGO] = HFQL
+    hyperparams_opt.HYPERPARAMS_SAMPLER[ALGO] = sample_hfql_params
+    hyperparams_opt.HYPERPARAMS_CONVERTER[ALGO] = convert_hfql_params  # type: ignore[assignment]
 
 
-def zoo_argv(argv: Sequence[str]) -> list[str]:
-    """The zoo's argv with ``--algo hfql`` and our ``--conf-file`` added when not given."""
+def zoo_argv(argv: Sequence[str], with_config: bool = True) -> list[str]:
+    """The zoo's argv with ``--algo hfql`` (and the packaged ``--conf-file``) added when not given."""
     args = list(argv)
     flags = {a.split("=", 1)[0] for a in args}
     if "--algo" not in flags:
         args = ["--algo", ALGO, *args]
     algo = args[args.index("--algo") + 1] if "--algo" in args else ALGO
-    if algo == ALGO and not flags & {"--conf-file", "-conf"}:
-        config = default_config()
-        if config is None:
-            raise FileNotFoundError(
-                "hyperparams/hfql.yml was not found beside the sb3_hfql package; pass --conf-file PATH/hfql.yml"
-            )
-        args += ["--conf-file", str(config)]
+    if with_config and algo == ALGO and not flags & {"--conf-file", "-conf"}:
+        args += ["--conf-file", str(default_config())]
     return args
 
 
+def _run(entry: Callable[[], None], args: list[str], program: str) -> None:
+    saved = sys.argv
+    sys.argv = [program, *args]
+    try:
+        entry()
+    finally:
+        sys.argv = saved
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    """Run the zoo's ``train()`` with HFQL available as ``--algo hfql``."""
+    """``sb3-hfql-zoo``: the zoo's ``train()`` (and ``-optimize``) with HFQL as ``--algo hfql``."""
     register()
     from rl_zoo3.train import train
 
-    args = zoo_argv(sys.argv[1:] if argv is None else argv)
-    saved = sys.argv
-    sys.argv = [f"{Path(saved[0]).name if saved else 'sb3-hfql-zoo'}", *args]
-    try:
-        train()
-    finally:
-        sys.argv = saved
+    _run(train, zoo_argv(sys.argv[1:] if argv is None else argv), "sb3-hfql-zoo")
+
+
+def enjoy_main(argv: Sequence[str] | None = None) -> None:
+    """``sb3-hfql-zoo-enjoy``: the zoo's ``enjoy()`` (replay a trained agent) with HFQL registered."""
+    register()
+    from rl_zoo3.enjoy import enjoy
+
+    args = zoo_argv(sys.argv[1:] if argv is None else argv, with_config=False)
+    _run(enjoy, args, "sb3-hfql-zoo-enjoy")
+
+
+__all__ = [
+    "ALGO",
+    "convert_hfql_params",
+    "default_config",
+    "enjoy_main",
+    "main",
+    "register",
+    "sample_hfql_params",
+    "zoo_argv",
+]
 
 
 if __name__ == "__main__":  # pragma: no cover

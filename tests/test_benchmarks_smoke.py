@@ -1,4 +1,7 @@
-"""A fast smoke of benchmarks/vs_baselines.py: its helpers, and its --quick mode end to end."""
+"""A fast smoke of benchmarks/harness.py and vs_baselines.py: the helpers, and --quick end to end.
+
+pytest finds the benchmark modules through ``pythonpath = ["benchmarks"]`` in pyproject.toml.
+"""
 
 from __future__ import annotations
 
@@ -10,31 +13,30 @@ import subprocess
 import sys
 
 import gymnasium as gym
+import harness
 import numpy as np
 import pytest
+import vs_baselines
 
 import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ env ids)
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
-import vs_baselines  # noqa: E402
-
 
 def test_discretised_action_lists_every_combination():
-    env = vs_baselines.DiscretisedAction(gym.make("sb3_hfql/RobotNav-v0"), bins=3)
+    env = harness.DiscretisedAction(gym.make("sb3_hfql/RobotNav-v0"), bins=3)
     assert env.action_space.n == 9
     assert set(map(tuple, env.table.tolist())) == {(a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)}
     env.reset(seed=0)
     env.step(4)  # (0, 0)
     with pytest.raises(ValueError, match="1-D Box"):
-        vs_baselines.DiscretisedAction(gym.make("MountainCar-v0"))
+        harness.DiscretisedAction(gym.make("MountainCar-v0"))
 
 
 def test_statistics():
-    mean, half = vs_baselines.interval95([1.0, 2.0, 3.0])
+    mean, half = harness.interval95([1.0, 2.0, 3.0])
     assert mean == 2.0 and half == pytest.approx(4.303 / math.sqrt(3), rel=1e-3)
-    assert vs_baselines.median_or_none([10, None, 30]) == 30
-    assert vs_baselines.median_or_none([10, None, None]) is None
-    assert vs_baselines.median_or_none([10, 20]) == 15
+    assert harness.median_or_none([10, None, 30]) == 30
+    assert harness.median_or_none([10, None, None]) is None
+    assert harness.median_or_none([10, 20]) == 15
 
 
 def test_evaluate_uses_held_out_seeds_in_lockstep():
@@ -45,9 +47,9 @@ def test_evaluate_uses_held_out_seeds_in_lockstep():
             assert obs.ndim == 2
             return np.ones((len(obs), 1), dtype=np.float32), None
 
-    envs = [vs_baselines.make_env(task, "hfql", evaluation=True) for _ in range(3)]
-    first = vs_baselines.evaluate(Push(), envs)
-    again = vs_baselines.evaluate(Push(), envs)
+    envs = [harness.make_env(task, "hfql", evaluation=True) for _ in range(3)]
+    first = harness.evaluate(Push(), envs)
+    again = harness.evaluate(Push(), envs)
     assert first == again  # the same held-out starts every time
     assert envs[0].spec.max_episode_steps == task.eval_max_steps
 
@@ -79,7 +81,7 @@ def test_worker_processes(tmp_path):
 def test_ray_backend_missing_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
     with pytest.raises(SystemExit, match="pip install 'sb3-hfql\\[ray\\]'"):
-        vs_baselines.run_jobs([("MountainCar", "hfql", 0, True)], 1, "ray", None)
+        harness.run_jobs(vs_baselines.run_job, [("MountainCar", "hfql", 0, True)], 1, "ray", None)
 
 
 def _free_port() -> int:

@@ -177,9 +177,7 @@ def test_every_hyperparameter_flag_reaches_hfql(tmp_path, capsys):
 
 def test_flag_choices_are_the_librarys():
     from sb3_hfql.cli import _HYPER_OPTIONS
-    from sb3_hfql.hfql import TRACE_KINDS, VARIANTS
-    from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES
-    from sb3_hfql.rulebase.geometry import MEMBERSHIPS
+    from sb3_hfql.config import EXPANSION_POLICIES, MEMBERSHIPS, SPLIT_MODES, TRACE_KINDS, VARIANTS
 
     library = {
         "variant": set(VARIANTS),
@@ -193,21 +191,23 @@ def test_flag_choices_are_the_librarys():
         assert set(_HYPER_OPTIONS[dest]["choices"]) == values, dest
 
 
-def test_shipped_zoo_config_works_for_cli_train(tmp_path, capsys):
+@pytest.mark.parametrize("source", ["--tuned", "--config"])
+def test_shipped_hyperparameters_work_for_cli_train(source, tmp_path, capsys):
+    from sb3_hfql.hyperparams import HYPERPARAMS_FILE, tuned_hyperparameters
+
+    flags = ["--tuned"] if source == "--tuned" else ["--config", str(HYPERPARAMS_FILE)]
     code, _, err = run(
-        capsys,
-        "train",
-        "MountainCar-v0",
-        "--config",
-        str(ROOT / "hyperparams" / "hfql.yml"),
-        "--steps",
-        "200",
-        "--output",
-        str(tmp_path / "m"),
+        capsys, "train", "MountainCar-v0", *flags, "--steps", "200", "--output", str(tmp_path / "m")
     )
     assert code == 0, err
     model = HFQL.load(tmp_path / "m")
-    assert model.policy.grid == (12, 12) and model.trace_lambda == 0.9 and model.q_init == 0.0
+    tuned = tuned_hyperparameters("MountainCar-v0")
+    assert model.policy.grid == (tuned["grid"],) * 2 and model.trace_lambda == tuned["trace_lambda"]
+
+
+def test_tuned_without_a_section_names_the_tuned_envs(capsys):
+    code, _, err = run(capsys, "train", "FrozenLake-v1", "--tuned", "--steps", "10")
+    assert code == 2 and "no tuned HFQL settings for 'FrozenLake-v1'" in err and "MountainCar-v0" in err
 
 
 def test_train_from_rules_spec(tmp_path, capsys):
@@ -243,7 +243,10 @@ def test_train_from_rules_spec(tmp_path, capsys):
         (["frobnicate"], "invalid choice"),
         (["train", "MountainCar-v0", "--trace-kind", "dutch"], "invalid choice: 'dutch'"),
         ([], "required"),
-        (["train", "MountainCar-v0", "--grid", "1", "--steps", "10"], "grid[0] = 1"),
+        (
+            ["train", "MountainCar-v0", "--grid", "1", "--steps", "10"],
+            "grid must be a whole number >= 2, got 1",
+        ),
         (["train", "MountainCar-v0", "--set", "colour=1"], "unknown hyperparameter"),
         (["train", "MountainCar-v0", "--config", "nope.yml"], "config file nope.yml does not exist"),
         (["plot", "model.zip"], "--output-dir"),
@@ -268,7 +271,7 @@ def test_evaluate_rejects_wrong_env(trained, capsys):
 def test_zoo_argv_defaults():
     from sb3_hfql.zoo import default_config, zoo_argv
 
-    assert default_config() == ROOT / "hyperparams" / "hfql.yml"
+    assert default_config() == ROOT / "sb3_hfql" / "hyperparams" / "hfql.yml"
     assert zoo_argv(["--env", "MountainCar-v0"]) == [
         "--algo",
         "hfql",
@@ -308,3 +311,57 @@ def test_zoo_training_run_writes_a_model(tmp_path, monkeypatch):
     assert saved.is_file()
     model = HFQL.load(saved)
     assert model.num_timesteps == 300 and model.policy.grid == (12, 12) and model.trace_lambda == 0.9
+
+
+def test_zoo_enjoy_replays_the_trained_model(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("rl_zoo3")
+    from sb3_hfql import zoo
+
+    monkeypatch.chdir(tmp_path)
+    logs = str(tmp_path / "logs")
+    zoo.main(["--env", "MountainCar-v0", "-n", "300", "-f", logs, "--eval-freq", "-1", "--verbose", "0"])
+    zoo.enjoy_main(["--env", "MountainCar-v0", "-f", logs, "--no-render", "-n", "250", "--exp-id", "1"])
+    out = capsys.readouterr().out
+    assert "Episode Reward:" in out and "Episode Length 200" in out  # enjoy loaded HFQL and ran it
+
+
+def test_zoo_optimize_samples_hfql_settings(tmp_path, monkeypatch):
+    optuna = pytest.importorskip("optuna")
+    from sb3_hfql import zoo
+
+    monkeypatch.chdir(tmp_path)
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    zoo.main(
+        [
+            "--env",
+            "MountainCarContinuous-v0",
+            "-optimize",
+            "--n-trials",
+            "3",
+            "-n",
+            "400",
+            "--n-evaluations",
+            "1",
+            "--eval-episodes",
+            "1",
+            "--sampler",
+            "random",
+            "--pruner",
+            "none",
+            "--storage",
+            storage,
+            "--study-name",
+            "hfql_smoke",
+            "-f",
+            str(tmp_path / "logs"),
+            "--seed",
+            "0",
+            "--verbose",
+            "0",
+        ]
+    )
+    study = optuna.load_study(study_name="hfql_smoke", storage=storage)
+    assert len(study.trials) == 3
+    params = zoo.convert_hfql_params(study.trials[0].params)
+    assert 0.9 <= params["gamma"] < 1.0 and "one_minus_gamma" not in params and "rule_base" not in params
+    assert HFQL("MountainCarContinuous-v0", **params).learning_rate == params["learning_rate"]

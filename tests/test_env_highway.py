@@ -14,10 +14,9 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import sb3_hfql.envs  # noqa: F401  (registers the ids)
 from gymnasium.error import DependencyNotInstalled
-
-import envs  # noqa: F401  (registers the ids)
-from envs.highway import INSTALL_HINT, LaneKeepingEnv, RacetrackEnv, proportional_steering
+from sb3_hfql.envs.highway import INSTALL_HINT, LaneKeepingEnv, RacetrackEnv, proportional_steering
 
 ENV_IDS = ["sb3_hfql/LaneKeeping-v0", "sb3_hfql/Racetrack-v0"]
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,7 +53,7 @@ def test_missing_extra_says_how_to_install(monkeypatch, env_class):
 
 
 def test_importing_the_module_does_not_import_highway_env():
-    code = "import sys, envs, envs.highway; assert 'highway_env' not in sys.modules, 'imported eagerly'"
+    code = "import sys, sb3_hfql.envs.highway; assert 'highway_env' not in sys.modules, 'imported eagerly'"
     subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True)
 
 

@@ -9,11 +9,9 @@ import gymnasium as gym
 import numba
 import numpy as np
 import pytest
+import sb3_hfql.envs  # noqa: F401  (registers the ids)
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-import envs  # noqa: F401  (registers the ids)
-from envs.mountain_car import (
+from sb3_hfql.envs.mountain_car import (
     POSITION_HIGH,
     POSITION_LOW,
     VELOCITY_LIMIT,
@@ -21,7 +19,8 @@ from envs.mountain_car import (
     PaperMountainCarEnv,
     mountain_car_step,
 )
-from envs.rendering import Canvas, Viewport
+from sb3_hfql.envs.rendering import Canvas, Viewport
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 ENV_IDS = ["sb3_hfql/PaperMountainCar-v0", "sb3_hfql/PaperMountainCarDiscrete-v0"]
 

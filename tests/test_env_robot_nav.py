@@ -9,11 +9,10 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+import sb3_hfql.envs  # noqa: F401  (registers the ids)
 from gymnasium.utils.env_checker import check_env as gym_check_env
+from sb3_hfql.envs.robot_nav import RobotNavEnv, cast_rays, goal_seeking_action
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-import envs  # noqa: F401  (registers the ids)
-from envs.robot_nav import RobotNavEnv, cast_rays, goal_seeking_action
 
 ENV_IDS = ["sb3_hfql/RobotNav-v0", "sb3_hfql/RobotNavEmpty-v0"]
 FULL_SPEED, STOP = 1.0, -1.0

@@ -231,13 +231,13 @@ CASES = [
         "nan-learning-rate",
         lambda k: HFQL(Point2DEnv(), learning_rate=float("nan")).learn(10),
         ValueError,
-        r"learning rate must be a finite number, got nan",
+        r"learning_rate must be a finite number in \[0, 1\], got nan",
     ),
     (
         "inf-learning-rate-schedule",
         lambda k: HFQL(Point2DEnv(), learning_rate=lambda p: np.inf).learn(10),
         ValueError,
-        r"learning rate must be a finite number, got inf",
+        r"the learning_rate schedule returned an invalid value: learning_rate must be a finite number in \[0, 1\], got inf",
     ),
     # predict: non-finite values, dtypes, shapes
     (
@@ -372,7 +372,7 @@ CASES = [
         "nan-bounds",
         lambda k: HFQL(Point2DEnv(), observation_bounds=([np.nan, -1], [1, 1])),
         ValueError,
-        r"observation_bounds is unbounded on dimension\(s\) \[0\]",
+        r"observation_bounds low\[0\] must be a number, got nan",
     ),
     (
         "bounds-wrong-length",
@@ -390,7 +390,7 @@ CASES = [
         "max-rules-not-whole",
         lambda k: HFQL(Point2DEnv(), grid=2, max_rules=4.5),
         ValueError,
-        r"max_rules must be a whole number of rules or None, got 4.5",
+        r"max_rules must be a whole number >= 0, got 4.5 \(float\)",
     ),
     # rule budget
     (

@@ -531,3 +531,36 @@ def test_device():
     model = HFQL("MountainCar-v0")
     assert model.device.type == "cpu" and model.policy.q.device.type == "cpu"
     assert HFQL("MountainCar-v0", device="auto").device.type == "cpu"
+
+
+# -- one source for the rule base's settings -----------------------------------------------------------
+def test_policy_kwargs_cannot_set_the_rule_base():
+    with pytest.raises(ValueError, match=r"policy_kwargs sets \['grid', 'max_rules'\].*HFQL\(\.\.\., grid=5"):
+        HFQL("MountainCarContinuous-v0", policy_kwargs={"grid": 5, "max_rules": 30})
+
+
+def test_the_policy_is_built_from_the_models_arguments():
+    model = HFQL("MountainCarContinuous-v0", grid=5, max_rules=30, expansion_policy="td_error", seed=0)
+    assert model.rule_base_config == model.policy.rule_base
+    assert model.policy.grid == (5, 5) and model.policy.max_rules == 30 == model.max_rules
+    assert model.hierarchical and model.expansion_settings.max_rules == 30
+    model.learn(2_000)
+    assert model.n_rules > 25  # the budget is the model's, so the rule base grows
+    loaded_settings = model.kernel_settings
+    assert loaded_settings.gamma == model.gamma
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (
+            dict(variant="QL", max_rules=100),
+            r"variant='QL' is a uniform grid, but max_rules=100 would make it grow",
+        ),
+        (dict(variant="HQL", membership="triangular"), r"variant='HQL' is crisp but membership='triangular'"),
+        (dict(variant="QQL"), r"variant must be one of \['QL', 'FQL', 'HQL', 'HFQL'\], got 'QQL'"),
+    ],
+)
+def test_variants_refuse_contradicting_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        HFQL("MountainCarContinuous-v0", **kwargs)

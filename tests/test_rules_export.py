@@ -12,8 +12,9 @@ import pytest
 
 import sb3_hfql  # noqa: F401
 from sb3_hfql import HFQL
-from sb3_hfql.export import _array_digest, _canonical, load_rule_spec, resolve_rule_spec
+from sb3_hfql.rule_spec import load_rule_spec, resolve_rule_spec
 from sb3_hfql.rules import default_words, set_label
+from sb3_hfql.serialization import _array_digest, _canonical
 
 PAPER_MC = "sb3_hfql/PaperMountainCar-v0"
 

@@ -19,9 +19,12 @@ lies outside the bounds are dropped: they have no activation inside them.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba
 import numpy as np
 
+from sb3_hfql.config import EXPANSION_POLICIES, SPLIT_MODES
 from sb3_hfql.kernels import (
     DISAGREEMENT,
     RAW_N,
@@ -33,11 +36,15 @@ from sb3_hfql.kernels import (
 )
 from sb3_hfql.rulebase.geometry import CRISP, N_CHILD_SLOTS, N_NODES, N_RULES
 
-VARIANCE, TD_ERROR_POLICY, DISAGREEMENT_POLICY = 0, 1, 2
-EXPANSION_POLICIES = {"variance": VARIANCE, "td_error": TD_ERROR_POLICY, "disagreement": DISAGREEMENT_POLICY}
+VARIANCE = EXPANSION_POLICIES["variance"]
+TD_ERROR_POLICY = EXPANSION_POLICIES["td_error"]
+DISAGREEMENT_POLICY = EXPANSION_POLICIES["disagreement"]
+SPLIT_ALL, SPLIT_WIDEST = SPLIT_MODES["all"], SPLIT_MODES["widest"]
 
-SPLIT_ALL, SPLIT_WIDEST = 0, 1
-SPLIT_MODES = {"all": SPLIT_ALL, "widest": SPLIT_WIDEST}
+# specialise's settings, which do not change during a run (HFQL.expansion_settings).
+Expansion = namedtuple(
+    "Expansion", ["policy", "split_mode", "max_rules", "splits_per_episode", "min_samples"]
+)
 
 
 @numba.njit(cache=True)

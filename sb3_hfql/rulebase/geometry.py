@@ -16,14 +16,16 @@ not with the total.
 
 from __future__ import annotations
 
+import math
 from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
 
-CRISP = 0
-TRIANGULAR = 1
-MEMBERSHIPS = {"crisp": CRISP, "triangular": TRIANGULAR}
+from sb3_hfql.config import MEMBERSHIPS, format_bytes, memory_limit
+
+CRISP = MEMBERSHIPS["crisp"]
+TRIANGULAR = MEMBERSHIPS["triangular"]
 
 # Depth limit per dimension: a width of 2**20 lattice units can be halved 20 times.
 LATTICE_LEVELS = 20
@@ -77,7 +79,7 @@ class RuleBaseLayout:
 
     @property
     def n_roots(self) -> int:
-        return int(np.prod(self.grid))
+        return math.prod(int(g) for g in self.grid)  # a Python int: no overflow however large
 
     @property
     def hierarchical(self) -> bool:
@@ -89,15 +91,34 @@ class RuleBaseLayout:
             return self.n_roots
         # Each split retires one rule and keeps it as an index node: 4x the budget leaves
         # room for the internal nodes while bounding memory by the budget.
-        return self.n_roots + 4 * int(self.max_rules)
+        return self.n_roots + 4 * int(self.max_rules or 0)
 
     @property
     def child_capacity(self) -> int:
         return 0 if not self.hierarchical else 3 * self.node_capacity
 
+    def array_bytes(self, n_actions: int, action_dim: int, n_envs: int = 1, traces: bool = False) -> int:
+        """Bytes of the arrays this layout allocates: the policy's buffers, its predict workspace
+        and a learning workspace for ``n_envs`` envs (with eligibility traces if ``traces``).
+
+        Computed from the sizes alone (Python integers), before anything is allocated.
+        """
+        nodes, slots, d, j = self.node_capacity, self.child_capacity, self.n_dims, int(n_actions)
+        rule_arrays = nodes * (2 * d + 4) + slots  # centre, width; weight, alive, child start/count
+        learner = nodes * (j + 3 * j + j + RULE_STAT_COLUMNS_BOUND)  # q, raw scores, convergence, stats
+        workspace = nodes + slots + 5 * nodes  # stamps, search stack, two match sets
+        training = n_envs * 5 * nodes + (n_envs * nodes * (j + 1) if traces else 0)
+        candidates = j * int(action_dim)
+        return 8 * (rule_arrays + learner + 2 * workspace + training + candidates)
+
     def lattice_high(self) -> np.ndarray:
         grid = np.asarray(self.grid, dtype=np.float64)
         return (grid - 1.0) * UNIT if self.kind == TRIANGULAR else grid * UNIT
+
+
+# Columns of the per-rule statistics counted by array_bytes: an upper bound on kernels.N_RULE_STATS
+# (checked by a test), so this numba-free module need not import the kernels.
+RULE_STAT_COLUMNS_BOUND = 16
 
 
 def validate_grid(membership: str, grid: tuple[int, ...], max_rules: int | None) -> None:
@@ -106,12 +127,12 @@ def validate_grid(membership: str, grid: tuple[int, ...], max_rules: int | None)
         raise ValueError(f"membership must be one of {sorted(MEMBERSHIPS)}, got {membership!r}")
     smallest = 2 if membership == "triangular" else 1
     for dim, count in enumerate(grid):
-        if int(count) != count or count < smallest:
+        if isinstance(count, bool) or int(count) != count or count < smallest:
             raise ValueError(
                 f"grid[{dim}] = {count!r}: a {membership} partition needs an integer of at least "
                 f"{smallest} sets per dimension"
             )
-    n_roots = int(np.prod(grid))
+    n_roots = math.prod(int(g) for g in grid)
     if max_rules is not None and (isinstance(max_rules, bool) or int(max_rules) != max_rules):
         raise ValueError(f"max_rules must be a whole number of rules or None, got {max_rules!r}")
     if max_rules is not None and max_rules < n_roots:
@@ -119,6 +140,29 @@ def validate_grid(membership: str, grid: tuple[int, ...], max_rules: int | None)
             f"max_rules={max_rules} is smaller than the initial grid {tuple(grid)} of {n_roots} rules; "
             f"raise max_rules or start from a coarser grid (e.g. grid={smallest})"
         )
+
+
+def check_memory(
+    layout: RuleBaseLayout, n_actions: int, action_dim: int, n_envs: int = 1, traces: bool = False
+) -> int:
+    """The bytes ``layout`` needs (see ``array_bytes``); a ValueError naming grid/max_rules when that
+    is above :func:`sb3_hfql.config.memory_limit`, raised before anything is allocated."""
+    needed = layout.array_bytes(n_actions, action_dim, n_envs, traces)
+    limit = memory_limit()
+    if needed > limit:
+        grid = f"grid={layout.grid if len(set(layout.grid)) > 1 else layout.grid[0]}"
+        if len(layout.grid) > 1:
+            grid += f" over {len(layout.grid)} inputs"
+        sizes = f"{layout.n_roots:,} initial rules"
+        if layout.max_rules is not None:
+            sizes += f", max_rules={layout.max_rules:,}"
+        raise ValueError(
+            f"the rule base would need {format_bytes(needed)} for its arrays ({grid}: {sizes}, "
+            f"{n_actions:,} candidate actions), above the limit of {format_bytes(limit)}; lower grid or "
+            f"max_rules (a hierarchical rule base grows from a coarse grid), use fewer action_centres, "
+            f"or raise the limit with the environment variable SB3_HFQL_MEMORY_LIMIT (bytes)"
+        )
+    return needed
 
 
 def initial_arrays(layout: RuleBaseLayout) -> dict[str, np.ndarray]:

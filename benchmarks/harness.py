@@ -1,0 +1,427 @@
+"""What the benchmark scripts share: tasks, one training run with held-out evaluations, the job
+runner (processes or Ray), the 95 % interval, the report files and the learning-curve plot.
+
+Scripts in this folder import it as ``import harness`` (Python puts a script's own folder first
+on ``sys.path``); the tests find it through pytest's ``pythonpath``. Tuned HFQL settings are not
+written here: they come from the package (``sb3_hfql/hyperparams/hfql.yml``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+EVAL_SEED_BASE = 1000  # held-out env seeds: evaluation episode k resets with seed 1000 + k
+ALGOS = ("hfql", "dqn", "sac")
+LABELS = {"hfql": "HFQL", "dqn": "DQN", "sac": "SAC"}
+
+# ---------------------------------------------------------------------------------------------
+# RL Baselines3 Zoo's tuned hyperparameters (its hyperparams/dqn.yml and sac.yml)
+# ---------------------------------------------------------------------------------------------
+DQN_ZOO_MOUNTAIN_CAR = dict(
+    learning_rate=4e-3,
+    batch_size=128,
+    buffer_size=10_000,
+    learning_starts=1000,
+    gamma=0.98,
+    target_update_interval=600,
+    train_freq=16,
+    gradient_steps=8,
+    exploration_fraction=0.2,
+    exploration_final_eps=0.07,
+    policy_kwargs=dict(net_arch=[256, 256]),
+)
+DQN_ZOO_LUNAR_LANDER = dict(
+    learning_rate=6.3e-4,
+    batch_size=128,
+    buffer_size=50_000,
+    learning_starts=1000,
+    gamma=0.99,
+    target_update_interval=250,
+    train_freq=4,
+    gradient_steps=2,
+    exploration_fraction=0.12,
+    exploration_final_eps=0.1,
+    policy_kwargs=dict(net_arch=[256, 256]),
+)
+# SAC: the zoo's tuned MountainCarContinuous-v0 settings (gSDE) for the mountain cars; its
+# defaults (with a 50k buffer) elsewhere.
+SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS = dict(
+    learning_rate=3e-4,
+    buffer_size=50_000,
+    batch_size=512,
+    ent_coef=0.1,
+    train_freq=32,
+    gradient_steps=32,
+    gamma=0.9999,
+    tau=0.01,
+    learning_starts=0,
+    use_sde=True,
+    policy_kwargs=dict(log_std_init=-3.67, net_arch=[64, 64], use_expln=True),
+)
+SAC_DEFAULTS = dict(buffer_size=50_000, learning_starts=1000)
+
+
+# ---------------------------------------------------------------------------------------------
+# Tasks and environments
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Task:
+    name: str
+    env_id: str
+    metric: str
+    """what the threshold is on: "return" (mean episode return) or "success" (success rate)"""
+    threshold: float
+    threshold_note: str
+    budgets: dict[str, int]
+    """env steps per algorithm (a missing algorithm is not run on this task)"""
+    hfql: dict[str, Any] | None
+    """HFQL's settings; None: the tuned ones shipped for env_id (sb3_hfql/hyperparams/hfql.yml)"""
+    dqn: dict[str, Any]
+    sac: dict[str, Any]
+    eval_every: int
+    eval_episodes: int
+    final_episodes: int
+    eval_max_steps: int | None = None
+    """step limit of the evaluation episodes (None: the registered one)"""
+    dqn_bins: int = 3
+    """DQN on a Box action: this many evenly spaced values per action dimension (the same
+    candidates as HFQL's default action centres: low, middle, high)"""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    reports_success: bool = True
+    """the env sets info["is_success"] (Gymnasium's mountain cars do not)"""
+
+    def settings(self, algo: str) -> dict[str, Any]:
+        """The hyperparameters ``algo`` trains with on this task (a fresh copy)."""
+        if algo == "hfql" and self.hfql is None:
+            from sb3_hfql.hyperparams import tuned_hyperparameters
+
+            return tuned_hyperparameters(self.env_id)
+        # A deep copy: SB3 writes into policy_kwargs (SAC adds use_sde), and the table is shared.
+        return copy.deepcopy(getattr(self, algo))
+
+
+class DiscretisedAction(gym.ActionWrapper):
+    """A Box action space as Discrete(bins ** dims): every combination of ``bins`` evenly spaced
+    values per dimension (with 3 bins: low, middle, high, HFQL's default action centres)."""
+
+    def __init__(self, env: gym.Env, bins: int = 3):
+        super().__init__(env)
+        space = env.action_space
+        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"DiscretisedAction needs a 1-D Box action space, got {space}")
+        axes = [np.linspace(lo, hi, bins) for lo, hi in zip(space.low, space.high, strict=True)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, space.shape[0])
+        self.table = grid.astype(space.dtype)
+        self.action_space = gym.spaces.Discrete(len(self.table))
+
+    def action(self, action):
+        return self.table[int(action)]
+
+
+def make_env(task: Task, algo: str, evaluation: bool = False) -> gym.Env:
+    import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ ids)
+
+    kwargs = dict(task.env_kwargs)
+    if evaluation and task.eval_max_steps is not None:
+        kwargs["max_episode_steps"] = task.eval_max_steps
+    env = gym.make(task.env_id, **kwargs)
+    if algo == "dqn" and isinstance(env.action_space, gym.spaces.Box):
+        env = DiscretisedAction(env, task.dqn_bins)
+    return env
+
+
+def evaluate(model, envs: list[gym.Env], seed_base: int = EVAL_SEED_BASE) -> tuple[float, float, list]:
+    """Greedy episodes, episode k on env k reset with seed ``seed_base + k``, stepped in lockstep
+    so one batched ``predict`` serves them all. Returns (mean return, success rate, returns)."""
+    n = len(envs)
+    obs = [env.reset(seed=seed_base + k)[0] for k, env in enumerate(envs)]
+    returns = np.zeros(n)
+    success = np.zeros(n, dtype=bool)
+    active = list(range(n))
+    while active:
+        actions, _ = model.predict(np.stack([obs[k] for k in active]), deterministic=True)
+        still = []
+        for action, k in zip(actions, active, strict=True):
+            obs[k], reward, terminated, truncated, info = envs[k].step(action)
+            returns[k] += reward
+            if terminated or truncated:
+                success[k] = bool(info.get("is_success", False))
+            else:
+                still.append(k)
+        active = still
+    return float(returns.mean()), float(success.mean()), returns.tolist()
+
+
+# ---------------------------------------------------------------------------------------------
+# One run
+# ---------------------------------------------------------------------------------------------
+class PeriodicEvaluation(BaseCallback):
+    """Greedy evaluations on held-out env seeds every ``every`` env steps; training time excludes them.
+
+    ``curve`` collects one point per evaluation: steps, training seconds, mean return, success rate.
+    """
+
+    def __init__(self, eval_envs: list[gym.Env], every: int):
+        super().__init__()
+        self.eval_envs, self.every = eval_envs, every
+        self.curve: list[dict[str, float]] = []
+
+    def _on_training_start(self) -> None:
+        self.started = time.perf_counter()
+        self.eval_seconds = 0.0
+        self.next_eval = self.every
+
+    def training_seconds(self) -> float:
+        return time.perf_counter() - self.started - self.eval_seconds
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_eval:
+            self.next_eval += self.every
+            seconds = self.training_seconds()
+            tick = time.perf_counter()
+            mean_return, success_rate, _ = evaluate(self.model, self.eval_envs)
+            self.eval_seconds += time.perf_counter() - tick
+            self.curve.append(
+                dict(steps=self.num_timesteps, seconds=seconds, ret=mean_return, success=success_rate)
+            )
+        return True
+
+
+def build_model(task: Task, algo: str, seed: int, hyperparams: dict[str, Any] | None = None):
+    """The model of ``algo`` on ``task`` (hyperparams: this table's, or the ones given)."""
+    env = make_env(task, algo)
+    params = task.settings(algo) if hyperparams is None else copy.deepcopy(hyperparams)
+    if algo == "hfql":
+        from sb3_hfql import HFQL
+
+        return HFQL("FuzzyPolicy", env, seed=seed, **params)
+    if algo == "dqn":
+        from stable_baselines3 import DQN
+
+        return DQN("MlpPolicy", env, seed=seed, device="cpu", **params)
+    if algo == "sac":
+        from stable_baselines3 import SAC
+
+        return SAC("MlpPolicy", env, seed=seed, device="cpu", **params)
+    raise ValueError(f"unknown algorithm {algo!r}; expected one of {ALGOS}")
+
+
+def parameter_count(model, algo: str) -> int:
+    """Learned numbers: HFQL's q-values of its rules, or the sizes of the trained networks."""
+    if algo == "hfql":
+        return int(model.n_rules * model.policy.n_actions)
+    if algo == "dqn":
+        return int(sum(p.numel() for p in model.q_net.parameters()))
+    networks = [model.actor, model.critic]  # SAC; critic_target is a copy
+    extra = 1 if getattr(model, "log_ent_coef", None) is not None else 0
+    return int(sum(p.numel() for net in networks for p in net.parameters()) + extra)
+
+
+def evaluation_interval(task: Task, budget: int) -> int:
+    """Env steps between two periodic evaluations: at least five however small the budget (SAC's)."""
+    return min(task.eval_every, max(budget // 5, 1))
+
+
+def run(
+    task: Task,
+    algo: str,
+    seed: int,
+    hyperparams: dict[str, Any] | None = None,
+    budget: int | None = None,
+) -> dict[str, Any]:
+    """Train one seed with periodic held-out evaluations; returns its raw numbers."""
+    import torch
+
+    torch.set_num_threads(1)
+    model = build_model(task, algo, seed, hyperparams)
+    budget = int(budget or task.budgets[algo])
+    eval_envs = [make_env(task, algo, evaluation=True) for _ in range(task.eval_episodes)]
+    every = evaluation_interval(task, budget)
+
+    callback = PeriodicEvaluation(eval_envs, every)
+    model.learn(budget, callback=callback)
+    curve = callback.curve
+    train_seconds = callback.training_seconds()
+    final_envs = [make_env(task, algo, evaluation=True) for _ in range(task.final_episodes)]
+    final_return, final_success, final_returns = evaluate(model, final_envs)
+    if not curve or curve[-1]["steps"] < model.num_timesteps:  # the final evaluation ends the curve
+        curve.append(
+            dict(steps=model.num_timesteps, seconds=train_seconds, ret=final_return, success=final_success)
+        )
+    for env in eval_envs + final_envs:
+        env.close()
+    model.env.close()
+    key = "ret" if task.metric == "return" else "success"
+    reached = next((point for point in curve if point[key] >= task.threshold), None)
+    return dict(
+        task=task.name,
+        algo=algo,
+        seed=seed,
+        budget=budget,
+        curve=curve,
+        final_return=final_return,
+        final_success=final_success,
+        final_returns=final_returns,
+        final_metric=final_return if task.metric == "return" else final_success,
+        steps_to_threshold=None if reached is None else int(reached["steps"]),
+        seconds_to_threshold=None if reached is None else float(reached["seconds"]),
+        train_seconds=train_seconds,
+        steps_per_second=budget / max(train_seconds, 1e-9),
+        parameters=parameter_count(model, algo),
+        n_rules=int(model.n_rules) if algo == "hfql" else None,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Many runs, statistics, reports
+# ---------------------------------------------------------------------------------------------
+def _worker_init() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def run_jobs(
+    job_fn: Callable[[Any], dict],
+    jobs: list,
+    workers: int,
+    backend: str = "process",
+    ray_address: str | None = None,
+    describe: Callable[[dict], str] | None = None,
+) -> list[dict]:
+    """``job_fn(job)`` for every job, on worker processes (``workers``; 1: in this process) or a Ray
+    cluster; results in completion order, one progress line per result on stderr (``describe``)."""
+    results: list[dict] = []
+
+    def report(result: dict) -> None:
+        results.append(result)
+        text = describe(result) if describe is not None else describe_run(result)
+        print(f"[{len(results)}/{len(jobs)}] {text}", file=sys.stderr, flush=True)
+
+    if backend == "ray":
+        try:
+            import ray
+        except ImportError as error:
+            raise SystemExit(
+                "--backend ray needs Ray, which is not installed: pip install 'sb3-hfql[ray]' "
+                "(or pip install 'ray[default]'), or use --backend process"
+            ) from error
+        ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
+        remote = ray.remote(num_cpus=1)(job_fn)
+        pending = [remote.remote(job) for job in jobs]
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            report(ray.get(done[0]))
+        return results
+    if backend != "process":
+        raise SystemExit(f"--backend must be 'process' or 'ray', got {backend!r}")
+    if workers == 1:  # in this process: no spawn, and the same timings as a worker's
+        _worker_init()
+        for job in jobs:
+            report(job_fn(job))
+        return results
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")  # torch and numba are not fork-safe
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init) as pool:
+        futures = [pool.submit(job_fn, job) for job in jobs]
+        for future in as_completed(futures):
+            report(future.result())
+    return results
+
+
+def interval95(values: list[float] | np.ndarray) -> tuple[float, float]:
+    """Mean and half-width of the 95 % t-interval of the mean (NaN half-width below two values)."""
+    from scipy import stats
+
+    array = np.asarray(values, dtype=np.float64)
+    array = array[np.isfinite(array)]
+    if len(array) == 0:
+        return float("nan"), float("nan")
+    if len(array) < 2:
+        return float(array.mean()), float("nan")
+    half = stats.t.ppf(0.975, len(array) - 1) * array.std(ddof=1) / math.sqrt(len(array))
+    return float(array.mean()), float(half)
+
+
+def median_or_none(values: list[float | None]) -> float | None:
+    """Median with unreached (None) counted as infinite: None if half or more did not reach."""
+    finite = sorted(math.inf if v is None else float(v) for v in values)
+    n = len(finite)
+    middle = finite[n // 2] if n % 2 else 0.5 * (finite[n // 2 - 1] + finite[n // 2])
+    return None if math.isinf(middle) else float(middle)
+
+
+def write_report(
+    output_dir: Path, stem: str, lines: list[str], args: argparse.Namespace | Any, rows: Any
+) -> None:
+    """``<stem>.md`` from lines and ``<stem>.json`` holding the arguments and the rows."""
+    output_dir = Path(output_dir)
+    output_dir.mkdir(parents=True, exist_ok=True)
+    (output_dir / f"{stem}.md").write_text("\n".join(lines).rstrip() + "\n")
+    raw = {"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}
+    (output_dir / f"{stem}.json").write_text(json.dumps(raw, indent=1, default=repr))
+
+
+def describe_run(result: dict) -> str:
+    """One line of a run() result: task, algorithm, seed, final metric, threshold, seconds."""
+    return (
+        f"{result['task']:>21} {result['algo']:>4} seed {result['seed']}: final {result['final_metric']:.3f}, "
+        f"threshold at {result['steps_to_threshold']} steps, {result['train_seconds']:.1f} s"
+    )
+
+
+def plot_curves(path: str, task: Task, results: list[dict], algos: tuple[str, ...] = ALGOS) -> None:
+    """Learning curves of every algorithm on ``task``: against env steps and training wall-clock."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    key, label = ("ret", "mean return") if task.metric == "return" else ("success", "success rate")
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4))
+    colours = {"hfql": "tab:blue", "dqn": "tab:orange", "sac": "tab:green"}
+    for algo in algos:
+        runs = [r for r in results if r["task"] == task.name and r["algo"] == algo and r["curve"]]
+        if not runs:
+            continue
+        length = min(len(r["curve"]) for r in runs)
+        steps = np.array([p["steps"] for p in runs[0]["curve"][:length]])
+        values = np.array([[p[key] for p in r["curve"][:length]] for r in runs])
+        seconds = np.array([[p["seconds"] for p in r["curve"][:length]] for r in runs]).mean(axis=0)
+        mean = values.mean(axis=0)
+        half = np.array([interval95(list(column))[1] for column in values.T]) if len(runs) > 1 else 0 * mean
+        # A t-interval can leave the observed range (success above 1): clip it to the seeds' span.
+        low, high = np.maximum(mean - half, values.min(axis=0)), np.minimum(mean + half, values.max(axis=0))
+        name = f"{LABELS.get(algo, algo.upper())} ({len(runs)} seeds)"
+        for axis, x in ((axes[0], steps), (axes[1], seconds)):
+            axis.plot(x, mean, color=colours.get(algo), label=name)
+            axis.fill_between(x, low, high, color=colours.get(algo), alpha=0.2)
+    for axis in axes:
+        axis.axhline(task.threshold, color="grey", linestyle="--", linewidth=1, label="threshold")
+        axis.set_ylabel(f"{label} (held-out seeds)")
+        axis.grid(alpha=0.3)
+    axes[0].set_xlabel("env steps")
+    axes[1].set_xlabel("training wall-clock [s] (log)")
+    axes[1].set_xscale("log")
+    axes[0].legend(loc="best", fontsize=8)
+    figure.suptitle(
+        f"{task.name} ({task.env_id}): mean over seeds, 95 % t-interval clipped to the seeds' range"
+    )
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)

@@ -1,0 +1,351 @@
+"""Every HFQL setting, once: the choice tables, the checks of each argument, the rule base's config.
+
+This module imports neither torch nor numba, so the command line can build its flags from it
+without loading either. ``HFQL`` keeps each constructor argument as an attribute (as SB3 and
+sb3-contrib do, so ``save``/``load`` and the RL Zoo see them); ``HFQL._setup_model`` turns the
+rule-base ones into one frozen :class:`RuleBaseConfig`, which is all the policy is built from.
+``policy_kwargs`` therefore cannot carry a rule-base setting that disagrees with the model.
+
+Each ``check_*`` function returns the normalised value or raises a ValueError that names the
+argument, the value it got and what it accepts.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import numbers
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+# -- choice tables: the one place each list of names is written ----------------------------------
+# The paper's four algorithms (Table I) as settings of the HFQL class.
+VARIANTS: dict[str, dict[str, Any]] = {
+    "QL": {"membership": "crisp", "hierarchical": False},
+    "FQL": {"membership": "triangular", "hierarchical": False},
+    "HQL": {"membership": "crisp", "hierarchical": True},
+    "HFQL": {"membership": "triangular", "hierarchical": True},
+}
+VARIANT_DEFAULT_MAX_RULES = 25  # the paper's smaller budget (Table I)
+MEMBERSHIPS: dict[str, int] = {"crisp": 0, "triangular": 1}  # codes of rulebase.geometry
+EXPANSION_POLICIES: dict[str, int] = {"variance": 0, "td_error": 1, "disagreement": 2}
+SPLIT_MODES: dict[str, int] = {"all": 0, "widest": 1}  # codes of rulebase.expansion
+SPLIT_DIMS = (*SPLIT_MODES, "auto")
+TRACE_KINDS = ("accumulating", "replacing")
+DEVICES = ("cpu", "auto")
+
+# Arguments of HFQL.__init__ that describe the run (where it logs, what it runs on), not the model.
+RUN_ARGUMENTS = frozenset(
+    {"self", "policy", "env", "tensorboard_log", "verbose", "device", "_init_setup_model"}
+)
+# policy_kwargs must not set these: they are HFQL's arguments (one source for each setting).
+RULE_BASE_ARGUMENTS = (
+    "membership",
+    "grid",
+    "max_rules",
+    "action_centres",
+    "observation_bounds",
+    "q_init",
+)
+
+SEED_LIMIT = 2**32  # numpy's legacy seeding (SB3's set_random_seed) takes 0 <= seed < 2**32
+
+# The rule base refuses to allocate more than this many bytes for its arrays unless the
+# environment variable SB3_HFQL_MEMORY_LIMIT (bytes, e.g. 8e9) says otherwise.
+DEFAULT_MEMORY_LIMIT = 2 * 1024**3
+
+
+def memory_limit() -> int:
+    """The byte cap on a rule base's arrays (``SB3_HFQL_MEMORY_LIMIT`` overrides the 2 GiB default)."""
+    text = os.environ.get("SB3_HFQL_MEMORY_LIMIT")
+    if text is None:
+        return DEFAULT_MEMORY_LIMIT
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(
+            f"SB3_HFQL_MEMORY_LIMIT must be a number of bytes (e.g. 8e9), got {text!r}"
+        ) from None
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"SB3_HFQL_MEMORY_LIMIT must be a positive number of bytes, got {text!r}")
+    return int(value)
+
+
+def format_bytes(n: float) -> str:
+    """``1536`` -> ``'1.5 KiB'``."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024 or unit == "PiB":
+            return f"{n:,.0f} {unit}" if unit == "B" else f"{n:,.1f} {unit}"
+        n /= 1024
+    raise AssertionError("unreachable")
+
+
+# -- checks of single values ------------------------------------------------------------------------
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def check_real(
+    name: str,
+    value: Any,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
+    """A finite real number in the given interval (bounds closed unless ``*_open``)."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    where = "" if math.isinf(low) and math.isinf(high) else f" in {interval}"
+    if not _is_real(value):
+        raise ValueError(f"{name} must be a number{where}, got {_shown(value)} ({type(value).__name__})")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be a finite number{where}, got {_shown(value)}")
+    too_low = number <= low if low_open else number < low
+    too_high = number >= high if high_open else number > high
+    if too_low or too_high:
+        raise ValueError(f"{name} must be in {interval}, got {_shown(value)}")
+    return number
+
+
+def check_int(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
+    """A whole number (an int or numpy integer, not a bool or a float) with low <= value (<= high)."""
+    bounds = f">= {low}" if high is None else f"in [{low}, {high}]"
+    if not _is_int(value):
+        raise ValueError(
+            f"{name} must be a whole number {bounds}, got {_shown(value)} ({type(value).__name__})"
+        )
+    number = int(value)
+    if number < low or (high is not None and number > high):
+        raise ValueError(f"{name} must be a whole number {bounds}, got {number}")
+    return number
+
+
+def check_choice(name: str, value: Any, choices: Sequence[str]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name} must be one of {list(choices)}, got {_shown(value)}")
+    return value
+
+
+def check_seed(value: Any) -> int | None:
+    if value is None:
+        return None
+    return check_int("seed", value, 0, SEED_LIMIT - 1)
+
+
+def check_grid(value: Any, membership: str) -> int | tuple[int, ...] | None:
+    """None (the default for the rule base), one count for every input, or one count per input."""
+    smallest = 2 if membership == "triangular" else 1
+    if value is None:
+        return None
+    if _is_int(value):
+        return check_int("grid", value, smallest)
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise ValueError(
+            f"grid must be a whole number >= {smallest} (sets per input) or a list of one per input, "
+            f"got {_shown(value)} ({type(value).__name__})"
+        )
+    if len(value) == 0:
+        raise ValueError("grid must list at least one count, got an empty sequence")
+    return tuple(check_int(f"grid[{k}]", count, smallest) for k, count in enumerate(value))
+
+
+def check_max_rules(value: Any) -> int | None:
+    """None (a uniform grid) or a whole number; RuleBaseLayout checks it against the initial grid."""
+    if value is None:
+        return None
+    return check_int("max_rules", value, 0)
+
+
+def check_action_centres(value: Any) -> int | tuple | None:
+    """None (3 per dimension), a count >= 2 for every dimension, or one count/list of values per dimension."""
+    if value is None:
+        return None
+    if _is_int(value):
+        return check_int("action_centres", value, 2)
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) == 0:
+        raise ValueError(
+            f"action_centres must be a count >= 2, or one count or list of values per action dimension, "
+            f"got {_shown(value)} ({type(value).__name__})"
+        )
+    entries: list[Any] = []
+    for k, entry in enumerate(value):
+        if _is_int(entry):
+            entries.append(check_int(f"action_centres[{k}]", entry, 2))
+        elif isinstance(entry, Sequence) and not isinstance(entry, (str, bytes)) and len(entry) > 0:
+            entries.append(tuple(check_real(f"action_centres[{k}][{i}]", v) for i, v in enumerate(entry)))
+        else:
+            raise ValueError(
+                f"action_centres[{k}] must be a count >= 2 or a non-empty list of values, got {_shown(entry)}"
+            )
+    return tuple(entries)
+
+
+def check_observation_bounds(value: Any) -> tuple | None:
+    """None, or a pair (low, high) of numbers or of equal-length sequences; finite, low < high."""
+    if value is None:
+        return None
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
+        raise ValueError(
+            f"observation_bounds must be a pair (low, high) of numbers or of one number per input, "
+            f"got {_shown(value)}"
+        )
+    sides: list[tuple[float, ...]] = []
+    for side_name, side in zip(("low", "high"), value, strict=True):
+        if _is_real(side):
+            sides.append((_check_bound(f"observation_bounds {side_name}", side),))
+        elif isinstance(side, Sequence) and not isinstance(side, (str, bytes)) and len(side) > 0:
+            sides.append(
+                tuple(_check_bound(f"observation_bounds {side_name}[{k}]", v) for k, v in enumerate(side))
+            )
+        else:
+            raise ValueError(
+                f"observation_bounds {side_name} must be a number or a list of numbers, got {_shown(side)}"
+            )
+    low, high = sides
+    if len(low) != len(high) and 1 not in (len(low), len(high)):
+        raise ValueError(
+            f"observation_bounds low has {len(low)} values and high {len(high)}; give one per input for both"
+        )
+    return (low if len(low) > 1 else low[0], high if len(high) > 1 else high[0])
+
+
+def _check_bound(name: str, value: Any) -> float:
+    """A number or an infinity (an unbounded side is refused later, with the inputs it concerns)."""
+    if not _is_real(value) or math.isnan(float(value)):
+        raise ValueError(f"{name} must be a number, got {_shown(value)}")
+    return float(value)
+
+
+def check_policy_kwargs(value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ValueError(f"policy_kwargs must be a dict or None, got {_shown(value)}")
+    misplaced = [key for key in value if key in RULE_BASE_ARGUMENTS]
+    if misplaced:
+        example = ", ".join(f"{key}={value[key]!r}" for key in misplaced)
+        raise ValueError(
+            f"policy_kwargs sets {misplaced}, which are HFQL's own arguments: write HFQL(..., {example}) "
+            f"instead, so that the model and its policy cannot disagree"
+        )
+    return dict(value)
+
+
+def check_learning_rate(value: Any) -> Any:
+    """A number in [0, 1] (0 freezes the q table), or a schedule (a callable of the remaining
+    progress) whose values are checked when used."""
+    if callable(value) and not _is_real(value):
+        return value
+    return check_real("learning_rate", value, 0.0, 1.0)
+
+
+def checked_learning_rate(value: Any) -> float:
+    """A value the learning_rate schedule returned: in [0, 1] (a schedule may decay to 0)."""
+    try:
+        return check_real("learning_rate", value, 0.0, 1.0)
+    except ValueError as error:
+        raise ValueError(f"the learning_rate schedule returned an invalid value: {error}") from None
+
+
+def hyperparameter_names(algorithm_class: type) -> list[str]:
+    """The constructor arguments of ``algorithm_class`` that describe the model (all but RUN_ARGUMENTS)."""
+    return [
+        name
+        for name in inspect.signature(algorithm_class).parameters  # the constructor's arguments
+        if name not in RUN_ARGUMENTS
+    ]
+
+
+# -- the rule base's settings, as one object -----------------------------------------------------------
+def default_grid(n_dims: int, hierarchical: bool) -> int:
+    """Initial sets per input when ``grid`` is not given: 7 for a uniform grid, 2 to grow from."""
+    return 2 if hierarchical else 7
+
+
+@dataclass(frozen=True)
+class RuleBaseConfig:
+    """What a :class:`~sb3_hfql.policies.FuzzyQPolicy` builds its arrays from.
+
+    HFQL makes it from its own arguments (``HFQL.rule_base_config``); every field is checked here.
+
+    :param membership: ``"triangular"`` fuzzy sets (FQL, HFQL) or ``"crisp"`` cells (QL, HQL)
+    :param grid: initial sets per input: one count for all, one per input, or None (the default)
+    :param max_rules: rule budget of a hierarchical rule base; None keeps the grid uniform
+    :param action_centres: Box actions: candidates per dimension (a count or values); None: 3
+    :param observation_bounds: ``(low, high)`` overriding the observation space's bounds
+    :param q_init: initial q of every rule and candidate action
+    """
+
+    membership: str = "triangular"
+    grid: int | tuple[int, ...] | None = None
+    max_rules: int | None = None
+    action_centres: int | tuple | None = None
+    observation_bounds: tuple | None = None
+    q_init: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "membership", check_choice("membership", self.membership, list(MEMBERSHIPS)))
+        object.__setattr__(self, "grid", check_grid(self.grid, self.membership))
+        object.__setattr__(self, "max_rules", check_max_rules(self.max_rules))
+        object.__setattr__(self, "action_centres", check_action_centres(self.action_centres))
+        object.__setattr__(self, "observation_bounds", check_observation_bounds(self.observation_bounds))
+        object.__setattr__(self, "q_init", check_real("q_init", self.q_init))
+
+    @property
+    def hierarchical(self) -> bool:
+        return self.max_rules is not None
+
+    def grid_for(self, n_dims: int) -> tuple[int, ...]:
+        """The initial sets per input for an observation of ``n_dims`` inputs."""
+        grid = default_grid(n_dims, self.hierarchical) if self.grid is None else self.grid
+        if isinstance(grid, int):
+            return (grid,) * n_dims
+        if len(grid) != n_dims:
+            raise ValueError(
+                f"grid has {len(grid)} entries but the observation has {n_dims} inputs; give one count "
+                f"for all inputs or one per input"
+            )
+        return tuple(grid)
+
+
+__all__ = [
+    "DEFAULT_MEMORY_LIMIT",
+    "DEVICES",
+    "EXPANSION_POLICIES",
+    "MEMBERSHIPS",
+    "RULE_BASE_ARGUMENTS",
+    "RUN_ARGUMENTS",
+    "RuleBaseConfig",
+    "SEED_LIMIT",
+    "SPLIT_DIMS",
+    "SPLIT_MODES",
+    "TRACE_KINDS",
+    "VARIANTS",
+    "check_action_centres",
+    "check_choice",
+    "check_grid",
+    "check_int",
+    "check_learning_rate",
+    "check_max_rules",
+    "check_observation_bounds",
+    "check_policy_kwargs",
+    "check_real",
+    "check_seed",
+    "checked_learning_rate",
+    "default_grid",
+    "format_bytes",
+    "hyperparameter_names",
+    "memory_limit",
+]
