@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import contextvars
 import io
 import os
 import pathlib
 import sys
 import time
-import uuid
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -22,7 +22,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_hfql import rule_spec, serialization
+from sb3_hfql import atomic_files, rule_spec, serialization
 from sb3_hfql.config import (
     DEVICES,
     EXPANSION_POLICIES,
@@ -534,7 +534,8 @@ class HFQL(BaseAlgorithm):
         include: Iterable[str] | None = None,
     ) -> None:
         """SB3's ``save``; to a path it writes a temporary file in the same folder and renames it
-        over ``path`` (``os.replace``), so an interrupted save leaves the previous file intact."""
+        over ``path`` (``os.replace``), so an interrupted save leaves the previous file intact.
+        Temporaries that killed saves and exports left in that folder are removed first."""
         if not isinstance(path, (str, pathlib.Path)):
             super().save(path, exclude=exclude, include=include)
             return
@@ -545,16 +546,15 @@ class HFQL(BaseAlgorithm):
             warnings.warn(f"Path '{target}' is a folder. Will save instead to {target}_2", stacklevel=2)
             target = pathlib.Path(f"{target}_2")
         target.parent.mkdir(parents=True, exist_ok=True)
-        temporary = target.with_name(f".{target.name}.{uuid.uuid4().hex[:12]}.tmp")
+        atomic_files.remove_stale_temporaries(target.parent, finish=serialization.finish_interrupted_export)
+        with atomic_files.written_temporary(target) as (temporary, file):
+            super().save(file, exclude=exclude, include=include)
         try:
-            with open(temporary, "xb") as file:
-                super().save(file, exclude=exclude, include=include)
-                file.flush()
-                os.fsync(file.fileno())
             os.replace(temporary, target)
         except BaseException:
             temporary.unlink(missing_ok=True)
             raise
+        atomic_files.sync_folder(target.parent)
 
     @classmethod
     def load(
@@ -567,8 +567,15 @@ class HFQL(BaseAlgorithm):
         force_reset: bool = True,
         **kwargs,
     ) -> SelfHFQL:
-        """SB3's ``load``, with a clear ValueError when ``path`` is not an HFQL model."""
+        """SB3's ``load``, with a clear ValueError when ``path`` is not an HFQL model.
+
+        The settings unpickled from the zip are checked as the constructor checks them
+        (``_setup_model`` runs ``_validate`` and the memory cap), and the rule base in
+        ``policy.pth`` is proven by :func:`~sb3_hfql.rulebase.validate.validate_rule_base`
+        before it is copied into the policy.
+        """
         _check_hfql_file(path, custom_objects)
+        token = _LOADING.set(True)
         try:
             return super().load(
                 path,
@@ -579,11 +586,27 @@ class HFQL(BaseAlgorithm):
                 force_reset=force_reset,
                 **kwargs,
             )
-        except RuntimeError as error:  # torch's load_state_dict: the tensors do not fit the settings
+        except _RejectedParameters as error:
             raise ValueError(
                 f"{path!r} is a corrupted HFQL model: its saved rule base does not fit its saved "
-                f"settings ({' '.join(line.strip() for line in str(error).splitlines()[:2])} ...)"
-            ) from error
+                f"settings: {error.__cause__}"
+            ) from error.__cause__
+        finally:
+            _LOADING.reset(token)
+
+    def set_parameters(
+        self,
+        load_path_or_dict: str | dict[str, th.Tensor],
+        exact_match: bool = True,
+        device: th.device | str = "auto",
+    ) -> None:
+        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied."""
+        try:
+            super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
+        except ValueError as error:
+            if _LOADING.get():  # SB3's load catches ValueErrors (its old-DQN patch): carry ours past it
+                raise _RejectedParameters() from error
+            raise
 
     def predict(
         self,
@@ -609,21 +632,37 @@ class HFQL(BaseAlgorithm):
         """The alive rules as a ``sb3_hfql.rules.RuleList`` (prints as text; ``.to_markdown()``)."""
         return extract_rules(self, input_names, action_names, labels, sort_by, min_visits, top, label_style)
 
-    def export(self, path: str | pathlib.Path) -> tuple[pathlib.Path, pathlib.Path]:
-        """Write ``<path>.json`` + ``<path>.npz`` (no pickle); see :mod:`sb3_hfql.serialization`."""
-        return serialization.export_model(self, path)
+    def export(
+        self, path: str | pathlib.Path, key: bytes | str | None = None
+    ) -> tuple[pathlib.Path, pathlib.Path]:
+        """Write ``<path>.json`` + ``<path>.npz`` (no pickle), atomically as a pair; with ``key``,
+        signed with HMAC-SHA256. See :mod:`sb3_hfql.serialization`."""
+        return serialization.export_model(self, path, key=key)
 
     @classmethod
     def from_export(
-        cls: type[SelfHFQL], path: str | pathlib.Path, env: GymEnv | None = None, verify_checksum: bool = True
+        cls: type[SelfHFQL],
+        path: str | pathlib.Path,
+        env: GymEnv | None = None,
+        verify_checksum: bool = True,
+        key: bytes | str | None = None,
     ) -> SelfHFQL:
-        """Load a model written by ``export``, unpickling nothing; ValueError if it was tampered with."""
-        return serialization.load_export(cls, path, env=env, verify_checksum=verify_checksum)
+        """Load a model written by ``export``, unpickling nothing; a ValueError if the files are
+        damaged, too large or inconsistent, or (given ``key``) unsigned or signed otherwise."""
+        return serialization.load_export(cls, path, env=env, verify_checksum=verify_checksum, key=key)
 
     @classmethod
     def from_rules(cls: type[SelfHFQL], env: GymEnv | str, spec: Any, **kwargs: Any) -> SelfHFQL:
         """A model whose initial q makes a hand-written rule base greedy; see :mod:`sb3_hfql.rule_spec`."""
         return rule_spec.rules_from_spec(spec, env, cls, **kwargs)
+
+
+# True while HFQL.load runs: set_parameters then hands its ValueError on as _RejectedParameters.
+_LOADING: contextvars.ContextVar[bool] = contextvars.ContextVar("sb3_hfql_loading", default=False)
+
+
+class _RejectedParameters(Exception):
+    """The ValueError of set_parameters inside HFQL.load (its ``__cause__``)."""
 
 
 def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:

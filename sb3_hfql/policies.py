@@ -26,6 +26,7 @@ from sb3_hfql.rulebase.geometry import (
     make_rulebase,
     validate_grid,
 )
+from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
 from sb3_hfql.spaces_check import action_centres_of, action_width, candidate_count, observation_bounds_of
 
 RULEBASE_BUFFERS = (
@@ -167,8 +168,36 @@ class FuzzyQPolicy(BasePolicy):
             for name in TRAINED_BUFFERS:
                 getattr(self, name).copy_(th.as_tensor(arrays[name]))
 
+    def numpy_state(self) -> dict[str, np.ndarray]:
+        """Every buffer as a numpy view (shared memory)."""
+        return {name: tensor.numpy() for name, tensor in self.state_dict().items()}
+
+    def checked_state(self, state_dict: Any, strict: bool = True) -> dict[str, np.ndarray]:
+        """The arrays ``state_dict`` would load (merged over this policy's own unless ``strict``),
+        proven by :func:`~sb3_hfql.rulebase.validate.validate_rule_base`; a ValueError otherwise."""
+        own = self.numpy_state()
+        if not isinstance(state_dict, dict):
+            raise RuleBaseError(
+                f"a FuzzyQPolicy state must be a dict of tensors, got {type(state_dict).__name__}"
+            )
+        arrays = {} if strict else dict(own)
+        for name, value in state_dict.items():
+            if strict or name in own:  # torch ignores unknown keys when not strict
+                arrays[name] = _as_array(name, value)
+        validate_rule_base(arrays, own, self.layout)
+        return arrays
+
+    def check_rule_base(self) -> None:
+        """Validate this policy's own buffers (after code outside the kernels wrote into them)."""
+        own = self.numpy_state()
+        validate_rule_base(own, own, self.layout)
+
     def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
-        result = super().load_state_dict(state_dict, strict=strict, assign=assign)
+        """torch's ``load_state_dict``, after the rule base it carries is validated: nothing is
+        copied into the buffers unless every property the kernels rely on holds."""
+        arrays = self.checked_state(state_dict, strict)
+        tensors = {name: th.from_numpy(np.array(a) if assign else a) for name, a in arrays.items()}
+        result = super().load_state_dict(tensors, strict=strict, assign=assign)
         self._bind()
         return result
 
@@ -260,6 +289,18 @@ class FuzzyQPolicy(BasePolicy):
         if not self.discrete:  # the Box's dtype (float32 usually), as SB3's other policies return
             actions = actions.astype(self.action_space.dtype)
         return th.as_tensor(actions)
+
+
+def _as_array(name: str, value: Any) -> np.ndarray:
+    """A state-dict entry as a numpy array (a CPU view where possible), or a RuleBaseError."""
+    if not isinstance(value, th.Tensor):
+        raise RuleBaseError(f"buffer {name!r} must be a tensor, got {type(value).__name__}")
+    try:
+        return value.detach().cpu().contiguous().numpy()
+    except (TypeError, RuntimeError) as error:
+        raise RuleBaseError(
+            f"buffer {name!r} ({value.dtype}, {value.layout}) cannot be read as an array: {error}"
+        ) from None
 
 
 FuzzyPolicy = FuzzyQPolicy

@@ -361,6 +361,7 @@ def rules_from_spec(spec: Any, env: Any, cls: type, **kwargs: Any):
     model = cls("FuzzyPolicy", env, **params)
     chosen = resolve_rule_spec(spec, model.policy)
     apply_root_actions(model, chosen, float(margin))
+    model.policy.check_rule_base()
     return model
 
 

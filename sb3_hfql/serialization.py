@@ -1,49 +1,71 @@
 """Pickle-free export and import of HFQL models (JSON + NPZ).
 
-Export format (version 1)
--------------------------
+Export format (version 2; version 1 files are still read)
+---------------------------------------------------------
 ``model.export("run/hfql_mcc")`` writes two files side by side:
 
 - ``hfql_mcc.npz``: every buffer of the policy (the rule geometry, q, the statistics, the
-  random states, ...) as plain numeric arrays, written with ``np.savez`` and read back with
-  ``np.load(allow_pickle=False)``;
+  random states, ...) as plain numeric arrays (``np.savez``), plus ``export_id``: 16 random
+  bytes that name this export;
 - ``hfql_mcc.json``: what the arrays mean and what is needed to use them: the format name and
-  version, the observation and action spaces (Box: low/high/shape/dtype; Discrete: n/start),
-  the hyperparameters HFQL's constructor takes, the training counters, a manifest of the
-  arrays (shape, dtype, sha256 of the bytes) and a ``checksum``: the sha256 of the rest of the
-  JSON document in canonical form (sorted keys, no whitespace).
+  version, the ``export_id`` (hex), the observation and action spaces (Box: low/high/shape/
+  dtype; Discrete: n/start), the hyperparameters HFQL's constructor takes, the training
+  counters, a manifest of the arrays (shape, dtype, sha256 of the bytes), optionally a
+  ``signature`` (HMAC-SHA256 under a key, of the document without checksum and signature) and
+  a ``checksum``: the sha256 of the rest of the JSON document in canonical form (sorted keys,
+  no whitespace).
 
-``HFQL.from_export(path)`` (path with or without the suffix) parses the JSON, checks the
-checksum, rebuilds the spaces and an empty model from the hyperparameters, then checks
-every array against the manifest and against the shapes and dtypes that model needs, that
-floats are finite and that the rule hierarchy is consistent (indices in range), before any
-kernel sees the arrays. Anything wrong raises a ValueError that names the problem. Nothing in
-either file is executed or unpickled. Because the checksum covers the JSON, editing a
-hyperparameter by hand requires ``verify_checksum=False`` (the structural checks still run).
+Both files are written to temporaries beside them, fsynced, and renamed into place under an
+exclusive lock on the folder (:mod:`sb3_hfql.atomic_files`), NPZ first; a reader checks that
+the two export ids agree, so it never loads a mixed or partial pair.
+
+``HFQL.from_export(path)`` (path with or without the suffix) reads the JSON (at most
+``MAX_JSON_BYTES``), checks the checksum (and the signature, given a ``key``), builds an empty
+model from the hyperparameters (the constructor's checks and the rule base's memory cap),
+checks the manifest against that model's buffers, reads each array with its size capped
+before it is decompressed (:mod:`sb3_hfql.bounded_npz`), checks its sha256 and proves the
+rule base with :func:`~sb3_hfql.rulebase.validate.validate_rule_base` before any kernel sees
+it. Anything wrong raises a ValueError that names the problem. Nothing in either file is
+executed or unpickled. The checksum detects accidents (truncation, bit flips, hand edits); it
+does not prove who wrote a file, since anyone can recompute it: the signature does, for
+whoever holds the key. Editing a hyperparameter by hand requires ``verify_checksum=False``
+(the structural checks still run).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import hmac
 import json
 import math
 import os
-import zipfile
+import secrets
+import stat
+import time
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 
+from sb3_hfql import atomic_files, bounded_npz
 from sb3_hfql.config import hyperparameter_names
-from sb3_hfql.rulebase.geometry import N_CHILD_SLOTS, N_NODES, N_RULES
+from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
 from sb3_hfql.version import __version__
 
 FORMAT_NAME = "sb3-hfql-export"
-FORMAT_VERSION = 1
-_MAX_JSON_BYTES = 64 * 1024 * 1024
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
+MAX_JSON_BYTES = 16 * 1024 * 1024  # an export's JSON holds spaces, settings and a manifest: far less
+MAX_JSON_DEPTH = 32
+EXPORT_ID_ARRAY = "export_id"
+EXPORT_ID_BYTES = 16
+MAX_EXPORT_MEMBERS = 64  # arrays an NPZ may list before its export id is read (a policy has 16)
+READ_ATTEMPTS = 5
+SIGNATURE_ALGORITHM = "HMAC-SHA256"
 
 _BOX_DTYPES = {
     "float16",
@@ -168,7 +190,7 @@ def space_from_description(description: Any, what: str) -> spaces.Space:
         dtype = description.get("dtype")
         if dtype not in _BOX_DTYPES:
             raise ValueError(f"{what}.dtype must be one of {sorted(_BOX_DTYPES)}, got {dtype!r}")
-        size = int(np.prod(shape))
+        size = math.prod(shape)  # a Python int: no overflow however large
         low = _parse_float_list(description.get("low"), f"{what}.low")
         high = _parse_float_list(description.get("high"), f"{what}.high")
         if low.size != size or high.size != size:
@@ -201,10 +223,14 @@ def spaces_equal(a: spaces.Space, b: spaces.Space) -> bool:
     )
 
 
-# -- export -----------------------------------------------------------------------------------
-def export_model(model: Any, path: str | os.PathLike) -> tuple[Path, Path]:
-    """Write ``model`` as ``<path>.json`` and ``<path>.npz``; returns both paths."""
+# -- export ---
+def export_model(model: Any, path: str | os.PathLike, key: bytes | str | None = None) -> tuple[Path, Path]:
+    """Write ``model`` as ``<path>.json`` and ``<path>.npz``, atomically as a pair; returns both paths.
+
+    :param key: sign the export with HMAC-SHA256 under this key (see :func:`signing_key`)
+    """
     json_path, npz_path = _paths(path)
+    secret = None if key is None else signing_key(key)
     policy = model.policy
     hyperparameters: dict[str, Any] = {}
     notes = []
@@ -237,9 +263,11 @@ def export_model(model: Any, path: str | os.PathLike) -> tuple[Path, Path]:
             "sha256": _array_digest(array),
         }
 
+    export_id = secrets.token_hex(EXPORT_ID_BYTES)
     document: dict[str, Any] = {
         "format": FORMAT_NAME,
         "format_version": FORMAT_VERSION,
+        "export_id": export_id,
         "sb3_hfql_version": __version__,
         "algorithm": type(model).__name__,
         "observation_space": describe_space(model.observation_space),
@@ -254,12 +282,101 @@ def export_model(model: Any, path: str | os.PathLike) -> tuple[Path, Path]:
         "arrays": manifest,
         "notes": notes,
     }
+    if secret is not None:
+        document["signature"] = {"algorithm": SIGNATURE_ALGORITHM, "value": _signature(document, secret)}
     document["checksum"] = hashlib.sha256(_canonical(document)).hexdigest()
+    text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
 
-    json_path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(npz_path, **arrays)
-    json_path.write_text(json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n")
+    folder = json_path.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_files.remove_stale_temporaries(folder, finish=finish_interrupted_export)
+    with atomic_files.written_temporary(npz_path) as (npz_temporary, file):
+        members: dict[str, Any] = {EXPORT_ID_ARRAY: _id_array(export_id), **arrays}
+        np.savez(file, **members)
+    try:
+        with atomic_files.written_temporary(json_path) as (json_temporary, file):
+            file.write(text.encode("ascii"))
+        _commit_pair(npz_temporary, npz_path, json_temporary, json_path)
+    finally:
+        npz_temporary.unlink(missing_ok=True)
     return json_path, npz_path
+
+
+def _commit_pair(npz_temporary: Path, npz_path: Path, json_temporary: Path, json_path: Path) -> None:
+    """Rename both temporaries into place under the folder lock, so that concurrent exporters
+    to one path never leave a mixed pair; once the NPZ is in place the JSON follows it."""
+    folder = json_path.parent
+    npz_replaced = False
+    try:
+        with atomic_files.folder_lock(folder):
+            os.replace(npz_temporary, npz_path)
+            npz_replaced = True
+            os.replace(json_temporary, json_path)
+    except BaseException:
+        if npz_replaced:  # interrupted between the renames: finish the pair rather than mix it
+            with contextlib.suppress(OSError):
+                os.replace(json_temporary, json_path)
+        json_temporary.unlink(missing_ok=True)
+        raise
+    atomic_files.sync_folder(folder)
+
+
+def finish_interrupted_export(temporary: Path, target: Path) -> bool:
+    """Cleanup hook of :func:`atomic_files.remove_stale_temporaries`: a dead exporter's JSON whose
+    NPZ is already in place (it was killed between its two renames) is renamed into place too."""
+    if target.suffix != ".json":
+        return False
+    try:
+        document = _parse_document(_read_capped(temporary, MAX_JSON_BYTES), temporary, verify_checksum=True)
+        with _open_regular(target.with_suffix(".npz")) as file:
+            found = _npz_export_id(file)
+    except (ValueError, OSError):
+        return False
+    if document.get("export_id") is None or document["export_id"] != found:
+        return False
+    os.replace(temporary, target)
+    return True
+
+
+# -- signing ----------------------------------------------------------------------------------
+def signing_key(key: Any) -> bytes:
+    """An HMAC key as bytes: bytes as given, text as UTF-8; at least one byte."""
+    if isinstance(key, str):
+        key = key.encode("utf-8")
+    if not isinstance(key, (bytes, bytearray, memoryview)):
+        raise ValueError(f"key must be bytes or str, got {type(key).__name__}")
+    key = bytes(key)
+    if not key:
+        raise ValueError("key is empty; give the secret shared by whoever exports and loads the file")
+    return key
+
+
+def _signature(document: Mapping, key: bytes) -> str:
+    """HMAC-SHA256 of the document without its checksum and signature, in canonical form. The
+    manifest holds every array's sha256 and the export id, so this signs the NPZ too."""
+    body = {name: value for name, value in document.items() if name not in ("checksum", "signature")}
+    return hmac.new(key, _canonical(body), hashlib.sha256).hexdigest()
+
+
+def _check_signature(document: Mapping, key: bytes, json_path: Path) -> None:
+    signature = document.get("signature")
+    if not isinstance(signature, Mapping) or not isinstance(signature.get("value"), str):
+        raise ValueError(
+            f"{json_path} is not signed, but a key was given: it was exported without key=..., or "
+            f"someone removed its signature; load it without a key only if you trust where it came from"
+        )
+    if signature.get("algorithm") != SIGNATURE_ALGORITHM:
+        raise ValueError(
+            f"{json_path} is signed with {signature.get('algorithm')!r}; this sb3-hfql checks "
+            f"{SIGNATURE_ALGORITHM!r} signatures"
+        )
+    if not hmac.compare_digest(
+        signature["value"].encode("ascii", "replace"), _signature(document, key).encode()
+    ):
+        raise ValueError(
+            f"{json_path}: the signature does not match: the file was changed after it was signed, or "
+            f"signed with another key; do not load it"
+        )
 
 
 # -- import -----------------------------------------------------------------------------------
@@ -267,24 +384,58 @@ def _reject_constant(name: str):
     raise ValueError(f"the JSON holds the non-standard constant {name}; exports contain only finite numbers")
 
 
-def read_document(json_path: Path, verify_checksum: bool = True) -> dict:
-    """Parse and check an export's JSON (format, version, checksum)."""
-    if not json_path.is_file():
-        raise FileNotFoundError(
-            f"no export at {json_path} (expected {json_path.name} beside a .npz of arrays)"
-        )
-    if json_path.stat().st_size > _MAX_JSON_BYTES:
-        raise ValueError(f"{json_path} is larger than {_MAX_JSON_BYTES} bytes; not an sb3-hfql export")
+def _open_regular(path: Path) -> IO[bytes]:
+    """``path`` opened for reading, refused (ValueError) unless it is a regular file; never blocks
+    on a FIFO."""
     try:
-        document = json.loads(json_path.read_text(encoding="utf-8"), parse_constant=_reject_constant)
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise
+    except IsADirectoryError:
+        raise ValueError(f"{path} is a folder, not an export file") from None
+    except OSError as error:
+        raise ValueError(f"cannot open {path}: {error.strerror}") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ValueError(f"{path} is not a regular file (a FIFO, device or socket?); not an sb3-hfql export")
+    return os.fdopen(fd, "rb")
+
+
+def _read_capped(path: Path, limit: int) -> bytes:
+    with _open_regular(path) as file:
+        data = file.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{path} is larger than {limit:,} bytes; not an sb3-hfql export")
+    return data
+
+
+def _check_depth(document: Any, json_path: Path) -> None:
+    """Refuse nesting deeper than MAX_JSON_DEPTH (walked without recursion)."""
+    stack = [(document, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > MAX_JSON_DEPTH:
+            raise ValueError(f"{json_path} nests deeper than {MAX_JSON_DEPTH} levels; not an sb3-hfql export")
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else ()
+        stack.extend((child, depth + 1) for child in children)
+
+
+def _parse_document(raw: bytes, json_path: Path, verify_checksum: bool, key: bytes | None = None) -> dict:
+    """An export's JSON, checked: format, version, checksum, signature (when a key is given)."""
+    try:
+        document = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
+    except RecursionError:
+        raise ValueError(f"{json_path} nests too deeply; not an sb3-hfql export") from None
+    except (UnicodeDecodeError, ValueError) as error:  # JSONDecodeError, and ints of too many digits
         raise ValueError(f"{json_path} is not valid JSON (truncated or edited?): {error}") from None
+    _check_depth(document, json_path)
     if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
         raise ValueError(f"{json_path} is not an sb3-hfql export (its 'format' is not {FORMAT_NAME!r})")
     version = document.get("format_version")
-    if version != FORMAT_VERSION:
+    if version not in READABLE_VERSIONS:
         raise ValueError(
-            f"{json_path} has format version {version!r}; this sb3-hfql reads version {FORMAT_VERSION}"
+            f"{json_path} has format version {version!r}; this sb3-hfql reads versions "
+            f"{list(READABLE_VERSIONS)}"
         )
     checksum = document.get("checksum")
     if verify_checksum:
@@ -294,136 +445,146 @@ def read_document(json_path: Path, verify_checksum: bool = True) -> dict:
                 f"{json_path}: checksum mismatch: the JSON was edited or corrupted after export "
                 f"(pass verify_checksum=False to load a deliberately edited file)"
             )
-    for key, kind in (
-        ("observation_space", dict),
-        ("action_space", dict),
-        ("hyperparameters", dict),
-        ("arrays", dict),
-        ("training", dict),
+    if key is not None:
+        _check_signature(document, key, json_path)
+    for name in ("observation_space", "action_space", "hyperparameters", "arrays", "training"):
+        if not isinstance(document.get(name), dict):
+            raise ValueError(f"{json_path}: '{name}' is missing or not an object")
+    export_id = document.get("export_id")
+    if version >= 2 and (
+        not isinstance(export_id, str)
+        or len(export_id) != 2 * EXPORT_ID_BYTES
+        or any(c not in "0123456789abcdef" for c in export_id)
     ):
-        if not isinstance(document.get(key), kind):
-            raise ValueError(f"{json_path}: '{key}' is missing or not an object")
+        raise ValueError(
+            f"{json_path}: 'export_id' must be {2 * EXPORT_ID_BYTES} hex digits, got {export_id!r}"
+        )
     return document
 
 
-def read_arrays(npz_path: Path, manifest: Mapping) -> dict[str, np.ndarray]:
-    """Load the .npz without pickle and check it against the manifest (names, shapes, dtypes, sha256)."""
-    if not npz_path.is_file():
-        raise FileNotFoundError(f"no array file {npz_path} beside the export's JSON")
-    if not zipfile.is_zipfile(npz_path):
-        raise ValueError(f"{npz_path} is truncated or not a valid .npz (zip) file")
-    arrays: dict[str, np.ndarray] = {}
-    try:
-        with np.load(npz_path, allow_pickle=False) as data:
-            names = set(data.files)
-            expected = set(manifest)
-            if names != expected:
-                missing, extra = sorted(expected - names), sorted(names - expected)
-                raise ValueError(
-                    f"{npz_path}: arrays do not match the manifest (missing {missing}, unexpected {extra})"
-                )
-            for name in sorted(names):
-                arrays[name] = data[name]
-    except ValueError as error:
-        if "pickle" in str(error).lower() or "object arrays" in str(error).lower():
-            raise ValueError(
-                f"{npz_path} holds object (pickled) arrays; an export holds plain arrays only"
-            ) from None
-        if str(error).startswith(str(npz_path)):
+def read_document(json_path: Path, verify_checksum: bool = True, key: Any = None) -> dict:
+    """Parse and check an export's JSON (size, format, version, checksum, signature)."""
+    secret = None if key is None else signing_key(key)
+    return _parse_document(_read_capped(json_path, MAX_JSON_BYTES), json_path, verify_checksum, secret)
+
+
+def _id_array(export_id: str) -> np.ndarray:
+    return np.frombuffer(bytes.fromhex(export_id), dtype=np.uint8).copy()
+
+
+def _npz_export_id(file: IO[bytes]) -> str | None:
+    """The export id an open NPZ carries (None for a version-1 file, which has none)."""
+    with bounded_npz.open_archive(file, MAX_EXPORT_MEMBERS) as archive:
+        if f"{EXPORT_ID_ARRAY}.npy" not in archive.namelist():
+            return None
+        array = bounded_npz.read_member(archive, EXPORT_ID_ARRAY, (EXPORT_ID_BYTES,), np.uint8)
+    return bytes(array).hex()
+
+
+def _read_pair(
+    json_path: Path, npz_path: Path, verify_checksum: bool, key: bytes | None
+) -> tuple[dict, IO[bytes]]:
+    """The JSON document and the open NPZ of one export: their export ids agree. Both are opened
+    under the folder's shared lock (exporters rename under its exclusive lock); where that lock
+    is unavailable, or a writer died between its renames, ids that differ are retried, then a
+    finished temporary of a dead writer is looked for, then a ValueError."""
+    found: str | None = None
+    wanted: str | None = None
+    for attempt in range(READ_ATTEMPTS):
+        if attempt:
+            time.sleep(0.02 * 2**attempt)
+        with atomic_files.folder_lock(json_path.parent, shared=True):
+            raw = _read_capped(json_path, MAX_JSON_BYTES)
+            if not npz_path.exists():
+                raise FileNotFoundError(f"no array file {npz_path} beside the export's JSON")
+            file = _open_regular(npz_path)
+        try:
+            document = _parse_document(raw, json_path, verify_checksum, key)
+            wanted = document.get("export_id")
+            found = _npz_export_id(file)
+            if wanted == found:
+                return document, file
+        except bounded_npz.NpzError as error:
+            file.close()
+            raise ValueError(f"{npz_path}: {error}") from None
+        except BaseException:
+            file.close()
             raise
-        raise ValueError(f"{npz_path} is not a valid array file (truncated?): {error}") from None
-    except (zipfile.BadZipFile, EOFError, OSError, KeyError) as error:
-        raise ValueError(f"{npz_path} is truncated or not a valid .npz file: {error}") from None
-    for name, array in arrays.items():
+        file.close()
+    for temporary, target in atomic_files.stale_temporaries(json_path.parent):
+        if target == json_path and found is not None:
+            try:
+                document = _parse_document(
+                    _read_capped(temporary, MAX_JSON_BYTES), temporary, verify_checksum, key
+                )
+            except ValueError:
+                continue
+            if document.get("export_id") == found:  # its NPZ is in place: the export was complete
+                file = _open_regular(npz_path)
+                if _npz_export_id(file) == found:
+                    return document, file
+                file.close()
+    raise ValueError(
+        f"{json_path} and {npz_path} belong to different exports (export ids {wanted} and {found}): the "
+        f"export changed while it was read ({READ_ATTEMPTS} tries); read it again when the writer is done"
+    )
+
+
+def _checked_manifest(manifest: Mapping, reference: Mapping[str, np.ndarray], json_path: Path) -> dict:
+    """The manifest's entries, which must list exactly the policy's buffers with their shapes and
+    dtypes: checked before any array is read, so that no declared size goes unchecked."""
+    names, expected = set(manifest), set(reference)
+    if names != expected:
+        raise ValueError(
+            f"{json_path}: the manifest's arrays are not this policy's buffers (missing "
+            f"{sorted(expected - names)}, unexpected {sorted(names - expected)[:10]})"
+        )
+    for name, ref in reference.items():
         entry = manifest[name]
         if not isinstance(entry, Mapping):
-            raise ValueError(f"manifest entry for {name!r} is not an object")
-        if array.dtype.name != entry.get("dtype") or array.dtype.name not in _ARRAY_DTYPES:
+            raise ValueError(f"{json_path}: manifest entry for {name!r} is not an object")
+        if entry.get("dtype") != ref.dtype.name:
             raise ValueError(
-                f"array {name!r} has dtype {array.dtype.name}, the manifest says {entry.get('dtype')!r}"
+                f"{json_path}: array {name!r} has dtype {entry.get('dtype')!r} in the manifest; "
+                f"this policy needs {ref.dtype.name}"
             )
-        if list(array.shape) != entry.get("shape"):
+        if entry.get("shape") != list(ref.shape):
             raise ValueError(
-                f"array {name!r} has shape {list(array.shape)}, the manifest says {entry.get('shape')}"
+                f"{json_path}: array {name!r} has shape {entry.get('shape')!r} in the manifest, but the "
+                f"rule base the hyperparameters describe needs {list(ref.shape)}"
             )
-        if _array_digest(array) != entry.get("sha256"):
+        digest = entry.get("sha256")
+        if not isinstance(digest, str) or len(digest) != 64:
+            raise ValueError(f"{json_path}: manifest entry for {name!r} has no sha256")
+    return dict(manifest)
+
+
+def read_arrays(
+    file: IO[bytes], npz_path: Path, manifest: Mapping, reference: Mapping[str, np.ndarray], with_id: bool
+) -> dict[str, np.ndarray]:
+    """The policy's arrays from the open NPZ, each read with its size capped by ``reference`` and
+    checked against its sha256 in the (already checked) manifest."""
+    expected: dict[str, tuple[tuple[int, ...], Any]] = {
+        name: (ref.shape, ref.dtype) for name, ref in reference.items()
+    }
+    if with_id:
+        expected[EXPORT_ID_ARRAY] = ((EXPORT_ID_BYTES,), np.dtype(np.uint8))
+    try:
+        arrays = bounded_npz.read_members(file, expected)
+    except bounded_npz.NpzError as error:
+        raise ValueError(f"{npz_path}: {error}") from None
+    arrays.pop(EXPORT_ID_ARRAY, None)
+    for name, array in arrays.items():
+        if _array_digest(array) != manifest[name]["sha256"]:
             raise ValueError(
-                f"array {name!r} does not match its sha256 in the manifest (edited or corrupted)"
+                f"{npz_path}: array {name!r} does not match its sha256 in the manifest (edited or corrupted)"
             )
     return arrays
 
 
-def _check_rulebase(arrays: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray]) -> None:
-    """Semantic checks so that no kernel can index out of bounds or compute with NaN."""
-    for name in reference:
-        if name not in arrays:
-            raise ValueError(f"the export lacks the policy buffer {name!r}")
-    for name in arrays:
-        if name not in reference:
-            raise ValueError(f"the export holds {name!r}, which this policy does not have")
-    for name, ref in reference.items():
-        array = arrays[name]
-        if array.dtype != ref.dtype:
-            raise ValueError(f"array {name!r} has dtype {array.dtype}, this policy needs {ref.dtype}")
-        if array.shape != ref.shape:
-            raise ValueError(
-                f"array {name!r} has shape {array.shape}, but the rule base the hyperparameters describe "
-                f"needs {ref.shape}"
-            )
-        if array.dtype.kind == "f" and not np.isfinite(array).all():
-            where = np.argwhere(~np.isfinite(array))[0].tolist()
-            raise ValueError(f"array {name!r} holds a non-finite value (NaN or infinity) at index {where}")
-    for name in ("obs_low", "obs_high", "lattice_high", "candidate_actions", "root_shape", "root_strides"):
-        if name in reference and not np.array_equal(arrays[name], reference[name]):
-            raise ValueError(
-                f"array {name!r} disagrees with the spaces and hyperparameters in the JSON "
-                f"({arrays[name].ravel().tolist()[:6]} vs {reference[name].ravel().tolist()[:6]})"
-            )
-
-    counts, alive = arrays["counts"], arrays["alive"]
-    capacity = alive.shape[0]
-    n_roots = int(np.prod(arrays["root_shape"]))
-    n_nodes, n_rules, slots = int(counts[N_NODES]), int(counts[N_RULES]), int(counts[N_CHILD_SLOTS])
-    child_index, child_start, child_count = (
-        arrays["child_index"],
-        arrays["child_start"],
-        arrays["child_count"],
-    )
-    if not n_roots <= n_nodes <= capacity:
-        raise ValueError(f"counts: {n_nodes} nodes is outside [{n_roots}, {capacity}]")
-    if not 0 <= slots <= child_index.shape[0]:
-        raise ValueError(f"counts: {slots} child slots is outside [0, {child_index.shape[0]}]")
-    if not np.isin(alive, (0, 1)).all():
-        raise ValueError("array 'alive' must hold only 0 and 1")
-    if alive[n_nodes:].any():
-        raise ValueError("array 'alive' marks rules beyond the node count")
-    if int(alive.sum()) != n_rules:
-        raise ValueError(f"counts says {n_rules} rules but 'alive' marks {int(alive.sum())}")
-    if (arrays["width"][:n_nodes] <= 0).any():
-        raise ValueError("array 'width' must be positive for every node")
-    if (arrays["weight"][:n_nodes] < 0).any() or (
-        arrays["weight"][:n_nodes][alive[:n_nodes] == 1] <= 0
-    ).any():
-        raise ValueError("array 'weight' must be positive for every rule")
-    top = arrays["lattice_high"]
-    centre = arrays["centre"][:n_nodes]
-    if (centre < 0).any() or (centre > top).any():
-        raise ValueError("array 'centre' holds a rule centre outside the lattice")
-    starts, ends = child_start[:n_nodes], child_start[:n_nodes] + child_count[:n_nodes]
-    if (child_count[:n_nodes] < 0).any() or (starts < 0).any() or (ends > slots).any():
-        raise ValueError("arrays 'child_start'/'child_count' point outside the used child slots")
-    if ((alive[:n_nodes] == 0) & (child_count[:n_nodes] == 0)).any():
-        raise ValueError("a retired node has no children: the hierarchy has a hole")
-    if (child_count[:n_nodes][alive[:n_nodes] == 1] != 0).any():
-        raise ValueError("a rule (alive node) also has children")
-    used = child_index[:slots]
-    if ((used < 0) | (used >= n_nodes)).any():
-        raise ValueError("array 'child_index' points outside the nodes")
-    if "raw_scores" in arrays and (arrays["raw_scores"][..., 0] < 0).any():
-        raise ValueError("array 'raw_scores' holds a negative sample count")
-
-
 def _model_from_document(cls, document: dict, env: Any, hyper_override: Mapping | None = None):
+    """An empty model from the JSON: every hyperparameter passes the constructor's checks and the
+    rule base's memory cap before any array is read."""
     observation_space = space_from_description(document["observation_space"], "observation_space")
     action_space = space_from_description(document["action_space"], "action_space")
     allowed = set(hyperparameter_names(cls))
@@ -439,56 +600,72 @@ def _model_from_document(cls, document: dict, env: Any, hyper_override: Mapping 
     if hyperparameters.get("policy_kwargs") is None:
         hyperparameters.pop("policy_kwargs", None)
     hyperparameters.update(hyper_override or {})
-    if env is not None:
-        model = cls("FuzzyPolicy", env, _init_setup_model=False, **hyperparameters)
-        if not spaces_equal(model.observation_space, observation_space) or not spaces_equal(
-            model.action_space, action_space
-        ):
-            raise ValueError(
-                f"the env's spaces ({model.observation_space}, {model.action_space}) differ from the "
-                f"exported model's ({observation_space}, {action_space})"
-            )
-    else:
-        model = cls("FuzzyPolicy", None, _init_setup_model=False, **hyperparameters)
-        model.observation_space = observation_space
-        model.action_space = action_space
-        n_envs = document["training"].get("n_envs", 1)
-        if not isinstance(n_envs, int) or isinstance(n_envs, bool) or n_envs < 1:
-            raise ValueError(f"training.n_envs must be a positive integer, got {n_envs!r}")
-        model.n_envs = n_envs
     try:
+        if env is not None:
+            model = cls("FuzzyPolicy", env, _init_setup_model=False, **hyperparameters)
+            if not spaces_equal(model.observation_space, observation_space) or not spaces_equal(
+                model.action_space, action_space
+            ):
+                raise ValueError(
+                    f"the env's spaces ({model.observation_space}, {model.action_space}) differ from the "
+                    f"exported model's ({observation_space}, {action_space})"
+                )
+        else:
+            model = cls("FuzzyPolicy", None, _init_setup_model=False, **hyperparameters)
+            model.observation_space = observation_space
+            model.action_space = action_space
+            model.n_envs = _counter(document["training"], "n_envs", 1, low=1)
         model._setup_model()
     except (TypeError, KeyError) as error:
         raise ValueError(f"the exported hyperparameters do not build a model: {error}") from None
     return model
 
 
-def load_export(cls, path: str | os.PathLike, env: Any = None, verify_checksum: bool = True):
-    """Load ``<path>.json`` + ``<path>.npz`` into a new ``cls`` (HFQL) model, unpickling nothing."""
+def _counter(training: Mapping, key: str, default: int, low: int = 0) -> int:
+    value = training.get(key, default)
+    if not isinstance(value, int) or isinstance(value, bool) or not low <= value < 2**63:
+        raise ValueError(f"training.{key} must be a whole number in [{low}, 2**63), got {value!r}")
+    return value
+
+
+def load_export(cls, path: str | os.PathLike, env: Any = None, verify_checksum: bool = True, key: Any = None):
+    """Load ``<path>.json`` + ``<path>.npz`` into a new ``cls`` (HFQL) model, unpickling nothing.
+
+    Order: the JSON (size-capped, checksum, signature if ``key``), the NPZ's export id against the
+    JSON's, an empty model from the hyperparameters (the constructor's checks, the memory cap),
+    the manifest against that model's buffers, the arrays (sizes capped before reading, sha256),
+    :func:`~sb3_hfql.rulebase.validate.validate_rule_base`, and only then the policy's buffers.
+    """
     json_path, npz_path = _paths(path)
-    document = read_document(json_path, verify_checksum=verify_checksum)
-    arrays = read_arrays(npz_path, document["arrays"])
-    model = _model_from_document(cls, document, env)
-    reference = {name: tensor.numpy() for name, tensor in model.policy.state_dict().items()}
-    _check_rulebase(arrays, reference)
-    model.policy.load_state_dict({name: th.from_numpy(np.array(a)) for name, a in arrays.items()})
+    secret = None if key is None else signing_key(key)
+    document, file = _read_pair(json_path, npz_path, verify_checksum, secret)
+    with file:
+        model = _model_from_document(cls, document, env)
+        reference = model.policy.numpy_state()
+        manifest = _checked_manifest(document["arrays"], reference, json_path)
+        arrays = read_arrays(file, npz_path, manifest, reference, with_id=document["format_version"] >= 2)
+    try:
+        validate_rule_base(arrays, reference, model.policy.layout)
+    except RuleBaseError as error:
+        raise ValueError(f"{npz_path}: {error} (a corrupted or crafted file; re-export the model)") from None
+    model.policy.load_state_dict({name: th.from_numpy(array) for name, array in arrays.items()})
     training = document["training"]
-    for key, attribute in (("num_timesteps", "num_timesteps"), ("episode_num", "_episode_num")):
-        value = training.get(key, 0)
-        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-            raise ValueError(f"training.{key} must be a non-negative integer, got {value!r}")
-        setattr(model, attribute, value)
+    model.num_timesteps = _counter(training, "num_timesteps", 0)
+    model._episode_num = _counter(training, "episode_num", 0)
     return model
 
 
 __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
+    "READABLE_VERSIONS",
     "describe_space",
     "export_model",
+    "finish_interrupted_export",
     "load_export",
     "read_arrays",
     "read_document",
+    "signing_key",
     "space_from_description",
     "spaces_equal",
 ]

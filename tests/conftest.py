@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium import spaces
 
 
@@ -90,3 +91,22 @@ class SpacesEnv(gym.Env):
 
     def step(self, action):
         return self.observation_space.sample(), 0.0, False, False, {}
+
+
+@pytest.fixture(scope="module")
+def grown():
+    """A hierarchical triangular model on the paper's mountain car that has split rules (30 rules,
+    merged twins among them). Read-only: tests must not change it."""
+    from sb3_hfql import HFQL
+
+    model = HFQL(
+        gym.make("sb3_hfql/PaperMountainCar-v0", max_episode_steps=200),
+        grid=3,
+        max_rules=30,
+        expansion_policy="td_error",
+        min_samples=5,
+        seed=0,
+    )
+    model.learn(4000)
+    assert model.n_rules > 9, "the fixture must have grown"
+    return model

@@ -470,7 +470,8 @@ CASES = [
         "policy-of-another-rule-base",
         _other_rule_base,
         ValueError,
-        r"mixed\.zip.*is a corrupted HFQL model: its saved rule base does not fit .*size mismatch",
+        r"mixed\.zip.*is a corrupted HFQL model: its saved rule base does not fit its saved settings: "
+        r"array 'centre' breaks 'shape \(44, 2\) \(what the hyperparameters describe\)': it has shape \(9, 2\)",
     ),
     (
         "folder-instead-of-file",

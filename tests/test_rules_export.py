@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import pickle
 
@@ -14,28 +13,12 @@ import sb3_hfql  # noqa: F401
 from sb3_hfql import HFQL
 from sb3_hfql.rule_spec import load_rule_spec, resolve_rule_spec
 from sb3_hfql.rules import default_words, set_label
-from sb3_hfql.serialization import _array_digest, _canonical
+from tests.crafting import export_arrays, resign, rewrite_npz
 
 PAPER_MC = "sb3_hfql/PaperMountainCar-v0"
 
 
 # -- fixtures -------------------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def grown():
-    """A hierarchical triangular model on the paper's mountain car that has split rules."""
-    model = HFQL(
-        gym.make(PAPER_MC, max_episode_steps=200),
-        grid=3,
-        max_rules=30,
-        expansion_policy="td_error",
-        min_samples=5,
-        seed=0,
-    )
-    model.learn(4000)
-    assert model.n_rules > 9, "the fixture must have grown"
-    return model
-
-
 @pytest.fixture(scope="module")
 def crisp_discrete():
     model = HFQL("MountainCar-v0", membership="crisp", grid=5, q_init=0.0, seed=1)
@@ -158,11 +141,13 @@ def test_export_roundtrip_box_hierarchical(grown, tmp_path):
     json_path, npz_path = grown.export(tmp_path / "model")
     assert json_path.name == "model.json" and npz_path.name == "model.npz"
     document = json.loads(json_path.read_text())
-    assert document["format_version"] == 1 and len(document["checksum"]) == 64
+    assert document["format_version"] == 2 and len(document["checksum"]) == 64
+    assert len(document["export_id"]) == 32
     assert document["observation_space"]["type"] == "Box" and document["action_space"]["shape"] == [1]
     assert set(document["arrays"]) == set(grown.policy.state_dict())
     with np.load(npz_path, allow_pickle=False) as data:
-        assert set(data.files) == set(grown.policy.state_dict())
+        assert set(data.files) == {*grown.policy.state_dict(), "export_id"}
+        assert bytes(data["export_id"]).hex() == document["export_id"]
 
     loaded = HFQL.from_export(tmp_path / "model.json")
     obs = _obs(grown.observation_space, 2000)
@@ -207,24 +192,6 @@ def test_import_unpickles_nothing(crisp_discrete, tmp_path, monkeypatch):
     HFQL.from_export(tmp_path / "mc")
 
 
-def _resign(json_path, npz_path, arrays):
-    """Rewrite the export with ``arrays`` and a manifest + checksum that match them."""
-    document = json.loads(json_path.read_text())
-    np.savez(npz_path, **arrays)
-    document["arrays"] = {
-        name: {"shape": list(a.shape), "dtype": a.dtype.name, "sha256": _array_digest(a)}
-        for name, a in arrays.items()
-    }
-    document.pop("checksum")
-    document["checksum"] = hashlib.sha256(_canonical(document)).hexdigest()
-    json_path.write_text(json.dumps(document))
-
-
-def _arrays(npz_path):
-    with np.load(npz_path, allow_pickle=False) as data:
-        return {name: data[name] for name in data.files}
-
-
 @pytest.fixture()
 def exported(grown, tmp_path):
     json_path, npz_path = grown.export(tmp_path / "m")
@@ -245,28 +212,28 @@ def test_tampered_json_is_rejected(exported):
     [
         (lambda a: a.update(q=a["q"][:-1]), "shape"),
         (lambda a: a.update(q=a["q"].astype(np.float32)), "dtype"),
-        (lambda a: a["q"].__setitem__((0, 0), np.nan), "non-finite"),
+        (lambda a: a["q"].__setitem__((0, 0), np.nan), "breaks .all floats finite.: nan at index \\[0, 0\\]"),
         (lambda a: a["child_index"].__setitem__(0, 10**6), "child_index"),
         (lambda a: a["counts"].__setitem__(0, 10**6), "nodes"),
         (lambda a: a["alive"].__setitem__(-1, 1), "alive"),
-        (lambda a: a.pop("rule_stats"), "lacks"),
-        (lambda a: a["obs_low"].__setitem__(0, -5.0), "disagrees"),
+        (lambda a: a.pop("rule_stats"), r"missing \[.rule_stats.\]"),
+        (lambda a: a["obs_low"].__setitem__(0, -5.0), "equal to the policy.s own"),
     ],
 )
 def test_tampered_arrays_are_rejected(exported, change, message):
     json_path, npz_path = exported
-    arrays = _arrays(npz_path)
+    arrays = export_arrays(npz_path)
     change(arrays)
-    _resign(json_path, npz_path, arrays)
+    resign(json_path, npz_path, arrays)
     with pytest.raises(ValueError, match=message):
         HFQL.from_export(json_path)
 
 
 def test_edited_array_without_manifest_update_is_rejected(exported):
     json_path, npz_path = exported
-    arrays = _arrays(npz_path)
+    arrays = export_arrays(npz_path)
     arrays["q"][0, 0] += 1.0
-    np.savez(npz_path, **arrays)
+    rewrite_npz(npz_path, arrays)
     with pytest.raises(ValueError, match="sha256"):
         HFQL.from_export(json_path)
 
@@ -284,10 +251,10 @@ def test_truncated_and_foreign_files_are_rejected(exported, tmp_path):
         HFQL.from_export(json_path)
     json_path.write_text(text)
     # object arrays (which need pickle) are refused
-    arrays = _arrays(npz_path)
+    arrays = export_arrays(npz_path)
     arrays["q"] = np.array([{"evil": 1}], dtype=object)
-    np.savez(npz_path, **arrays)
-    with pytest.raises(ValueError, match="pickle|manifest|dtype"):
+    rewrite_npz(npz_path, arrays)
+    with pytest.raises(ValueError, match="pickle|manifest|dtype|declares"):
         HFQL.from_export(json_path)
     with pytest.raises(FileNotFoundError):
         HFQL.from_export(tmp_path / "missing")

@@ -64,6 +64,7 @@ def match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
     The roots' activations come straight from t's position in the root grid; internal
     nodes are descended. ``stamp`` (one int64 per node) and a fresh ``stamp_value`` per
     call mark visited nodes: a merged rule can hang below two parents and counts once.
+    Buffer bounds hold for rule bases that ``rulebase.validate.validate_rule_base`` accepts.
     """
     d = t.shape[0]
     crisp = rulebase.kind == CRISP
