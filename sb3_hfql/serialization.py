@@ -391,12 +391,13 @@ def _open_regular(path: Path) -> IO[bytes]:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
         raise
-    except IsADirectoryError:
-        raise ValueError(f"{path} is a folder, not an export file") from None
     except OSError as error:
         raise ValueError(f"cannot open {path}: {error.strerror}") from None
-    if not stat.S_ISREG(os.fstat(fd).st_mode):
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
         os.close(fd)
+        if stat.S_ISDIR(mode):
+            raise ValueError(f"{path} is a folder, not an export file")
         raise ValueError(f"{path} is not a regular file (a FIFO, device or socket?); not an sb3-hfql export")
     return os.fdopen(fd, "rb")
 
