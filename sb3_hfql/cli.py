@@ -86,6 +86,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _seed(text: str) -> int:
+    from sb3_hfql.config import check_seed
+
+    try:
+        value = check_seed(int(text))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error) if text.lstrip("-").isdigit() else f"expected a whole number, got {text!r}") from None
+    assert value is not None
+    return value
+
+
 def _finite_float(text: str) -> float:
     try:
         value = float(text)
@@ -104,15 +115,15 @@ def _names(text: str) -> list[str]:
 
 
 def _assignment(text: str) -> tuple[str, Any]:
-    import yaml
+    from sb3_hfql.safe_yaml import load_yaml
 
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
     try:
-        return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError:
-        raise argparse.ArgumentTypeError(f"cannot read the value of {text!r}") from None
+        return key.strip(), load_yaml(value, what=f"the value of {key.strip()}")
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"cannot read {text[:80]!r}: {error}") from None
 
 
 # -- the parser --------------------------------------------------------------------------------
@@ -221,7 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="environment steps (default: n_timesteps of --config, else 100000)",
     )
-    run.add_argument("--seed", type=int, default=None, help="random seed")
+    run.add_argument("--seed", type=_seed, default=None, help="random seed, in [0, 2**32)")
     run.add_argument("--n-envs", type=_positive_int, default=None, help="parallel environments")
     run.add_argument(
         "--output",
@@ -255,9 +266,10 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=formatter,
     )
     evaluate.add_argument("model", metavar="MODEL", help="a .zip from train, or an export (.json)")
+    _add_key_file(evaluate, "verify MODEL, an export, with the key in this file (HMAC-SHA256)")
     evaluate.add_argument("env", metavar="ENV", help="Gymnasium id")
     evaluate.add_argument("--episodes", type=_positive_int, default=10)
-    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first reset")
+    evaluate.add_argument("--seed", type=_seed, default=0, help="seed of the first reset, in [0, 2**32)")
     evaluate.add_argument(
         "--stochastic", action="store_true", help="explore as in training (default: greedy)"
     )
@@ -269,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=formatter,
     )
     rules.add_argument("model", metavar="MODEL")
+    _add_key_file(rules, "verify MODEL, an export, with the key in this file (HMAC-SHA256)")
     rules.add_argument("--markdown", action="store_true", help="a Markdown table instead of text")
     rules.add_argument(
         "--sort-by",
@@ -294,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=formatter,
     )
     plot.add_argument("model", metavar="MODEL")
+    _add_key_file(plot, "verify MODEL, an export, with the key in this file (HMAC-SHA256)")
     plot.add_argument("--output-dir", required=True, metavar="DIR")
     plot.add_argument(
         "--monitor-dir",
@@ -328,7 +342,35 @@ def build_parser() -> argparse.ArgumentParser:
     )
     export.add_argument("model", metavar="MODEL")
     export.add_argument("out", metavar="OUT")
+    _add_key_file(export, "sign OUT with the key in this file (and verify MODEL if it is an export)")
     return parser
+
+
+MAX_KEY_FILE_BYTES = 64 * 1024
+
+
+def _add_key_file(parser: argparse.ArgumentParser, help_text: str) -> None:
+    parser.add_argument(
+        "--key-file",
+        default=None,
+        metavar="FILE",
+        help=help_text + "; the key is the file's bytes without surrounding whitespace",
+    )
+
+
+def read_key_file(path: str | None) -> bytes | None:
+    """The HMAC key in a file (never taken from the command line, where others could read it)."""
+    if path is None:
+        return None
+    file = Path(path)
+    if not file.is_file():
+        raise CLIError(f"key file {path} does not exist or is not a file")
+    if file.stat().st_size > MAX_KEY_FILE_BYTES:
+        raise CLIError(f"key file {path} is larger than {MAX_KEY_FILE_BYTES:,} bytes; is it the right file?")
+    key = file.read_bytes().strip()
+    if not key:
+        raise CLIError(f"key file {path} is empty; write the shared secret into it")
+    return key
 
 
 # -- helpers -------------------------------------------------------------------------------------
@@ -348,8 +390,10 @@ def make_env(env_id: str):
         raise CLIError(f"cannot create environment {env_id!r}: {error}") from None
 
 
-def load_model(path: str, env=None):
-    """An HFQL model from a .zip (HFQL.save) or an export (.json/.npz, or their common stem)."""
+def load_model(path: str, env=None, key: bytes | None = None, key_required: bool = True):
+    """An HFQL model from a .zip (HFQL.save) or an export (.json/.npz, or their common stem);
+    with ``key``, an export's signature is verified (and a .zip, which cannot be signed, refused
+    unless ``key_required`` is False)."""
     from sb3_hfql import HFQL
 
     p = Path(path)
@@ -357,14 +401,32 @@ def load_model(path: str, env=None):
     if p.suffix in (".json", ".npz"):
         if not p.with_suffix(".json").is_file():
             raise CLIError(f"no model at {path}: {p.with_suffix('.json').name} is missing")
-        return HFQL.from_export(p, env=env)
-    if p.is_file():
-        return HFQL.load(p, env=env)
-    if with_suffix[".zip"].is_file():
-        return HFQL.load(with_suffix[".zip"], env=env)
+        return HFQL.from_export(p, env=env, key=key)
+    zip_path = p if p.is_file() else with_suffix[".zip"] if with_suffix[".zip"].is_file() else None
+    if zip_path is not None:
+        if key is not None and key_required:
+            raise CLIError(
+                f"--key-file verifies exports, but {zip_path} is a .zip, which cannot be signed; "
+                f"export it with a key and load the export"
+            )
+        return HFQL.load(zip_path, env=env)
     if with_suffix[".json"].is_file():
-        return HFQL.from_export(p, env=env)
+        return HFQL.from_export(p, env=env, key=key)
     raise CLIError(f"no model at {path} (expected a .zip written by 'sb3-hfql train' or an export's .json)")
+
+
+def check_outputs(files: Sequence[tuple[Path, str]] = (), folders: Sequence[tuple[Path, str]] = ()) -> None:
+    """A one-line CLIError, before any work, for an output that cannot be written: below a regular
+    file, in a folder this process cannot write, or an existing folder where a file goes."""
+    from sb3_hfql.atomic_files import check_output_file, check_output_folder
+
+    try:
+        for path, what in files:
+            check_output_file(path, what)
+        for path, what in folders:
+            check_output_folder(path, what)
+    except ValueError as error:
+        raise CLIError(str(error)) from None
 
 
 def _safe_name(env_id: str) -> str:
@@ -393,7 +455,7 @@ def _read_config(path: str, env_id: str) -> dict[str, Any]:
 
 
 def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None, int]:
-    from sb3_hfql.config import hyperparameter_names
+    from sb3_hfql.config import check_int, check_real, check_seed, hyperparameter_names
     from sb3_hfql.hfql import HFQL
     from sb3_hfql.hyperparams import tuned_hyperparameters
 
@@ -406,13 +468,15 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
             raise CLIError(str(error.args[0])) from None
     if args.config:
         config.update(_read_config(args.config, args.env))
+    for key, value in args.set:
+        config[key] = value
     steps = config.pop("n_timesteps", None)
-    n_envs = int(config.pop("n_envs", 1))
+    if steps is not None:
+        steps = check_real("n_timesteps", steps, 1.0)
+    n_envs = check_int("n_envs", config.pop("n_envs", 1), 1)
     policy = config.pop("policy", "FuzzyPolicy")
     if policy not in ("FuzzyPolicy", "FuzzyQPolicy"):
         raise CLIError(f"config: policy must be FuzzyPolicy, got {policy!r}")
-    for key, value in args.set:
-        config[key] = value
     for dest in _HYPER_OPTIONS:
         if hasattr(args, dest):  # flags default to SUPPRESS: present only when given
             config[dest] = getattr(args, dest)
@@ -432,6 +496,7 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
         config["grid"] = tuple(config["grid"])
     if args.seed is not None:
         config["seed"] = args.seed
+    config["seed"] = check_seed(config.get("seed"))  # before make_vec_env seeds the envs with it
     if args.n_envs is not None:
         n_envs = args.n_envs
     if args.steps is not None:
@@ -448,11 +513,18 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     kwargs, steps, n_envs = _train_kwargs(args)
     steps = steps or 100_000
-    make_env(args.env).close()  # one-line error for unknown ids before anything is written
+    _check_settings(args.env, args.rules_spec, kwargs)
     output = Path(args.output or f"hfql_{_safe_name(args.env)}")
     if output.suffix == ".zip":
         output = output.with_suffix("")
     monitor_dir = Path(args.monitor_dir) if args.monitor_dir else output.with_name(output.name + "_monitor")
+    checkpoints = output.with_name(output.name + "_checkpoints")
+    folders = [(monitor_dir, "--monitor-dir")]
+    if args.checkpoint_freq:
+        folders.append((checkpoints, "the checkpoint folder"))
+    if args.tensorboard_log:
+        folders.append((Path(args.tensorboard_log), "--tensorboard-log"))
+    check_outputs(files=[(output.with_name(output.name + ".zip"), "--output")], folders=folders)
     monitor_dir.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(
         make_env_fn(args.env), n_envs=n_envs, seed=kwargs.get("seed"), monitor_dir=str(monitor_dir)
@@ -469,7 +541,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         callbacks.append(
             CheckpointCallback(
                 save_freq=max(args.checkpoint_freq // n_envs, 1),
-                save_path=str(output.with_name(output.name + "_checkpoints")),
+                save_path=str(checkpoints),
                 name_prefix=output.name,
             )
         )
@@ -491,6 +563,22 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"{model.n_rules} rules, {summary}; Monitor logs in {monitor_dir}"
     )
     return 130 if interrupted else 0
+
+
+def _check_settings(env_id: str, rules_spec: str | None, kwargs: dict[str, Any]) -> None:
+    """Build the model once on a plain env, so that an unknown id, a bad hyperparameter or rule spec
+    is a one-line error before any file or folder is written."""
+    from sb3_hfql import HFQL
+
+    env = make_env(env_id)
+    try:
+        settings = {**kwargs, "verbose": 0}
+        if rules_spec:
+            HFQL.from_rules(env, rules_spec, **settings)
+        else:
+            HFQL("FuzzyPolicy", env, **settings)
+    finally:
+        env.close()
 
 
 def make_env_fn(env_id: str):
@@ -516,7 +604,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import numpy as np
 
     env = make_env(args.env)
-    model = load_model(args.model)
+    model = load_model(args.model, key=read_key_file(args.key_file))
     _check_spaces(model, env, args.model, args.env)
     returns, lengths, successes = [], [], []
     obs, _ = env.reset(seed=args.seed)
@@ -549,7 +637,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_rules(args: argparse.Namespace) -> int:
-    model = load_model(args.model)
+    model = load_model(args.model, key=read_key_file(args.key_file))
     rules = model.rules(
         input_names=args.input_names,
         action_names=args.action_names,
@@ -567,7 +655,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
         from sb3_hfql.plotting import plot_all
     except ImportError as error:  # pragma: no cover - matplotlib missing
         raise CLIError(str(error)) from None
-    model = load_model(args.model)
+    check_outputs(folders=[(Path(args.output_dir), "--output-dir")])
+    model = load_model(args.model, key=read_key_file(args.key_file))
     dims = [int(d) if d.isdigit() else d for d in args.dims]
     fixed = {(int(k) if k.isdigit() else k): float(v) for k, v in args.fix}
     monitor = args.monitor_dir
@@ -585,8 +674,12 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    model = load_model(args.model)
-    json_path, npz_path = model.export(args.out)
+    from sb3_hfql.serialization import export_paths
+
+    check_outputs(files=[(path, "OUT") for path in export_paths(args.out)])
+    key = read_key_file(args.key_file)
+    model = load_model(args.model, key=key, key_required=False)
+    json_path, npz_path = model.export(args.out, key=key)
     print(f"wrote {json_path} and {npz_path} ({model.n_rules} rules)")
     return 0
 

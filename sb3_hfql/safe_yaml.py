@@ -9,6 +9,7 @@ than ``max_depth``, with a ValueError that names the limit, before building the 
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import yaml
@@ -42,6 +43,14 @@ class _LimitedSafeLoader(yaml.SafeLoader):
 
 class _LimitExceeded(Exception):
     pass
+
+
+# YAML 1.1 (PyYAML) reads 1e-3 and -1e308 as strings; read them as the numbers they are (YAML 1.2).
+_LimitedSafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 
 
 def load_yaml(

@@ -84,7 +84,7 @@ _ARRAY_DTYPES = {"float64", "float32", "int64", "int32", "uint8", "bool"}
 
 
 # -- helpers ----------------------------------------------------------------------------------
-def _paths(path: str | os.PathLike) -> tuple[Path, Path]:
+def export_paths(path: str | os.PathLike) -> tuple[Path, Path]:
     """(json, npz) paths of an export given either file or their common stem."""
     p = Path(path)
     if p.suffix in (".json", ".npz"):
@@ -229,7 +229,7 @@ def export_model(model: Any, path: str | os.PathLike, key: bytes | str | None = 
 
     :param key: sign the export with HMAC-SHA256 under this key (see :func:`signing_key`)
     """
-    json_path, npz_path = _paths(path)
+    json_path, npz_path = export_paths(path)
     secret = None if key is None else signing_key(key)
     policy = model.policy
     hyperparameters: dict[str, Any] = {}
@@ -637,7 +637,7 @@ def load_export(cls, path: str | os.PathLike, env: Any = None, verify_checksum: 
     the manifest against that model's buffers, the arrays (sizes capped before reading, sha256),
     :func:`~sb3_hfql.rulebase.validate.validate_rule_base`, and only then the policy's buffers.
     """
-    json_path, npz_path = _paths(path)
+    json_path, npz_path = export_paths(path)
     secret = None if key is None else signing_key(key)
     document, file = _read_pair(json_path, npz_path, verify_checksum, secret)
     with file:
@@ -662,6 +662,7 @@ __all__ = [
     "READABLE_VERSIONS",
     "describe_space",
     "export_model",
+    "export_paths",
     "finish_interrupted_export",
     "load_export",
     "read_arrays",

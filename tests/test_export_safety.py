@@ -439,3 +439,18 @@ def test_bad_keys(pair, tmp_path, key, message):
     with pytest.raises(ValueError, match=message):
         pair[0].export(tmp_path / "m", key=key)
     assert not (tmp_path / "m.json").exists()
+
+
+def test_cli_signs_and_verifies_with_a_key_file(pair, tmp_path, capsys):
+    from sb3_hfql.cli import main
+
+    pair[1].save(tmp_path / "model.zip")
+    key_file = tmp_path / "key"
+    key_file.write_bytes(KEY + b"\n")  # surrounding whitespace is not part of the key
+    assert main(["export", str(tmp_path / "model.zip"), str(tmp_path / "out"), "--key-file", str(key_file)]) == 0
+    assert _which(HFQL.from_export(tmp_path / "out", key=KEY), pair) == 1
+    assert main(["rules", str(tmp_path / "out.json"), "--key-file", str(key_file), "--top", "1"]) == 0
+    key_file.write_bytes(b"another key")
+    capsys.readouterr()
+    assert main(["rules", str(tmp_path / "out.json"), "--key-file", str(key_file)]) == 2
+    assert "the signature does not match" in capsys.readouterr().err

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import struct
 import zipfile
 from pathlib import Path
@@ -411,6 +412,90 @@ CASES = [
         ValueError,
         r"max_rules=0 is smaller than the initial grid \(2, 2\) of 4 rules",
     ),
+    # every constructor argument, with the exact message (issue 13's list)
+    *[
+        (
+            name,
+            lambda k, kwargs=kwargs: HFQL(Point2DEnv(), **kwargs),
+            ValueError,
+            "^" + re.escape(message) + "$",
+        )
+        for name, kwargs, message in [
+            (
+                "grid-2.5",
+                {"grid": 2.5},
+                "grid must be a whole number >= 2 (sets per input) or a list of one per input, got 2.5 (float)",
+            ),
+            (
+                "grid-str",
+                {"grid": "7"},
+                "grid must be a whole number >= 2 (sets per input) or a list of one per input, got '7' (str)",
+            ),
+            (
+                "splits-per-episode-2.5",
+                {"splits_per_episode": 2.5},
+                "splits_per_episode must be a whole number >= 0, got 2.5 (float)",
+            ),
+            (
+                "min-samples-nan",
+                {"min_samples": float("nan")},
+                "min_samples must be a whole number >= 0, got nan (float)",
+            ),
+            (
+                "exploration-fraction-negative",
+                {"exploration_fraction": -0.1},
+                "exploration_fraction must be in [0, 1], got -0.1",
+            ),
+            (
+                "observation-bounds-1e308",
+                {"observation_bounds": (-1e308, 1e308)},
+                "observation_bounds on dimension(s) [0, 1] spans a width that does not fit in a float "
+                "(low=[-1e+308, -1e+308], high=[1e+308, 1e+308]); give the range the inputs really take",
+            ),
+            ("gamma-str", {"gamma": "0.9"}, "gamma must be a number in [0, 1), got '0.9' (str)"),
+            ("gamma-list", {"gamma": [1]}, "gamma must be a number in [0, 1), got [1] (list)"),
+            (
+                "action-centres-2.5",
+                {"action_centres": 2.5},
+                "action_centres must be a count >= 2, or one count or list of values per action dimension, "
+                "got 2.5 (float)",
+            ),
+            (
+                "action-centres-nan",
+                {"action_centres": ((float("nan"), 1.0), (0.0, 1.0))},
+                "action_centres[0][0] must be a finite number, got nan",
+            ),
+            (
+                "learning-rate-str",
+                {"learning_rate": "0.1"},
+                "learning_rate must be a number in [0, 1], got '0.1' (str)",
+            ),
+            (
+                "max-rules-inf",
+                {"max_rules": float("inf")},
+                "max_rules must be a whole number >= 0, got inf (float)",
+            ),
+            (
+                "max-rules-nan",
+                {"max_rules": float("nan")},
+                "max_rules must be a whole number >= 0, got nan (float)",
+            ),
+            (
+                "max-rules-1e12",
+                {"max_rules": 10**12},
+                "the rule base would need 2.7 PiB for its arrays (grid=2 over 2 inputs: 4 initial rules, "
+                "max_rules=1,000,000,000,000, 9 candidate actions), above the limit of 2.0 GiB; lower grid or "
+                "max_rules (a hierarchical rule base grows from a coarse grid), use fewer action_centres, or "
+                "raise the limit with the environment variable SB3_HFQL_MEMORY_LIMIT (bytes)",
+            ),
+            ("seed-negative", {"seed": -1}, "seed must be a whole number in [0, 4294967295], got -1"),
+            (
+                "seed-2**64",
+                {"seed": 2**64},
+                "seed must be a whole number in [0, 4294967295], got 18446744073709551616",
+            ),
+        ]
+    ],
     # model files
     (
         "empty-file",
@@ -701,3 +786,213 @@ def test_atomic_save_keeps_sb3s_path_rules(tmp_path):
     model.save(saved)
     assert_same_state(HFQL.load(saved), model)
     assert os.listdir(saved.parent) == ["model.zip"]
+
+
+# -- the command line: every bad input is one line and exit code 2, before any training --------------
+MCC = "MountainCarContinuous-v0"
+BELOW_A_FILE = "is a file, not a folder, so nothing can be written below it; choose another path"
+CLI_CASES = [
+    (
+        ["train", MCC, "--max-rules", "1000000000000"],
+        "sb3-hfql: error: the rule base would need 1.8 PiB for its arrays (grid=2 over 2 inputs: 4 initial "
+        "rules, max_rules=1,000,000,000,000, 3 candidate actions), above the limit of 2.0 GiB; lower grid or "
+        "max_rules (a hierarchical rule base grows from a coarse grid), use fewer action_centres, or raise the "
+        "limit with the environment variable SB3_HFQL_MEMORY_LIMIT (bytes)",
+    ),
+    (
+        ["train", MCC, "--set", "gamma=[1]"],
+        "sb3-hfql: error: gamma must be a number in [0, 1), got [1] (list)",
+    ),
+    (
+        ["train", MCC, "--output", "afile/model"],
+        f"sb3-hfql: error: the folder of --output afile/model.zip: afile {BELOW_A_FILE}",
+    ),
+    (
+        ["train", MCC, "--monitor-dir", "afile/monitor"],
+        f"sb3-hfql: error: --monitor-dir: afile {BELOW_A_FILE}",
+    ),
+    (
+        ["train", MCC, "--checkpoint-freq", "100", "--output", "out", "--monitor-dir", "m"],
+        None,  # fine: the checkpoint folder out_checkpoints can be made
+    ),
+    (
+        ["train", MCC, "--tensorboard-log", "afile/tb"],
+        f"sb3-hfql: error: --tensorboard-log: afile {BELOW_A_FILE}",
+    ),
+    (
+        ["train", MCC, "--output", "folder"],
+        "sb3-hfql: error: --output folder.zip is an existing folder; give a file name",
+    ),
+    (
+        ["train", MCC, "--set", "grid=2.5"],
+        "sb3-hfql: error: grid must be a whole number >= 2 (sets per input) or a list of one per input, got 2.5 (float)",
+    ),
+    (
+        ["train", MCC, "--set", 'grid="7"'],
+        "sb3-hfql: error: grid must be a whole number >= 2 (sets per input) or a list of one per input, got '7' (str)",
+    ),
+    (
+        ["train", MCC, "--set", "splits_per_episode=2.5"],
+        "sb3-hfql: error: splits_per_episode must be a whole number >= 0, got 2.5 (float)",
+    ),
+    (
+        ["train", MCC, "--set", "min_samples=.nan"],
+        "sb3-hfql: error: min_samples must be a whole number >= 0, got nan (float)",
+    ),
+    (
+        ["train", MCC, "--exploration-fraction", "-0.1"],
+        "sb3-hfql: error: exploration_fraction must be in [0, 1], got -0.1",
+    ),
+    (
+        ["train", MCC, "--set", "observation_bounds=[-1e308,1e308]"],
+        "sb3-hfql: error: observation_bounds on dimension(s) [0, 1] spans a width that does not fit in a float "
+        "(low=[-1e+308, -1e+308], high=[1e+308, 1e+308]); give the range the inputs really take",
+    ),
+    (
+        ["train", MCC, "--set", 'gamma="0.9"'],
+        "sb3-hfql: error: gamma must be a number in [0, 1), got '0.9' (str)",
+    ),
+    (
+        ["train", MCC, "--set", "action_centres=2.5"],
+        "sb3-hfql: error: action_centres must be a count >= 2, or one count or list of values per action "
+        "dimension, got 2.5 (float)",
+    ),
+    (
+        ["train", MCC, "--set", 'learning_rate="0.1"'],
+        "sb3-hfql: error: learning_rate must be a number, got '0.1' (zoo schedules are not read here)",
+    ),
+    (
+        ["train", MCC, "--set", "action_centres=[[.nan,1]]"],
+        "sb3-hfql: error: action_centres[0][0] must be a finite number, got nan",
+    ),
+    (
+        ["train", MCC, "--set", "max_rules=.inf"],
+        "sb3-hfql: error: max_rules must be a whole number >= 0, got inf (float)",
+    ),
+    (
+        ["train", MCC, "--set", "max_rules=.nan"],
+        "sb3-hfql: error: max_rules must be a whole number >= 0, got nan (float)",
+    ),
+    (
+        ["train", MCC, "--seed", "-1"],
+        "sb3-hfql train: error: argument --seed: seed must be a whole number in [0, 4294967295], got -1 "
+        "(see 'sb3-hfql train --help')",
+    ),
+    (
+        ["train", MCC, "--seed", str(2**64)],
+        "sb3-hfql train: error: argument --seed: seed must be a whole number in [0, 4294967295], got "
+        "18446744073709551616 (see 'sb3-hfql train --help')",
+    ),
+    (
+        ["train", MCC, "--set", "seed=-1"],
+        "sb3-hfql: error: seed must be a whole number in [0, 4294967295], got -1",
+    ),
+    (["train", MCC, "--set", "n_envs=0"], "sb3-hfql: error: n_envs must be a whole number >= 1, got 0"),
+    (
+        ["export", "model.zip", "afile/out"],
+        f"sb3-hfql: error: the folder of OUT afile/out.json: afile {BELOW_A_FILE}",
+    ),
+    (["export", "model.zip", "folder"], None),  # folder.json and folder.npz are files: fine
+    (["export", "model.zip", "exp"], "sb3-hfql: error: OUT exp.json is an existing folder; give a file name"),
+    (
+        ["plot", "model.zip", "--output-dir", "afile/plots"],
+        f"sb3-hfql: error: --output-dir: afile {BELOW_A_FILE}",
+    ),
+    (
+        ["evaluate", "model.zip", MCC, "--seed", "-3"],
+        "sb3-hfql evaluate: error: argument --seed: seed must be a whole number in [0, 4294967295], got -3 "
+        "(see 'sb3-hfql evaluate --help')",
+    ),
+    (
+        ["rules", "model.zip", "--key-file", "nokey"],
+        "sb3-hfql: error: key file nokey does not exist or is not a file",
+    ),
+    (
+        ["rules", "model.zip", "--key-file", "afile"],
+        "sb3-hfql: error: key file afile is empty; write the shared secret into it",
+    ),
+    (
+        ["rules", "model.zip", "--key-file", "key"],
+        "sb3-hfql: error: --key-file verifies exports, but model.zip is a .zip, which cannot be signed; "
+        "export it with a key and load the export",
+    ),
+]
+
+
+@pytest.fixture()
+def cli_folder(tmp_path, monkeypatch):
+    """A working folder with a regular file 'afile', folders 'folder.zip' and 'exp.json', a model
+    and a key file; HFQL.learn refuses to run unless a case is expected to succeed."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_bytes(b"")
+    (tmp_path / "folder.zip").mkdir()
+    (tmp_path / "exp.json").mkdir()
+    (tmp_path / "key").write_bytes(b"secret\n")
+    HFQL(MCC, grid=3).save(tmp_path / "model.zip")
+    return tmp_path
+
+
+@pytest.mark.parametrize("argv,message", CLI_CASES, ids=[" ".join(c[0]) for c in CLI_CASES])
+def test_cli_bad_input(cli_folder, capsys, monkeypatch, argv, message):
+    from sb3_hfql.cli import main
+
+    if message is not None:
+        monkeypatch.setattr(HFQL, "learn", lambda *a, **k: pytest.fail("training started"))
+    before = sorted(os.listdir(cli_folder))
+    code = main(argv + (["--steps", "20"] if argv[0] == "train" else []))
+    err = capsys.readouterr().err
+    if message is None:
+        assert code == 0, err
+        return
+    assert code == 2
+    assert err.splitlines() == [message]
+    assert sorted(os.listdir(cli_folder)) == before  # nothing written
+
+
+def test_cli_exploration_fraction_zero_trains(cli_folder, capsys):
+    from sb3_hfql.cli import main
+
+    code = main(["train", MCC, "--exploration-fraction", "0", "--steps", "300", "--output", "zero"])
+    assert code == 0, capsys.readouterr().err
+    model = HFQL.load(cli_folder / "zero.zip")
+    assert model.num_timesteps == 300 and model.exploration_fraction == 0.0
+    assert model.exploration_rate == model.exploration_final_eps
+
+
+def test_cli_unwritable_folder(capsys, tmp_path, monkeypatch):
+    """A folder this process cannot create files in (a chmod'ed folder; as root, /sys refuses)."""
+    from sb3_hfql.cli import main
+
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    folder.chmod(0o500)
+    if os.access(folder, os.W_OK):  # root: chmod does not bind
+        folder = Path("/sys")
+        if os.access(folder, os.W_OK) and not _refuses_files(folder):
+            pytest.skip("no folder here refuses new files")
+    monkeypatch.setattr(HFQL, "learn", lambda *a, **k: pytest.fail("training started"))
+    code = main(
+        [
+            "train",
+            MCC,
+            "--output",
+            str(folder / "model"),
+            "--steps",
+            "20",
+            "--monitor-dir",
+            str(tmp_path / "m"),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1
+    assert f"the folder of --output {folder}/model.zip: cannot create files in {folder} (" in err
+    assert "choose a writable folder" in err
+
+
+def _refuses_files(folder: Path) -> bool:
+    try:
+        (folder / ".sb3-hfql-test").write_bytes(b"")
+    except OSError:
+        return True
+    (folder / ".sb3-hfql-test").unlink()
+    return False
