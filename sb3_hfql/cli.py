@@ -92,7 +92,9 @@ def _seed(text: str) -> int:
     try:
         value = check_seed(int(text))
     except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error) if text.lstrip("-").isdigit() else f"expected a whole number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            str(error) if text.lstrip("-").isdigit() else f"expected a whole number, got {text!r}"
+        ) from None
     assert value is not None
     return value
 

@@ -447,7 +447,9 @@ def test_cli_signs_and_verifies_with_a_key_file(pair, tmp_path, capsys):
     pair[1].save(tmp_path / "model.zip")
     key_file = tmp_path / "key"
     key_file.write_bytes(KEY + b"\n")  # surrounding whitespace is not part of the key
-    assert main(["export", str(tmp_path / "model.zip"), str(tmp_path / "out"), "--key-file", str(key_file)]) == 0
+    assert (
+        main(["export", str(tmp_path / "model.zip"), str(tmp_path / "out"), "--key-file", str(key_file)]) == 0
+    )
     assert _which(HFQL.from_export(tmp_path / "out", key=KEY), pair) == 1
     assert main(["rules", str(tmp_path / "out.json"), "--key-file", str(key_file), "--top", "1"]) == 0
     key_file.write_bytes(b"another key")
