@@ -45,27 +45,35 @@ class NpzError(ValueError):
     """An .npz that is not what the caller expects (the message says how)."""
 
 
-def _directory_size(file: IO[bytes]) -> tuple[int, int]:
+def directory_size(file: IO[bytes]) -> tuple[int, int]:
     """(entries, central-directory bytes) from the end records, as ``zipfile`` will read them."""
     file.seek(0, 2)
     size = file.tell()
     tail_length = min(size, _EOCD_SIZE + 65535)
     file.seek(size - tail_length)
     tail = file.read(tail_length)
-    at = tail.rfind(_EOCD)
+    # as zipfile: the record without a comment ends the file; else the last signature before a comment
+    at = len(tail) - _EOCD_SIZE if tail[-_EOCD_SIZE:].startswith(_EOCD) else tail.rfind(_EOCD)
     if at < 0 or len(tail) - at < _EOCD_SIZE:
         raise NpzError("it is not a zip file (no end-of-central-directory record): truncated?")
     entries, directory = struct.unpack("<HI", tail[at + 10 : at + 16])
     locator = at - 20
     if locator >= 0 and tail[locator : locator + 4] == _ZIP64_LOCATOR:
-        (record_offset,) = struct.unpack("<Q", tail[locator + 8 : locator + 16])
-        if record_offset > size - 56:
-            raise NpzError("its zip64 end record points outside the file")
-        file.seek(record_offset)
-        record = file.read(56)
-        if record[:4] != _ZIP64_EOCD:
+        # zipfile reads the zip64 record either just before the locator or where the locator points
+        # (Python versions differ): both are read here and the larger sizes count
+        (pointed,) = struct.unpack("<Q", tail[locator + 8 : locator + 16])
+        before = size - tail_length + locator - 56
+        records = []
+        for offset in {before, pointed}:
+            if 0 <= offset <= size - 56:
+                file.seek(offset)
+                record = file.read(56)
+                if record[:4] == _ZIP64_EOCD:
+                    records.append(struct.unpack("<QQ", record[32:48]))
+        if not records:
             raise NpzError("its zip64 end record is damaged")
-        entries, directory = struct.unpack("<QQ", record[32:48])
+        entries = max(r[0] for r in records)
+        directory = max(r[1] for r in records)
     return int(entries), int(directory)
 
 
@@ -73,7 +81,7 @@ def _directory_size(file: IO[bytes]) -> tuple[int, int]:
 def open_archive(file: IO[bytes], max_entries: int) -> Iterator[zipfile.ZipFile]:
     """The open .npz ``file`` as a ZipFile, once its end records show at most ``max_entries``
     entries and a central directory of their size (checked before ``zipfile`` parses it)."""
-    entries, directory = _directory_size(file)
+    entries, directory = directory_size(file)
     if entries > max_entries or directory > MAX_DIRECTORY_ENTRY * max(max_entries, 1):
         raise NpzError(
             f"its zip directory lists {entries:,} entries in {directory:,} bytes; an export holds "
@@ -167,4 +175,12 @@ def _read_member(archive: zipfile.ZipFile, name: str, shape: tuple[int, ...], dt
     return array
 
 
-__all__ = ["MAX_NPY_HEADER", "NpzError", "open_archive", "read_member", "read_members"]
+__all__ = [
+    "MAX_DIRECTORY_ENTRY",
+    "MAX_NPY_HEADER",
+    "directory_size",
+    "NpzError",
+    "open_archive",
+    "read_member",
+    "read_members",
+]

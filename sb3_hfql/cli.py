@@ -436,15 +436,12 @@ def _safe_name(env_id: str) -> str:
 
 
 def _read_config(path: str, env_id: str) -> dict[str, Any]:
-    from sb3_hfql.safe_yaml import load_yaml
+    from sb3_hfql.safe_yaml import read_yaml_file
 
-    file = Path(path)
-    if not file.is_file():
-        raise CLIError(f"config file {path} does not exist")
     try:
-        data = load_yaml(file.read_text(encoding="utf-8"), what=f"config file {path}") or {}
-    except UnicodeDecodeError:
-        raise CLIError(f"config file {path} is not text (UTF-8)") from None
+        data = read_yaml_file(path, what=f"config file {path}") or {}
+    except FileNotFoundError as error:
+        raise CLIError(str(error)) from None
     if not isinstance(data, dict):
         raise CLIError(f"config file {path} must be a mapping of hyperparameters")
     sections = {k: v for k, v in data.items() if isinstance(v, dict) and k not in ("policy_kwargs",)}

@@ -9,6 +9,7 @@ import pathlib
 import sys
 import time
 import warnings
+import zipfile
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple, TypeVar
@@ -22,7 +23,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_hfql import atomic_files, rule_spec, serialization
+from sb3_hfql import atomic_files, bounded_npz, rule_spec, serialization
 from sb3_hfql.config import (
     DEVICES,
     EXPANSION_POLICIES,
@@ -39,6 +40,8 @@ from sb3_hfql.config import (
     check_real,
     check_seed,
     checked_learning_rate,
+    format_bytes,
+    memory_limit,
 )
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.policies import FuzzyQPolicy
@@ -657,6 +660,8 @@ class HFQL(BaseAlgorithm):
         return rule_spec.rules_from_spec(spec, env, cls, **kwargs)
 
 
+MAX_SAVE_MEMBERS = 16  # an SB3 save holds data, policy.pth, pytorch_variables.pth and two text files
+
 # True while HFQL.load runs: set_parameters then hands its ValueError on as _RejectedParameters.
 _LOADING: contextvars.ContextVar[bool] = contextvars.ContextVar("sb3_hfql_loading", default=False)
 
@@ -665,8 +670,43 @@ class _RejectedParameters(Exception):
     """The ValueError of set_parameters inside HFQL.load (its ``__cause__``)."""
 
 
+def _check_zip_sizes(path: Any) -> None:
+    """Refuse a zip whose directory or members are larger than an HFQL save can be (the memory
+    cap), before SB3 reads it: a member that inflates without bound never reaches torch."""
+    if not isinstance(path, (str, pathlib.Path)):
+        return
+    target = pathlib.Path(path)
+    if target.suffix == "" and not target.exists():
+        target = pathlib.Path(f"{target}.zip")
+    if not target.is_file():
+        return  # SB3's own error names what is missing
+    limit = memory_limit()
+    with open(target, "rb") as file:
+        try:
+            entries, directory = bounded_npz.directory_size(file)
+        except ValueError:
+            return  # damaged: the checks below name it as SB3 sees it
+        if entries > MAX_SAVE_MEMBERS or directory > bounded_npz.MAX_DIRECTORY_ENTRY * MAX_SAVE_MEMBERS:
+            raise ValueError(
+                f"{path!r} is not an HFQL model: its zip directory lists {entries:,} entries in "
+                f"{directory:,} bytes; an HFQL save holds at most {MAX_SAVE_MEMBERS}"
+            )
+        try:
+            file.seek(0)
+            with zipfile.ZipFile(file) as archive:
+                large = [info for info in archive.infolist() if info.file_size > limit]
+        except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+            return
+    if large:
+        raise ValueError(
+            f"{path!r} is not an HFQL model: its member {large[0].filename!r} declares "
+            f"{format_bytes(large[0].file_size)}, above the memory limit of {format_bytes(limit)}"
+        )
+
+
 def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
     """Raise a ValueError naming ``path`` unless it is an SB3 zip holding an HFQL model."""
+    _check_zip_sizes(path)
     position = path.tell() if isinstance(path, io.IOBase) else None
     try:
         data, params, _ = load_from_zip_file(path, custom_objects=custom_objects, device="cpu")

@@ -42,7 +42,7 @@ import numpy as np
 
 from sb3_hfql.rule_text import parse_rule
 from sb3_hfql.rules import root_labels
-from sb3_hfql.safe_yaml import load_yaml
+from sb3_hfql.safe_yaml import load_yaml, read_yaml_file
 
 MAX_SPEC_BYTES = 1_000_000
 _SPEC_KEYS = {
@@ -69,12 +69,9 @@ def load_rule_spec(spec: Any) -> dict:
             path = Path(text)
             if not path.is_file():
                 raise FileNotFoundError(f"rule spec file {path} does not exist")
-            if path.stat().st_size > MAX_SPEC_BYTES:
-                raise ValueError(
-                    f"rule spec file {path} is {path.stat().st_size:,} bytes; the limit is {MAX_SPEC_BYTES:,}"
-                )
-            text, what = path.read_text(encoding="utf-8"), f"rule spec file {path}"
-        loaded = load_yaml(text, what=what, max_bytes=MAX_SPEC_BYTES)
+            loaded = read_yaml_file(path, what=f"rule spec file {path}", max_bytes=MAX_SPEC_BYTES)
+        else:
+            loaded = load_yaml(text, what=what, max_bytes=MAX_SPEC_BYTES)
         if not isinstance(loaded, Mapping):
             raise ValueError("the rule spec must be a mapping with keys such as grid, inputs and rules")
         return dict(loaded)

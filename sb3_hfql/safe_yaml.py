@@ -10,6 +10,7 @@ than ``max_depth``, with a ValueError that names the limit, before building the 
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Any
 
 import yaml
@@ -83,4 +84,27 @@ def load_yaml(
         loader.dispose()
 
 
-__all__ = ["MAX_YAML_ALIASES", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "load_yaml"]
+def read_yaml_file(path: str | Path, what: str | None = None, max_bytes: int = MAX_YAML_BYTES) -> Any:
+    """:func:`load_yaml` of a file, of which at most ``max_bytes + 1`` bytes are ever read.
+
+    :raises FileNotFoundError: there is no such file
+    :raises ValueError: it is not a regular file, too large, not UTF-8, or refused by load_yaml
+    """
+    file = Path(path)
+    what = what or str(file)
+    if not file.exists():
+        raise FileNotFoundError(f"{what} does not exist")
+    if not file.is_file():
+        raise ValueError(f"{what} is not a regular file")
+    with open(file, "rb") as stream:
+        raw = stream.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise ValueError(f"{what} is larger than {max_bytes:,} bytes (is it the right file?)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{what} is not text (UTF-8)") from None
+    return load_yaml(text, what=what, max_bytes=max_bytes)
+
+
+__all__ = ["MAX_YAML_ALIASES", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "load_yaml", "read_yaml_file"]

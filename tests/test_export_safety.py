@@ -339,12 +339,13 @@ def test_bad_npy_members(exported, content, message):
         HFQL.from_export(npz_path)
 
 
-def test_zip_directory_of_many_entries_is_refused(exported):
+@pytest.mark.parametrize("extra", [2000, 66_000], ids=["zip", "zip64-end-record"])
+def test_zip_directory_of_many_entries_is_refused(exported, extra):
     _, npz_path = exported
     with zipfile.ZipFile(npz_path, "a") as archive:
-        for k in range(2000):
+        for k in range(extra):
             archive.writestr(f"junk{k}", b"")
-    with pytest.raises(ValueError, match=r"its zip directory lists 2,0\d\d entries"):
+    with pytest.raises(ValueError, match=rf"its zip directory lists {extra // 1000},0\d\d entries"):
         HFQL.from_export(npz_path)
 
 

@@ -996,3 +996,34 @@ def _refuses_files(folder: Path) -> bool:
         return True
     (folder / ".sb3-hfql-test").unlink()
     return False
+
+
+def test_zip_members_are_size_checked_before_sb3_reads_them(kit, tmp_path, monkeypatch):
+    monkeypatch.setenv("SB3_HFQL_MEMORY_LIMIT", "2000")  # below the size of this save's policy.pth
+    with pytest.raises(
+        ValueError,
+        match=r"car\.zip.*is not an HFQL model: its member 'data' declares 7\.\d KiB, above the memory limit of 2\.0 KiB",
+    ):
+        HFQL.load(kit.car_path)
+    monkeypatch.delenv("SB3_HFQL_MEMORY_LIMIT")
+    crowded = tmp_path / "crowded.zip"
+    rewrite_zip(kit.car_path, crowded, {})
+    with zipfile.ZipFile(crowded, "a") as archive:
+        for k in range(100):
+            archive.writestr(f"junk{k}", b"")
+    with pytest.raises(
+        ValueError,
+        match=r"crowded\.zip.*is not an HFQL model: its zip directory lists 10\d entries in [\d,]+ bytes; an HFQL save holds at most 16",
+    ):
+        HFQL.load(crowded)
+
+
+def test_cli_config_file_is_size_checked_before_reading(cli_folder, capsys, monkeypatch):
+    from sb3_hfql.cli import main
+
+    (cli_folder / "big.yml").write_bytes(b"gamma: 0.9\n" + b"#" * 1_000_000)
+    monkeypatch.setattr(HFQL, "learn", lambda *a, **k: pytest.fail("training started"))
+    assert main(["train", MCC, "--config", "big.yml"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "sb3-hfql: error: config file big.yml is larger than 1,000,000 bytes (is it the right file?)"
+    ]

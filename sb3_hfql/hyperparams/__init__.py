@@ -18,11 +18,11 @@ ZOO_KEYS = frozenset({"n_timesteps", "policy", "n_envs", "normalize", "env_wrapp
 
 
 def load_hyperparameter_file(path: str | Path = HYPERPARAMS_FILE) -> dict[str, dict[str, Any]]:
-    """Every section of a zoo-format YAML file, read with :func:`sb3_hfql.safe_yaml.load_yaml`."""
-    from sb3_hfql.safe_yaml import load_yaml
+    """Every section of a zoo-format YAML file, read with :func:`sb3_hfql.safe_yaml.read_yaml_file`."""
+    from sb3_hfql.safe_yaml import read_yaml_file
 
     file = Path(path)
-    data = load_yaml(file.read_text(encoding="utf-8"), what=str(file))
+    data = read_yaml_file(file)
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
         raise ValueError(f"{file} must map env ids to sections of hyperparameters")
     return data
