@@ -50,6 +50,11 @@ RULE_BASE_ARGUMENTS = (
     "q_init",
 )
 
+# train/clipped_fraction: the share of observations outside the rule base's bounds, measured over
+# windows of this many transitions; a window at or above the share warns (once per model).
+CLIPPED_CHECK_STEPS = 2_000
+CLIPPED_WARNING_SHARE = 0.05
+
 SEED_LIMIT = 2**32  # numpy's legacy seeding (SB3's set_random_seed) takes 0 <= seed < 2**32
 
 # The rule base refuses to allocate more than this many bytes for its arrays unless the
@@ -192,14 +197,14 @@ def check_action_centres(value: Any) -> int | tuple | None:
     return tuple(entries)
 
 
-def check_observation_bounds(value: Any) -> tuple | None:
-    """None, or a pair (low, high) of numbers or of equal-length sequences; finite, low < high."""
-    if value is None:
-        return None
+def check_observation_bounds(value: Any) -> tuple | str | None:
+    """None, ``"auto"``, or a pair (low, high) of numbers or of equal-length sequences."""
+    if value is None or (isinstance(value, str) and value == "auto"):
+        return value
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
         raise ValueError(
-            f"observation_bounds must be a pair (low, high) of numbers or of one number per input, "
-            f"got {_shown(value)}"
+            f"observation_bounds must be None, 'auto', or a pair (low, high) of numbers or of one number "
+            f"per input, got {_shown(value)}"
         )
     sides: list[tuple[float, ...]] = []
     for side_name, side in zip(("low", "high"), value, strict=True):
@@ -300,7 +305,10 @@ class RuleBaseConfig:
         object.__setattr__(self, "grid", check_grid(self.grid, self.membership))
         object.__setattr__(self, "max_rules", check_max_rules(self.max_rules))
         object.__setattr__(self, "action_centres", check_action_centres(self.action_centres))
-        object.__setattr__(self, "observation_bounds", check_observation_bounds(self.observation_bounds))
+        bounds = check_observation_bounds(self.observation_bounds)
+        if bounds == "auto":
+            raise ValueError("RuleBaseConfig takes measured bounds; HFQL resolves observation_bounds='auto'")
+        object.__setattr__(self, "observation_bounds", bounds)
         object.__setattr__(self, "q_init", check_real("q_init", self.q_init))
 
     @property

@@ -10,11 +10,12 @@ import time
 import uuid
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
@@ -24,6 +25,8 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_hfql import rule_spec, serialization
 from sb3_hfql.config import (
+    CLIPPED_CHECK_STEPS,
+    CLIPPED_WARNING_SHARE,
     DEVICES,
     EXPANSION_POLICIES,
     SPLIT_DIMS,
@@ -35,12 +38,14 @@ from sb3_hfql.config import (
     check_choice,
     check_int,
     check_learning_rate,
+    check_observation_bounds,
     check_policy_kwargs,
     check_real,
     check_seed,
     checked_learning_rate,
 )
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
+from sb3_hfql.observation_bounds import measure_bounds, normalised_bounds
 from sb3_hfql.policies import FuzzyQPolicy
 from sb3_hfql.rulebase.expansion import Expansion, specialise
 from sb3_hfql.rulebase.geometry import check_memory
@@ -96,8 +101,12 @@ class HFQL(BaseAlgorithm):
         ``(1 - convergence_tolerance) / (1 - gamma)``
     :param action_centres: Box actions only: candidates per action dimension (a count, default
         3: low, middle, high; or explicit values); the candidates are their combinations
-    :param observation_bounds: ``(low, high)`` box to partition, required where the
-        observation space is unbounded; observations outside it are clipped onto its edge
+    :param observation_bounds: the box to partition: ``(low, high)``; ``"auto"``, measured from a
+        warm-up rollout of random actions (2,000 steps, widened by 10 % on each side), or
+        ``[-clip_obs, clip_obs]`` when the env is a VecNormalize; or None, the observation space's
+        bounds, with the inputs it leaves unbounded measured as by ``"auto"``. Observations outside
+        are clipped onto the edge rules; ``train/clipped_fraction`` logs their share and a warning
+        says when it persists
     :param q_init: initial q of every rule and action; optimistic values make the agent try
         what it has not tried (MountainCarContinuous needs it)
     :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the paper's FQL
@@ -140,7 +149,7 @@ class HFQL(BaseAlgorithm):
         min_samples: int = 20,
         convergence_tolerance: float = 0.05,
         action_centres: int | tuple | None = None,
-        observation_bounds: tuple | None = None,
+        observation_bounds: tuple | str | None = None,
         q_init: float = 100.0,
         trace_lambda: float = 0.0,
         trace_kind: str = "accumulating",
@@ -194,6 +203,11 @@ class HFQL(BaseAlgorithm):
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
         self.variant = variant
+        # The bounds "auto" (or an unbounded space) measured: saved with the model, so a loaded
+        # or exported model partitions the same box without an env to measure.
+        self.measured_observation_bounds: tuple[list[float], list[float]] | None = None
+        self._clipped_fraction = 0.0  # share of observations outside the bounds in the last window
+        self._clipping_warned = False
         self._validate()
         self.exploration_rate = self.exploration_initial_eps
         if _init_setup_model:
@@ -214,8 +228,8 @@ class HFQL(BaseAlgorithm):
             _apply_variant(self.variant, self.membership, self.max_rules)  # consistent after a load?
         rule_base = self.rule_base_config
         self.membership, self.grid, self.max_rules = rule_base.membership, rule_base.grid, rule_base.max_rules
-        self.action_centres, self.observation_bounds = rule_base.action_centres, rule_base.observation_bounds
-        self.q_init = rule_base.q_init
+        self.action_centres, self.q_init = rule_base.action_centres, rule_base.q_init
+        self.observation_bounds = check_observation_bounds(self.observation_bounds)
         self.expansion_policy = check_choice(
             "expansion_policy", self.expansion_policy, list(EXPANSION_POLICIES)
         )
@@ -234,20 +248,59 @@ class HFQL(BaseAlgorithm):
     @property
     def rule_base_config(self) -> RuleBaseConfig:
         """The rule base's settings, from this model's arguments: what its policy is built from."""
+        bounds: Any = self.observation_bounds
+        if bounds is None or (isinstance(bounds, str) and bounds == "auto"):
+            bounds = self.measured_observation_bounds  # None: the observation space's own bounds
         return RuleBaseConfig(
             membership=self.membership if self.membership is not None else "triangular",
             grid=self.grid,
             max_rules=self.max_rules,
             action_centres=self.action_centres,
-            observation_bounds=self.observation_bounds,
+            observation_bounds=bounds,
             q_init=self.q_init,
         )
+
+    def _measure_observation_bounds(self) -> None:
+        """Resolve ``observation_bounds="auto"`` (or an unbounded space under the default None) once."""
+        mode = self.observation_bounds
+        space = self.observation_space
+        if self.measured_observation_bounds is not None or mode not in (None, "auto"):
+            return
+        if not (isinstance(space, spaces.Box) and len(space.shape) == 1):
+            return  # the policy refuses the space with the error that says what is supported
+        low, high = np.asarray(space.low, dtype=np.float64), np.asarray(space.high, dtype=np.float64)
+        unbounded = ~(np.isfinite(low) & np.isfinite(high))
+        if mode is None and not unbounded.any():
+            return
+        normalised = normalised_bounds(self.env) if mode == "auto" else None
+        if normalised is not None:
+            measured_low, measured_high = normalised
+        elif self.env is None:
+            raise ValueError(
+                f"observation_bounds={mode!r} on an observation space unbounded on input(s) "
+                f"{np.flatnonzero(unbounded).tolist()} needs an env to measure the range from; pass "
+                f"observation_bounds=(low, high) with the range the inputs really take"
+            )
+        else:
+            measured_low, measured_high = measure_bounds(self.env)
+            if self.seed is not None:  # the warm-up drew from the env and action space: reseed them
+                self.set_random_seed(self.seed)
+            # Never wider than a finite bound of the space; under None, keep the space's finite bounds.
+            keep = ~unbounded
+            measured_low[keep] = low[keep] if mode is None else np.maximum(measured_low, low)[keep]
+            measured_high[keep] = high[keep] if mode is None else np.minimum(measured_high, high)[keep]
+        self.measured_observation_bounds = (measured_low.tolist(), measured_high.tolist())
+        if self.verbose >= 1:
+            print(
+                f"HFQL: observation bounds {self.measured_observation_bounds} (observation_bounds={mode!r})"
+            )
 
     # -- model construction ---------------------------------------------------------------------
     def _setup_model(self) -> None:
         self._validate()
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
+        self._measure_observation_bounds()
         self.exploration_schedule = exploration_schedule(
             self.exploration_initial_eps, self.exploration_final_eps, self.exploration_fraction
         )
@@ -413,6 +466,7 @@ class HFQL(BaseAlgorithm):
                 0.0,
                 self._kernel_settings,
                 policy.centres_np,
+                np.zeros(1, dtype=np.int64),
             ),
         )
 
@@ -469,11 +523,15 @@ class HFQL(BaseAlgorithm):
             alpha,
             self._kernel_settings,
             policy.centres_np,
+            rollout.clipped,
         )
         if td < 0.0:  # the kernel refused a non-finite input before updating anything
             self._raise_non_finite(rollout.rewards, step.next_obs)
         rollout.td_sum += td
         rollout.td_count += rollout.env.num_envs
+        rollout.transitions += rollout.env.num_envs
+        if rollout.transitions - rollout.window_start >= CLIPPED_CHECK_STEPS:
+            self._check_clipping(rollout)
         if step.n_finished:  # the finished envs' rows of new_obs are reset observations: check them too
             rollout.obs = np.ascontiguousarray(step.new_obs, dtype=np.float64)
             policy.check_observations(rollout.obs)
@@ -483,6 +541,23 @@ class HFQL(BaseAlgorithm):
         # Where an episode goes on and the rule base did not change, the next observation's match
         # set (found by the update) is the next action's: act_batch reuses it.
         np.logical_not(step.dones, out=rollout.reuse)
+
+    def _check_clipping(self, rollout: _Rollout) -> None:
+        """The share of the window's observations outside the bounds: logged, and warned about once."""
+        share = float(rollout.clipped[0]) / max(rollout.transitions - rollout.window_start, 1)
+        rollout.clipped[0] = 0
+        rollout.window_start = rollout.transitions
+        self._clipped_fraction = share
+        if share >= CLIPPED_WARNING_SHARE and not self._clipping_warned:
+            self._clipping_warned = True
+            low, high = self.policy.obs_low.tolist(), self.policy.obs_high.tolist()
+            warnings.warn(
+                f"HFQL: {100 * share:.0f} % of the last {CLIPPED_CHECK_STEPS:,} observations fell outside "
+                f"the rule base's bounds (low={low}, high={high}) and were clipped onto its edge rules. "
+                f"Widen observation_bounds, or pass observation_bounds='auto' (it measures the range, and "
+                f"takes [-clip_obs, clip_obs] for a VecNormalize env, whose space keeps the raw bounds).",
+                stacklevel=4,  # the user's learn() call
+            )
 
     def _end_episodes(self, rollout: _Rollout, n_finished: int, log_interval: int | None) -> None:
         """Per finished episode: Algorithm 2's specialisation (hierarchical rule bases), then the logs."""
@@ -518,6 +593,7 @@ class HFQL(BaseAlgorithm):
         self.logger.record("rollout/exploration_rate", self.exploration_rate)
         self.logger.record("train/td_error", getattr(self, "_td_error", 0.0))
         self.logger.record("train/n_rules", self.n_rules)
+        self.logger.record("train/clipped_fraction", self._clipped_fraction)
         self.logger.record("train/learning_rate", float(self.lr_schedule(self._current_progress_remaining)))
         self.logger.record("time/fps", fps)
         self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
@@ -694,8 +770,11 @@ class _Rollout:
     rewards: np.ndarray
     act: Callable  # act_batch's compiled overload for these buffers
     update: Callable  # update_batch's
-    td_sum: float = 0.0
+    clipped: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))  # update_batch counts
+    td_sum: float = 0.0  # since the last log dump
     td_count: int = 0
+    transitions: int = 0  # in this learn call
+    window_start: int = 0  # transitions when the current clipping window began
 
 
 def exploration_schedule(initial: float, final: float, fraction: float) -> Schedule:

@@ -394,15 +394,25 @@ def act_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, r
 
 @numba.njit(**HOT)
 def update_batch(
-    next_observations, rewards, terminated, dones, rulebase, learner, ws, alpha, settings, centres
+    next_observations, rewards, terminated, dones, rulebase, learner, ws, alpha, settings, centres, clipped
 ):
-    """update_one for every env; returns the sum of |dQ|, or -1 (nothing updated) if an input is not finite."""
+    """update_one for every env; returns the sum of |dQ|, or -1 (nothing updated) if an input is not finite.
+
+    ``clipped[0]`` counts the next observations with a component outside the rule base's bounds
+    (to_lattice clips them onto the edge rules): HFQL logs the share and warns when it persists.
+    """
     for env in range(next_observations.shape[0]):
         if not np.isfinite(rewards[env]):
             return -1.0
+        outside = False
         for k in range(next_observations.shape[1]):
-            if not np.isfinite(next_observations[env, k]):
+            value = next_observations[env, k]
+            if not np.isfinite(value):
                 return -1.0
+            if value < rulebase.obs_low[k] or value > rulebase.obs_high[k]:
+                outside = True
+        if outside:
+            clipped[0] += 1
     total = 0.0
     for env in range(next_observations.shape[0]):
         delta = update_one(

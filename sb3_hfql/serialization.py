@@ -221,6 +221,9 @@ def export_model(model: Any, path: str | os.PathLike) -> tuple[Path, Path]:
             value = list(policy.grid)  # the grid actually built (None means a default)
         if name == "seed" and value is not None:
             value = int(value)
+        if name == "observation_bounds" and model.measured_observation_bounds is not None:
+            value = [list(side) for side in model.measured_observation_bounds]
+            notes.append("observation_bounds holds the bounds the model measured (it was None or 'auto')")
         hyperparameters[name] = _jsonable(value, name)
 
     state = policy.state_dict()

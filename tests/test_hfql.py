@@ -8,6 +8,7 @@ from __future__ import annotations
 import copy
 import csv
 import io
+import warnings
 import zipfile
 
 import gymnasium as gym
@@ -141,14 +142,70 @@ def test_box_discrete_and_box_actions():
     assert model.policy.n_actions == 6
 
 
-def test_unbounded_observation_needs_bounds():
-    with pytest.raises(ValueError, match="observation_bounds"):
-        HFQL("CartPole-v1")
+def test_unbounded_inputs_are_measured_by_default(tmp_path):
+    model = HFQL("CartPole-v1", seed=0)
+    low, high = model.policy.obs_low.numpy(), model.policy.obs_high.numpy()
+    space = model.observation_space
+    np.testing.assert_allclose(low[[0, 2]], space.low[[0, 2]])  # finite space bounds are kept
+    np.testing.assert_allclose(high[[0, 2]], space.high[[0, 2]])
+    assert np.isfinite(low).all() and np.isfinite(high).all() and (high > low).all()
+    assert model.measured_observation_bounds == (low.tolist(), high.tolist())
     with pytest.raises(ValueError, match="observation_bounds is unbounded"):
         HFQL("CartPole-v1", observation_bounds=([-1, -np.inf, -1, -1], [1, 1, 1, 1]))
-    model = cartpole_model(seed=0).learn(500)
-    assert model.n_rules == 3**4
-    np.testing.assert_allclose(model.policy.obs_low.numpy(), CARTPOLE_BOUNDS[0])
+    model.learn(500)
+    model.save(tmp_path / "m")
+    loaded = HFQL.load(tmp_path / "m")  # no env: the measured box comes with the model
+    np.testing.assert_array_equal(loaded.policy.obs_low.numpy(), low)
+    obs = sample_obs(model)
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
+    exported = HFQL.from_export(model.export(tmp_path / "e")[0])
+    np.testing.assert_array_equal(exported.policy.obs_high.numpy(), high)
+
+
+def test_measuring_bounds_keeps_runs_reproducible():
+    first, second = (HFQL("CartPole-v1", seed=3).learn(1_000) for _ in range(2))
+    np.testing.assert_array_equal(first.policy.q.numpy(), second.policy.q.numpy())
+
+
+def test_auto_bounds_measure_every_input_inside_the_space():
+    model = HFQL("MountainCarContinuous-v0", observation_bounds="auto", seed=0)
+    low, high = model.policy.obs_low.numpy(), model.policy.obs_high.numpy()
+    space = model.observation_space
+    assert (low >= space.low).all() and (high <= space.high).all()
+    assert (high - low < space.high - space.low).any()  # random actions do not reach the whole box
+    cartpole = HFQL("CartPole-v1", grid=3, observation_bounds="auto", seed=0)
+    assert np.isfinite(cartpole.policy.obs_high.numpy()).all()
+
+
+def test_vec_normalize_warns_with_the_space_bounds_and_works_with_auto():
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    def normalised():
+        return VecNormalize(make_vec_env("MountainCarContinuous-v0", n_envs=1, seed=0), norm_reward=False)
+
+    model = HFQL(normalised(), seed=0)
+    with pytest.warns(
+        UserWarning, match=r"% of the last 2,000 observations fell outside .*observation_bounds='auto'"
+    ):
+        model.learn(4_000)
+    assert model._clipped_fraction > 0.5
+    auto = HFQL(normalised(), observation_bounds="auto", seed=0)
+    np.testing.assert_array_equal(auto.policy.obs_low.numpy(), [-10.0, -10.0])  # -clip_obs
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        auto.learn(4_000)
+    assert auto._clipped_fraction == 0.0
+
+
+def test_clipped_fraction_is_logged(tmp_path):
+    model = HFQL(Point2DEnv(), observation_bounds=(-0.1, 0.1), seed=0)  # starts are uniform in +-0.8
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    with pytest.warns(UserWarning, match="fell outside"):
+        model.learn(5_000, log_interval=1)
+    rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
+    assert max(float(row["train/clipped_fraction"]) for row in rows) > 0.05
 
 
 BOX = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
