@@ -31,47 +31,49 @@ LABELS = {"hfql": "HFQL", "dqn": "DQN", "sac": "SAC"}
 # ---------------------------------------------------------------------------------------------
 # RL Baselines3 Zoo's tuned hyperparameters (its hyperparams/dqn.yml and sac.yml)
 # ---------------------------------------------------------------------------------------------
-DQN_ZOO_MOUNTAIN_CAR = dict(
-    learning_rate=4e-3,
-    batch_size=128,
-    buffer_size=10_000,
-    learning_starts=1000,
-    gamma=0.98,
-    target_update_interval=600,
-    train_freq=16,
-    gradient_steps=8,
-    exploration_fraction=0.2,
-    exploration_final_eps=0.07,
-    policy_kwargs=dict(net_arch=[256, 256]),
-)
+_ZOO_RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "frame_stack", "callback")
+
+
+def zoo_hyperparameters(algo: str, env_id: str) -> tuple[dict[str, Any], int]:
+    """RL Baselines3 Zoo's tuned settings for ``algo`` on ``env_id``, read from the installed zoo's own
+    ``hyperparams/<algo>.yml``, as constructor arguments, and its training budget (n_timesteps)."""
+    import ast
+    from importlib.resources import files
+
+    import yaml
+
+    text = (files("rl_zoo3") / "hyperparams" / f"{algo}.yml").read_text(encoding="utf-8")
+    section = dict(yaml.safe_load(text)[env_id])
+    budget = int(float(section["n_timesteps"]))
+    unsupported = [key for key in ("normalize", "env_wrapper", "frame_stack") if key in section]
+    if unsupported or int(section.get("n_envs", 1)) != 1:
+        raise ValueError(
+            f"the zoo's {algo} settings for {env_id} use {unsupported or 'n_envs'}: not supported here"
+        )
+    params = {key: value for key, value in section.items() if key not in _ZOO_RUN_KEYS}
+    kwargs = params.get("policy_kwargs")
+    if isinstance(kwargs, str):  # the zoo writes "dict(net_arch=[256, 256])": literals only here
+        call = ast.parse(kwargs, mode="eval").body
+        if not (isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.func.id == "dict"):
+            raise ValueError(f"cannot read the zoo's policy_kwargs {kwargs!r}")
+        params["policy_kwargs"] = {kw.arg: ast.literal_eval(kw.value) for kw in call.keywords}
+    for key, value in params.items():
+        if isinstance(value, str) and value.startswith("lin_"):
+            raise ValueError(
+                f"the zoo's {algo} settings for {env_id} schedule {key} ({value}): not supported here"
+            )
+    return params, budget
+
+
+DQN_ZOO_MOUNTAIN_CAR = zoo_hyperparameters("dqn", "MountainCar-v0")[0]
+# For RobotNav and LaneKeeping, which the zoo does not tune: its LunarLander-v3 settings (the tuned
+# entry closest in size), with learning after 1,000 steps and half a gradient step per env step.
 DQN_ZOO_LUNAR_LANDER = dict(
-    learning_rate=6.3e-4,
-    batch_size=128,
-    buffer_size=50_000,
-    learning_starts=1000,
-    gamma=0.99,
-    target_update_interval=250,
-    train_freq=4,
-    gradient_steps=2,
-    exploration_fraction=0.12,
-    exploration_final_eps=0.1,
-    policy_kwargs=dict(net_arch=[256, 256]),
+    zoo_hyperparameters("dqn", "LunarLander-v3")[0], learning_starts=1000, gradient_steps=2
 )
-# SAC: the zoo's tuned MountainCarContinuous-v0 settings (gSDE) for the mountain cars; its
+# SAC: the zoo's tuned MountainCarContinuous-v0 settings (gSDE) for the mountain cars; SB3's
 # defaults (with a 50k buffer) elsewhere.
-SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS = dict(
-    learning_rate=3e-4,
-    buffer_size=50_000,
-    batch_size=512,
-    ent_coef=0.1,
-    train_freq=32,
-    gradient_steps=32,
-    gamma=0.9999,
-    tau=0.01,
-    learning_starts=0,
-    use_sde=True,
-    policy_kwargs=dict(log_std_init=-3.67, net_arch=[64, 64], use_expln=True),
-)
+SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS = zoo_hyperparameters("sac", "MountainCarContinuous-v0")[0]
 SAC_DEFAULTS = dict(buffer_size=50_000, learning_starts=1000)
 
 
@@ -385,29 +387,33 @@ def describe_run(result: dict) -> str:
     )
 
 
-def plot_curves(path: str, task: Task, results: list[dict], algos: tuple[str, ...] = ALGOS) -> None:
-    """Learning curves of every algorithm on ``task``: against env steps and training wall-clock."""
+def plot_curves(
+    path: str, task: Task, results: list[dict], algos: tuple[str, ...] = ALGOS, key: str = "algo"
+) -> None:
+    """Learning curves on ``task`` of each group of runs (``result[key]`` in ``algos``): against env
+    steps and against training wall-clock."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    key, label = ("ret", "mean return") if task.metric == "return" else ("success", "success rate")
+    metric, label = ("ret", "mean return") if task.metric == "return" else ("success", "success rate")
     figure, axes = plt.subplots(1, 2, figsize=(11, 4))
     colours = {"hfql": "tab:blue", "dqn": "tab:orange", "sac": "tab:green"}
+    colours.update({"default": "tab:cyan", "tuned": "tab:blue", "baseline": "tab:orange"})
     for algo in algos:
-        runs = [r for r in results if r["task"] == task.name and r["algo"] == algo and r["curve"]]
+        runs = [r for r in results if r["task"] == task.name and r[key] == algo and r["curve"]]
         if not runs:
             continue
         length = min(len(r["curve"]) for r in runs)
         steps = np.array([p["steps"] for p in runs[0]["curve"][:length]])
-        values = np.array([[p[key] for p in r["curve"][:length]] for r in runs])
+        values = np.array([[p[metric] for p in r["curve"][:length]] for r in runs])
         seconds = np.array([[p["seconds"] for p in r["curve"][:length]] for r in runs]).mean(axis=0)
         mean = values.mean(axis=0)
         half = np.array([interval95(list(column))[1] for column in values.T]) if len(runs) > 1 else 0 * mean
         # A t-interval can leave the observed range (success above 1): clip it to the seeds' span.
         low, high = np.maximum(mean - half, values.min(axis=0)), np.minimum(mean + half, values.max(axis=0))
-        name = f"{LABELS.get(algo, algo.upper())} ({len(runs)} seeds)"
+        name = f"{LABELS.get(algo, algo)} ({len(runs)} seeds)"
         for axis, x in ((axes[0], steps), (axes[1], seconds)):
             axis.plot(x, mean, color=colours.get(algo), label=name)
             axis.fill_between(x, low, high, color=colours.get(algo), alpha=0.2)

@@ -114,6 +114,12 @@ def main() -> None:
     parser.add_argument("--task", default="RobotNav", choices=sorted(CANDIDATES))
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument(
+        "--seed-offset",
+        type=int,
+        default=0,
+        help="first training seed: sweeps tune on 0, 1, ...; report chosen rows on seeds they never saw (e.g. 5)",
+    )
+    parser.add_argument(
         "--budget", type=int, default=None, help="env steps (default: the task's HFQL budget)"
     )
     parser.add_argument("--only", default=None, help="comma-separated candidate indices (default: all)")
@@ -138,10 +144,13 @@ def main() -> None:
     for index in indices:
         params = candidates[index]
         started = time.perf_counter()
-        runs = [run(task, "hfql", seed, hyperparams=params, budget=budget) for seed in range(args.seeds)]
-        stored[f"{index}@{budget}"] = dict(
+        seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
+        runs = [run(task, "hfql", seed, hyperparams=params, budget=budget) for seed in seeds]
+        row = f"{index}@{budget}" + (f"@seeds{seeds[0]}" if args.seed_offset else "")
+        stored[row] = dict(
             settings=describe(params),
             budget=budget,
+            seeds=seeds,
             finals=[r[key] for r in runs],
             returns=[r["final_return"] for r in runs],
             steps_to_threshold=[r["steps_to_threshold"] for r in runs],
@@ -149,7 +158,7 @@ def main() -> None:
             eval_every=evaluation_interval(task, budget),
             train_seconds=float(np.mean([r["train_seconds"] for r in runs])),
         )
-        entry = stored[f"{index}@{budget}"]
+        entry = stored[row]
         print(
             index,
             entry["settings"],
@@ -171,19 +180,25 @@ def main() -> None:
         f"`{os.path.basename(stem)}.json`. Steps to threshold: the first periodic evaluation at or above "
         "it, per seed; rows without an evaluation interval were stored before it was recorded.",
         "",
-        f"| # | settings | steps | final {metric}: mean (per seed) | final return | steps to threshold "
-        "| evaluated every | rules | train time |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"| # | settings | steps | training seeds | final {metric}: mean (per seed) | final return "
+        "| steps to threshold | evaluated every | rules | train time |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, entry in sorted(stored.items(), key=lambda item: tuple(map(int, item[0].split("@")))):
+
+    def order(item):  # "index@budget" or "index@budget@seedsN"
+        index, budget, *rest = item[0].split("@")
+        return int(index), int(budget), int(rest[0][5:]) if rest else 0
+
+    for name, entry in sorted(stored.items(), key=order):
         index = int(name.split("@")[0])
         if index >= len(candidates) or entry["settings"] != describe(candidates[index]):
             continue
         finals = entry["finals"]
         reached = ", ".join("-" if s is None else f"{s:,}" for s in entry["steps_to_threshold"])
         every = f"{entry['eval_every']:,}" if "eval_every" in entry else "-"
+        seeds = entry.get("seeds", list(range(len(finals))))
         lines.append(
-            f"| {index} | `{entry['settings']}` | {entry['budget']:,} "
+            f"| {index} | `{entry['settings']}` | {entry['budget']:,} | {seeds[0]}-{seeds[-1]} "
             f"| {np.mean(finals):.3f} ({', '.join(f'{f:.2f}' for f in finals)}) "
             f"| {np.mean(entry['returns']):.1f} | {reached} | {every} "
             f"| {entry['rules']} | {entry['train_seconds']:.1f} s |"

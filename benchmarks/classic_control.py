@@ -1,0 +1,374 @@
+"""HFQL with its defaults and with tuned settings against SB3's DQN / SAC on six classic control tasks.
+
+Run (the committed results; about an hour on 2 cores):
+
+    .venv/bin/python benchmarks/classic_control.py --workers 2
+
+CI smoke (tiny budgets, one seed; writes ``classic_control_quick*``, never the committed files):
+
+    .venv/bin/python benchmarks/classic_control.py --quick
+
+For each task and each of three configurations, ``--seeds`` training seeds starting at
+``--seed-offset`` (100 by default: never used by any tuning), each evaluated greedily every
+``budget / 20`` env steps on 10 held-out episodes and at the end on 50 (env seeds 1000, 1001, ...,
+never used in training):
+
+- ``default``: ``HFQL(env_id)``, no settings at all, at the RL Zoo's budget for the task;
+- ``tuned``: the settings shipped in ``sb3_hfql/hyperparams/hfql.yml`` (found with
+  ``sb3-hfql-zoo -optimize``), at their ``n_timesteps`` (the zoo's budget or less; LunarLander up to 1M);
+- ``baseline``: SB3's DQN (Discrete actions) or SAC (Box actions) with the zoo's tuned settings,
+  read from the installed rl_zoo3 package, at the zoo's budget.
+
+A random policy is scored on the same 50 final episodes. Output: ``classic_control.md`` (tables and
+goals), ``classic_control.json`` (every run) and ``classic_control_<env>.png`` (learning curves).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from harness import (
+    Task,
+    evaluate,
+    interval95,
+    median_or_none,
+    plot_curves,
+    run,
+    run_jobs,
+    zoo_hyperparameters,
+)
+
+from sb3_hfql.hyperparams import tuned_hyperparameters
+
+CONFIGS = ("default", "tuned", "baseline")
+OUT_DIR = Path(__file__).resolve().parent / "results"
+FINAL_EPISODES = 50
+
+
+@dataclass(frozen=True)
+class Target:
+    """One task: its SB3 baseline, the issue's goals, and the zoo's published score."""
+
+    env_id: str
+    baseline: str  # "dqn" or "sac"
+    goal: float  # the tuned HFQL's goal: mean final return at least this
+    zoo_score: float  # RL Baselines3 Zoo's published score (benchmark.md), for the default goal
+    zoo_note: str
+    default_share: float  # the default HFQL's goal: this share of the way from random to zoo_score
+    tuned_budget_cap: int | None = None  # None: the zoo's budget
+
+
+TARGETS = {
+    "CartPole": Target("CartPole-v1", "dqn", 500.0, 500.0, "DQN, 50k steps", 0.9),
+    "Acrobot": Target("Acrobot-v1", "dqn", -80.0, -76.6, "DQN, 100k steps", 0.5),
+    "MountainCar": Target("MountainCar-v0", "dqn", -101.0, -100.8, "DQN, 120k steps", 0.9),
+    "MountainCarContinuous": Target("MountainCarContinuous-v0", "sac", 94.0, 94.7, "SAC, 50k steps", 0.9),
+    "Pendulum": Target("Pendulum-v1", "sac", -180.0, -157.0, "SAC, 20k steps", 0.5),
+    "LunarLander": Target(
+        "LunarLander-v3", "dqn", 200.0, 154.0, "DQN, 100k steps (LunarLander-v2)", 0.5, 1_000_000
+    ),
+}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--envs", default="all", help=f"comma-separated of {list(TARGETS)}, or all")
+    parser.add_argument("--configs", default=",".join(CONFIGS), help=f"comma-separated of {list(CONFIGS)}")
+    parser.add_argument("--seeds", type=int, default=5, help="training seeds per task and configuration")
+    parser.add_argument("--seed-offset", type=int, default=100, help="first training seed")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (1: this process)")
+    parser.add_argument("--quick", action="store_true", help="CI smoke: tiny budgets, one seed")
+    parser.add_argument("--merge", action="store_true", help="rerun these cells, keep the others of the JSON")
+    parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
+    args = parser.parse_args(argv)
+    if args.quick and args.seeds == 5:
+        args.seeds = 1
+    return args
+
+
+def select(spec: str, known: tuple[str, ...] | list[str], what: str) -> list[str]:
+    chosen = list(known) if spec == "all" else [item.strip() for item in spec.split(",") if item.strip()]
+    unknown = [item for item in chosen if item not in known]
+    if unknown:
+        raise SystemExit(f"unknown {what} {unknown}; expected some of {list(known)} or 'all'")
+    return chosen
+
+
+def task_for(name: str, quick: bool) -> tuple[Task, dict[str, int], dict[str, dict[str, Any]]]:
+    """The harness Task of ``name``, and per configuration its budget and hyperparameters."""
+    target = TARGETS[name]
+    baseline, zoo_budget = zoo_hyperparameters(target.baseline, target.env_id)
+    budgets = {"default": zoo_budget, "baseline": zoo_budget}
+    settings: dict[str, dict[str, Any]] = {"default": {}, "baseline": baseline}
+    try:
+        tuned = tuned_hyperparameters(target.env_id, with_run_keys=True)
+    except KeyError:
+        tuned = None  # run_job refuses the "tuned" configuration for this task
+    if tuned is not None:
+        budgets["tuned"] = int(float(tuned.pop("n_timesteps", zoo_budget)))
+        for key in ("policy", "n_envs"):
+            tuned.pop(key, None)
+        settings["tuned"] = tuned
+        cap = target.tuned_budget_cap or zoo_budget
+        if budgets["tuned"] > cap:
+            raise SystemExit(
+                f"the tuned budget of {target.env_id} ({budgets['tuned']:,}) is above its cap ({cap:,})"
+            )
+    task = Task(
+        name=name,
+        env_id=target.env_id,
+        metric="return",
+        threshold=target.goal,
+        threshold_note="the issue's goal for the tuned HFQL",
+        budgets={},
+        hfql={},
+        dqn=baseline if target.baseline == "dqn" else {},
+        sac=baseline if target.baseline == "sac" else {},
+        eval_every=max(zoo_budget // 20, 1),
+        eval_episodes=10,
+        final_episodes=FINAL_EPISODES,
+        reports_success=False,
+    )
+    if quick:
+        budgets = {config: min(budget, 1_000) for config, budget in budgets.items()}
+        if target.baseline == "sac":
+            budgets["baseline"] = 300
+        small = {"learning_starts": 100, "buffer_size": 1_000}
+        settings["baseline"] = {**baseline, **small, "gradient_steps": 1, "train_freq": 1}
+        if target.baseline == "sac":
+            settings["baseline"]["batch_size"] = 64
+        task = replace(task, eval_every=250, eval_episodes=2, final_episodes=2, eval_max_steps=200)
+    return task, budgets, settings
+
+
+def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
+    """One (task, configuration, seed) training run; picklable for the worker processes."""
+    name, config, seed, quick = job
+    task, budgets, settings = task_for(name, quick)
+    if config not in settings:
+        raise SystemExit(f"{TARGETS[name].env_id} has no tuned settings in sb3_hfql/hyperparams/hfql.yml")
+    algo = "hfql" if config in ("default", "tuned") else TARGETS[name].baseline
+    result = run(task, algo, seed, hyperparams=settings[config], budget=budgets[config])
+    return dict(result, config=config)
+
+
+def random_score(name: str, quick: bool) -> float:
+    """The mean return of uniformly random actions on the final evaluation episodes."""
+    task, _, _ = task_for(name, quick)
+
+    class Random:
+        def __init__(self, space: gym.Space):
+            self.space = space
+            self.space.seed(0)
+
+        def predict(self, obs, deterministic=True):
+            return np.array([self.space.sample() for _ in range(len(obs))]), None
+
+    envs = [gym.make(task.env_id) for _ in range(task.final_episodes)]
+    if task.eval_max_steps:
+        envs = [gym.wrappers.TimeLimit(env, task.eval_max_steps) for env in envs]
+    mean, _, _ = evaluate(Random(envs[0].action_space), envs)
+    return mean
+
+
+# ---------------------------------------------------------------------------------------------
+# Summary and report
+# ---------------------------------------------------------------------------------------------
+def summarise(results: list[dict], randoms: dict[str, float]) -> dict[str, dict[str, dict]]:
+    summary: dict[str, dict[str, dict]] = {}
+    for name, target in TARGETS.items():
+        for config in CONFIGS:
+            runs = sorted(
+                (r for r in results if r["task"] == name and r["config"] == config), key=lambda r: r["seed"]
+            )
+            if not runs:
+                continue
+            mean, half = interval95([r["final_return"] for r in runs])
+            random = randoms.get(name, math.nan)
+            summary.setdefault(name, {})[config] = dict(
+                seeds=[r["seed"] for r in runs],
+                budget=runs[0]["budget"],
+                final_mean=mean,
+                final_ci95=half,
+                per_seed=[r["final_return"] for r in runs],
+                share_of_zoo=(mean - random) / (target.zoo_score - random),
+                reached=sum(r["steps_to_threshold"] is not None for r in runs),
+                median_steps_to_threshold=median_or_none([r["steps_to_threshold"] for r in runs]),
+                median_seconds_to_threshold=median_or_none([r["seconds_to_threshold"] for r in runs]),
+                mean_train_seconds=float(np.mean([r["train_seconds"] for r in runs])),
+                rules=None if runs[0]["n_rules"] is None else int(max(r["n_rules"] for r in runs)),
+                parameters=int(max(r["parameters"] for r in runs)),
+            )
+    return summary
+
+
+def goals(summary: dict, randoms: dict[str, float]) -> list[dict[str, Any]]:
+    out = []
+    for name, target in TARGETS.items():
+        cells = summary.get(name, {})
+        if "tuned" in cells:
+            tuned, base = cells["tuned"], cells.get("baseline")
+            reached = tuned["final_mean"] >= target.goal
+            seconds = tuned["median_seconds_to_threshold"]
+            base_seconds = None
+            if base is not None:
+                base_seconds = base["median_seconds_to_threshold"] or base["mean_train_seconds"]
+            faster = seconds is not None and base_seconds is not None and seconds < base_seconds
+            out.append(
+                dict(
+                    goal=f"{target.env_id}: tuned HFQL >= {target.goal:g}, in less wall-clock than "
+                    f"{target.baseline.upper()}",
+                    met=bool(reached and faster),
+                    numbers=f"tuned final {_ci(tuned)} at {tuned['budget']:,} steps; threshold at "
+                    f"{_secs(seconds)} (median, {tuned['reached']}/{len(tuned['seeds'])} seeds) against "
+                    f"{target.baseline.upper()}'s {_secs(base_seconds)}"
+                    + (
+                        ""
+                        if base is None or base["median_seconds_to_threshold"]
+                        else " (its whole training: not reached)"
+                    ),
+                )
+            )
+        if "default" in cells:
+            default = cells["default"]
+            out.append(
+                dict(
+                    goal=f"{target.env_id}: default HFQL >= {100 * target.default_share:.0f} % of the way from "
+                    f"random ({randoms.get(name, math.nan):.1f}) to the zoo's {target.zoo_score:g}",
+                    met=bool(default["share_of_zoo"] >= target.default_share),
+                    numbers=f"default final {_ci(default)} at {default['budget']:,} steps: "
+                    f"{100 * default['share_of_zoo']:.0f} % of the way",
+                )
+            )
+    return out
+
+
+def _ci(cell: dict) -> str:
+    return f"{cell['final_mean']:.1f} ± {cell['final_ci95']:.1f}"
+
+
+def _secs(value: float | None) -> str:
+    return "not reached" if value is None else f"{value:.1f} s"
+
+
+def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, meta: dict) -> dict:
+    summary = summarise(results, randoms)
+    goal_list = goals(summary, randoms)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / f"{stem}.json").write_text(
+        json.dumps(
+            dict(meta=meta, randoms=randoms, summary=summary, goals=goal_list, runs=results),
+            indent=1,
+            default=repr,
+        )
+    )
+    lines = [
+        "# HFQL on classic control: defaults, tuned, and SB3's DQN / SAC",
+        "",
+        f"Regenerate: `{meta['command']}` ({meta['wall_clock_minutes']:.1f} min on {meta['machine']}). "
+        f"Training seeds {meta['seeds']}; evaluation on held-out env seeds 1000+ ({FINAL_EPISODES} final "
+        "episodes, 10 per periodic evaluation every budget / 20 steps). ± is the 95 % t interval over seeds.",
+        *[
+            f"Then rerun with `{r['command']}` ({r['wall_clock_minutes']:.1f} min): {', '.join(r['cells'])}."
+            for r in meta.get("reruns", [])
+        ],
+        "",
+        "*Share* is the final return's share of the way from a random policy (measured here) to the RL "
+        "Zoo's published score. *Steps / time to threshold*: the first periodic evaluation at or above the "
+        "tuned goal (median over seeds, unreached counting as infinite; training wall-clock, evaluations "
+        "excluded). Rules: the largest rule base over the seeds.",
+        "",
+        "| task | config | budget | final return | share | threshold | steps to it | time to it | train time | rules / params |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, target in TARGETS.items():
+        for config, cell in summary.get(name, {}).items():
+            label = config if config != "baseline" else f"{target.baseline.upper()} (zoo)"
+            steps = cell["median_steps_to_threshold"]
+            size = (
+                f"{cell['rules']:,} rules" if cell["rules"] is not None else f"{cell['parameters']:,} params"
+            )
+            lines.append(
+                f"| {target.env_id} | {label} | {cell['budget']:,} | {_ci(cell)} | {100 * cell['share_of_zoo']:.0f} % "
+                f"| {target.goal:g} | {'not reached' if steps is None else f'{steps:,.0f}'} "
+                f"({cell['reached']}/{len(cell['seeds'])}) | {_secs(cell['median_seconds_to_threshold'])} "
+                f"| {cell['mean_train_seconds']:.1f} s | {size} |"
+            )
+    lines += ["", "## Goals", ""]
+    lines += [f"- **{'MET' if g['met'] else 'NOT MET'}**: {g['goal']}. {g['numbers']}." for g in goal_list]
+    lines += ["", "## References", ""]
+    for name, target in TARGETS.items():
+        lines.append(
+            f"- {target.env_id}: random policy {randoms.get(name, math.nan):.1f} (measured); RL Zoo "
+            f"{target.zoo_score:g} ({target.zoo_note}); tuned goal {target.goal:g}."
+        )
+    lines += ["", "## Settings", ""]
+    for name in summary:
+        _, budgets, settings = task_for(name, meta.get("quick", False))
+        for config in ("tuned", "baseline"):
+            if config in summary[name]:
+                text = ", ".join(f"{k}={v}" for k, v in settings[config].items()) or "defaults"
+                lines.append(f"- {TARGETS[name].env_id} {config}: `{text}` ({budgets[config]:,} steps)")
+    (out_dir / f"{stem}.md").write_text("\n".join(lines).rstrip() + "\n")
+    for name in summary:
+        task, _, _ = task_for(name, meta.get("quick", False))
+        plot_curves(str(out_dir / f"{stem}_{name}.png"), task, results, CONFIGS, key="config")
+    return dict(summary=summary, goals=goal_list)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = parse_args(argv)
+    started = time.perf_counter()
+    stem = "classic_control_quick" if args.quick else "classic_control"
+    names = select(args.envs, list(TARGETS), "task(s)")
+    configs = select(args.configs, CONFIGS, "configuration(s)")
+    seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
+    jobs = [(name, config, seed, args.quick) for name in names for config in configs for seed in seeds]
+    jobs.sort(key=lambda job: (job[1] != "baseline", job[0]))  # the slow baselines first
+    randoms = {name: random_score(name, args.quick) for name in names}
+    print(f"{len(jobs)} runs on {args.workers} worker(s)", file=sys.stderr)
+    results = run_jobs(run_job, jobs, args.workers, describe=lambda r: f"{r['config']:>8} " + _describe(r))
+    meta = dict(
+        command="python benchmarks/classic_control.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        seeds=seeds,
+        quick=args.quick,
+        workers=args.workers,
+        wall_clock_minutes=(time.perf_counter() - started) / 60,
+        machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, torch threads 1",
+    )
+    if args.merge:
+        stored = json.loads((args.out_dir / f"{stem}.json").read_text())
+        fresh = {(r["task"], r["config"]) for r in results}
+        results = [r for r in stored["runs"] if (r["task"], r["config"]) not in fresh] + results
+        randoms = {**stored["randoms"], **randoms}
+        rerun = dict(
+            command=meta["command"],
+            wall_clock_minutes=meta["wall_clock_minutes"],
+            cells=sorted(f"{t} {c}" for t, c in fresh),
+        )
+        meta = dict(stored["meta"], reruns=[*stored["meta"].get("reruns", []), rerun])
+    return write_reports(args.out_dir, stem, results, randoms, meta)
+
+
+def _describe(result: dict) -> str:
+    return (
+        f"{result['task']:>21} seed {result['seed']}: final {result['final_return']:.1f}, threshold at "
+        f"{result['steps_to_threshold']} steps, {result['train_seconds']:.1f} s"
+    )
+
+
+if __name__ == "__main__":
+    main()
