@@ -1,0 +1,76 @@
+"""Gymnasium wrappers that give a fuzzy rule base inputs it can partition well.
+
+A rule base partitions each input separately. An angle given as its cosine and sine (Pendulum,
+Acrobot) spends rules on the impossible combinations of the pair and splits the circle unevenly;
+:class:`AngleObservation` replaces each (cos, sin) pair with the angle itself, in [-pi, pi]. The
+tuned settings of ``sb3_hfql/hyperparams/hfql.yml`` name it through the RL Zoo's ``env_wrapper``
+key where they use it (the choice is ours, not the paper's; the SB3 baselines see the raw inputs).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+
+class AngleObservation(gym.ObservationWrapper):
+    """Replace (cos, sin) pairs of a 1-D Box observation by their angle ``atan2(sin, cos)``.
+
+    The angle takes the place of the pair's cosine; the other inputs keep their order and bounds.
+
+    :param env: an env with a 1-D Box observation space
+    :param pairs: (cos index, sin index) of each angle; None: every pair of adjacent inputs that the
+        space bounds to [-1, 1], in order (Pendulum-v1: (0, 1); Acrobot-v1: (0, 1) and (2, 3))
+    """
+
+    def __init__(self, env: gym.Env, pairs: Sequence[Sequence[int]] | None = None):
+        super().__init__(env)
+        space = env.observation_space
+        if not (isinstance(space, spaces.Box) and len(space.shape) == 1):
+            raise ValueError(f"AngleObservation needs a 1-D Box observation space, got {space}")
+        n = space.shape[0]
+        chosen = self._unit_pairs(space) if pairs is None else [tuple(int(i) for i in pair) for pair in pairs]
+        used = [i for pair in chosen for i in pair]
+        if (
+            any(len(pair) != 2 for pair in chosen)
+            or len(set(used)) != len(used)
+            or not all(0 <= i < n for i in used)
+        ):
+            raise ValueError(
+                f"pairs must list distinct (cos index, sin index) pairs of inputs 0..{n - 1}, got {pairs!r}"
+            )
+        if not chosen:
+            raise ValueError(
+                f"no (cos, sin) pair of inputs bounded to [-1, 1] in {space}; pass pairs=[(cos, sin)]"
+            )
+        self.pairs = chosen
+        sines = {sin for _, sin in chosen}
+        self._keep = [i for i in range(n) if i not in sines]  # each cosine's slot takes the angle
+        self._cos_at = {cos: sin for cos, sin in chosen}
+        low = np.array([-np.pi if i in self._cos_at else space.low[i] for i in self._keep], dtype=np.float32)
+        high = np.array([np.pi if i in self._cos_at else space.high[i] for i in self._keep], dtype=np.float32)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+
+    @staticmethod
+    def _unit_pairs(space: spaces.Box) -> list[tuple[int, int]]:
+        unit = [bool(space.low[i] == -1.0 and space.high[i] == 1.0) for i in range(space.shape[0])]
+        pairs, i = [], 0
+        while i + 1 < len(unit):
+            if unit[i] and unit[i + 1]:
+                pairs.append((i, i + 1))
+                i += 2
+            else:
+                i += 1
+        return pairs
+
+    def observation(self, observation: Any) -> np.ndarray:
+        obs = np.asarray(observation, dtype=np.float64)
+        out = [np.arctan2(obs[self._cos_at[i]], obs[i]) if i in self._cos_at else obs[i] for i in self._keep]
+        return np.asarray(out, dtype=np.float32)
+
+
+__all__ = ["AngleObservation"]
