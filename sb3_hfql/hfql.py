@@ -206,6 +206,7 @@ class HFQL(BaseAlgorithm):
         # The bounds "auto" (or an unbounded space) measured: saved with the model, so a loaded
         # or exported model partitions the same box without an env to measure.
         self.measured_observation_bounds: tuple[list[float], list[float]] | None = None
+        self._checked_alpha = -1.0  # the last learning rate _current_rates checked
         self._clipped_fraction = 0.0  # share of observations outside the bounds in the last window
         self._clipping_warned = False
         self._validate()
@@ -477,7 +478,10 @@ class HFQL(BaseAlgorithm):
         if epsilon != self.exploration_rate:
             self.exploration_rate = epsilon
             self.policy.exploration_rate = epsilon
-        return checked_learning_rate(self.lr_schedule(progress)), epsilon
+        alpha = self.lr_schedule(progress)
+        if alpha != self._checked_alpha:  # a constant learning rate is checked once, not every step
+            self._checked_alpha = checked_learning_rate(alpha)
+        return self._checked_alpha, epsilon
 
     def _collect_step(self, rollout: _Rollout, epsilon: float) -> _Step:
         """Act on ``rollout.obs`` (eq. 3 or the best blended candidate) and step the envs once."""
