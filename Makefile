@@ -19,7 +19,7 @@ install: $(STAMP)
 
 # The README's test command (CI runs exactly this): the unit tests, the docs (warnings are errors),
 # the examples, and the built wheel in a fresh virtualenv outside the repository.
-test: unit-tests wheel-check
+test: unit-tests docs examples wheel-check
 
 unit-tests: $(STAMP)
 	$(BIN)/python -m pytest tests -n 2

@@ -2,7 +2,7 @@
 
 It differs from Gymnasium's ``MountainCarContinuous-v0``: the push is 0.001 a (not 0.0015 a),
 the whole valley is the start region, hitting the left wall costs -1, and the goal pays
-1 - |v| / 0.07, so arriving slowly is best. One transition function, :func:`mountain_car_step`,
+``1 - |v| / 0.07``, so arriving slowly is best. One transition function, :func:`mountain_car_step`,
 is shared by these environments and by the batched training engine.
 """
 

@@ -91,7 +91,7 @@ class HFQL(BaseAlgorithm):
         default 7 for a uniform rule base, 2 for a hierarchical one
     :param max_rules: rule budget; ``None`` keeps the uniform grid (QL/FQL)
     :param expansion_policy: which rule to split: ``"variance"`` (the paper: raw-score SD of the
-        greedy action's q once converged), ``"td_error"`` (recent |TD error|) or
+        greedy action's q once converged), ``"td_error"`` (recent ``|TD error|``) or
         ``"disagreement"`` (the rule's greedy action against its neighbours' blend)
     :param splits_per_episode: rules split at the start of each episode
     :param split_dims: ``"all"`` dimensions of a rule at once, ``"widest"`` one at a time

@@ -140,7 +140,7 @@ class Rule:
     :param variance: raw-score standard deviation of the greedy action's q (eq. 7, the paper's
         "variance"); None until statistics are gathered (the rule must converge first)
     :param samples: raw-score samples behind ``variance``
-    :param td_error: exponential average of |TD error| while active
+    :param td_error: exponential average of ``|TD error|`` while active
     :param disagreement: exponential average of how far the greedy action is from the neighbours'
     :param tied: other candidates whose q equals the greedy one's (the first is taken)
     """
