@@ -44,6 +44,10 @@ html_theme_options = {
     "description": "Hierarchical Fuzzy Q-Learning for Stable-Baselines3",
     "extra_nav_links": {"Repository": "https://github.com/sb3-hfql/sb3-hfql"},
     "fixed_sidebar": True,
+    # Wide enough for the examples' 110-character lines.
+    "page_width": "1280px",
+    "sidebar_width": "240px",
+    "body_max_width": "none",
 }
 
 

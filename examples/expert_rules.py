@@ -17,16 +17,15 @@ output.mkdir(parents=True, exist_ok=True)
 
 # "Push the way the car moves", for a 3 x 5 grid of triangular sets. A rule names sets by word;
 # an input it does not name matches every set; later rules override earlier ones and `default`.
-velocity_words = ["LEFT", "SLOW-LEFT", "STILL", "SLOW-RIGHT", "RIGHT"]
-spec = f"""
+spec = """
 grid: [3, 5]
 inputs:
   - position
   - name: velocity
-    labels: [{", ".join(velocity_words)}]
+    labels: [LEFT, SLOW-LEFT, STILL, SLOW-RIGHT, RIGHT]
 default: 1
 rules:
-  - if: {{velocity: LEFT}}
+  - if: {velocity: LEFT}
     then: -1
   - IF velocity is SLOW-LEFT THEN push -1   # the text form that model.rules() prints
 """
@@ -35,7 +34,7 @@ rules:
 # The chosen action of each rule starts 1 above the others (q_init + margin), so it is greedy.
 model = HFQL.from_rules("MountainCarContinuous-v0", output / "rules.yml", seed=0)
 names = {"input_names": ["position", "velocity"], "action_names": ["push"]}
-print(model.rules(**names, labels={"velocity": velocity_words}))
+print(model.rules(**names, labels={"velocity": ["LEFT", "SLOW-LEFT", "STILL", "SLOW-RIGHT", "RIGHT"]}))
 
 eval_env = Monitor(gym.make("MountainCarContinuous-v0"))
 eval_env.reset(seed=0)  # the same evaluation episodes on every run

@@ -18,12 +18,9 @@ model = HFQL("MountainCarContinuous-v0", seed=0).learn(20_000)
 json_path, npz_path = model.export(output / "hfql_mcc")
 
 document = json.loads(json_path.read_text())
-print(
-    f"wrote {json_path.name} ({document['format']} version {document['format_version']}) and {npz_path.name}"
-)
-print(
-    f"hyperparameters: grid {document['hyperparameters']['grid']}, q_init {document['hyperparameters']['q_init']}"
-)
+hyperparameters = document["hyperparameters"]
+print(f"wrote {json_path.name} and {npz_path.name} (format version {document['format_version']})")
+print(f"hyperparameters: grid {hyperparameters['grid']}, q_init {hyperparameters['q_init']}, ...")
 print(f"arrays: {', '.join(sorted(document['arrays']))}")
 
 # from_export checks the checksums, shapes and dtypes before it builds the model; it unpickles nothing.

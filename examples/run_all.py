@@ -1,10 +1,11 @@
 """Run every example in a fresh Python process and report how long each took (``make examples``).
 
 Each example runs with this interpreter, in its own temporary folder (so it writes nothing
-here), with matplotlib's Agg backend. The exit code is non-zero, and the failing examples are
-named, when any example fails or runs longer than ``--timeout`` seconds.
+here), with matplotlib's Agg backend; ``--jobs`` of them run at a time. The exit code is
+non-zero, and the failing examples are named, when any example fails or runs longer than
+``--timeout`` seconds.
 
-Run: python examples/run_all.py [NAME ...]   (names without .py; default: every example)
+Run: python examples/run_all.py [--jobs 2] [NAME ...]   (names without .py; default: every example)
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 EXAMPLES = Path(__file__).resolve().parent
@@ -56,23 +58,24 @@ def run(path: Path, timeout: float) -> tuple[bool, float, str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", metavar="NAME", help="examples to run (default: all)")
+    parser.add_argument("--jobs", type=int, default=2, help="examples run at the same time")
     parser.add_argument("--timeout", type=float, default=300.0, help="seconds allowed per example")
     parser.add_argument("--verbose", action="store_true", help="print every example's output")
     args = parser.parse_args(argv)
 
+    paths = example_paths(args.names)
     failed = []
-    total = time.perf_counter()
-    for path in example_paths(args.names):
-        passed, seconds, output = run(path, args.timeout)
-        print(f"{'ok  ' if passed else 'FAIL'} {path.name:32s} {seconds:5.1f} s", flush=True)
-        if args.verbose or not passed:
-            print("    " + output.rstrip().replace("\n", "\n    "), flush=True)
-        if not passed:
-            failed.append(path.name)
-    print(
-        f"{len(failed)} failed in {time.perf_counter() - total:.1f} s"
-        + (f": {', '.join(failed)}" if failed else "")
-    )
+    start = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=max(args.jobs, 1)) as pool:
+        results = pool.map(lambda path: run(path, args.timeout), paths)
+        for path, (passed, seconds, output) in zip(paths, results, strict=True):
+            print(f"{'ok  ' if passed else 'FAIL'} {path.name:32s} {seconds:5.1f} s", flush=True)
+            if args.verbose or not passed:
+                print("    " + output.rstrip().replace("\n", "\n    "), flush=True)
+            if not passed:
+                failed.append(path.name)
+    summary = f"{len(paths)} examples, {len(failed)} failed, in {time.perf_counter() - start:.1f} s"
+    print(summary + (f": {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 
 
