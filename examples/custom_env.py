@@ -1,4 +1,4 @@
-"""HFQL on a Gymnasium environment of your own, whose observation is partly unbounded.
+"""HFQL on a Gymnasium environment of your own, whose observation space is partly unbounded.
 
 Run: python examples/custom_env.py   (a few seconds)
 """
@@ -48,11 +48,11 @@ def make_env():
 
 check_env(PointToCentre())  # SB3's checks: dtypes, spaces, reset and step signatures
 
-# HFQL partitions the observation's bounds, so an unbounded input needs observation_bounds.
-try:
-    HFQL(make_env())
-except ValueError as error:
-    print(f"without observation_bounds: ValueError: {error}")
+# HFQL partitions the observation's bounds. By default it measures an input the space leaves
+# unbounded from a warm-up of random actions; where you know the range, pass observation_bounds.
+measured = HFQL(make_env(), seed=0)
+low, high = measured.measured_observation_bounds
+print(f"velocity range measured by a random warm-up: [{low[1]:.3f}, {high[1]:.3f}]")
 
 # Every reward is <= 0, so q_init=0 is already optimistic (the default 100 suits MountainCarContinuous).
 bounds = ([-1.0, -0.2], [1.0, 0.2])
