@@ -672,7 +672,7 @@ class HFQL(BaseAlgorithm):
         except _RejectedParameters as error:
             raise ValueError(
                 f"{path!r} is a corrupted HFQL model: its saved rule base does not fit its saved "
-                f"settings: {error.__cause__}"
+                f"settings: {error.__cause__} (save it again from the original model)"
             ) from error.__cause__
         finally:
             _LOADING.reset(token)

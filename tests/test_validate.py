@@ -272,7 +272,11 @@ CRAFTED = [
     ("negative-visits", _set("rule_stats", (3, 0), -1.0), r"'rule_stats' breaks 'counts non-negative'"),
     ("negative-activation", _set("rule_stats", (3, 1), -0.5), r"'rule_stats' breaks 'counts non-negative'"),
     ("negative-samples", _set("raw_scores", (3, 1, 0), -1.0), r"'raw_scores' breaks 'counts non-negative'"),
-    ("negative-sum-sq", _set("raw_scores", (3, 1, 2), -1.0), r"'raw_scores' breaks 'counts non-negative'"),
+    (
+        "negative-sum-sq",
+        _set("raw_scores", (3, 1, 2), -1.0),
+        r"'raw_scores' breaks 'counts non-negative': -1\.0 at index \[3, 1, 2\]",
+    ),
 ]
 
 

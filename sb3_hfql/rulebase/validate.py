@@ -107,7 +107,9 @@ def validate_rule_base(
             counts = arrays[name][..., list(columns)]
             if (counts < 0).any():
                 where = np.argwhere(counts < 0)[0].tolist()
-                raise _fail(name, "counts non-negative", f"{counts[tuple(where)]} at index {where}")
+                value = counts[tuple(where)]
+                where[-1] = columns[where[-1]]  # the array's own column
+                raise _fail(name, "counts non-negative", f"{value} at index {where}")
 
 
 def _check_names_dtypes_shapes(arrays: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray]) -> None:
