@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -74,6 +75,16 @@ def _whole_number(text: str) -> int:
         return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+MAX_N_ENVS = 256  # each env is a Python object stepped in turn; more is a typo, not a speed-up
+
+
+def _env_count(text: str) -> int:
+    value = _positive_int(text)
+    if value > MAX_N_ENVS:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_N_ENVS} environments, got {value}")
+    return value
 
 
 def _positive_int(text: str) -> int:
@@ -235,7 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="environment steps (default: n_timesteps of --config, else 100000)",
     )
     run.add_argument("--seed", type=_seed, default=None, help="random seed, in [0, 2**32)")
-    run.add_argument("--n-envs", type=_positive_int, default=None, help="parallel environments")
+    run.add_argument(
+        "--n-envs", type=_env_count, default=None, help=f"parallel environments (1 to {MAX_N_ENVS})"
+    )
     run.add_argument(
         "--output",
         default=None,
@@ -705,6 +718,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         prefix = "" if message.startswith(PROG) else f"{PROG}: error: "
         print(f"{prefix}{message}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `sb3-hfql rules ... | head`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

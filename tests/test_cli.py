@@ -365,3 +365,10 @@ def test_zoo_optimize_samples_hfql_settings(tmp_path, monkeypatch):
     params = zoo.convert_hfql_params(study.trials[0].params)
     assert 0.9 <= params["gamma"] < 1.0 and "one_minus_gamma" not in params and "rule_base" not in params
     assert HFQL("MountainCarContinuous-v0", **params).learning_rate == params["learning_rate"]
+
+
+def test_rules_into_a_closed_pipe_is_quiet(tmp_path):
+    HFQL("MountainCarContinuous-v0", grid=40, seed=0).save(tmp_path / "big")  # 1,600 rules: > a pipe's buffer
+    command = f"{sys.executable} -m sb3_hfql.cli rules {tmp_path / 'big.zip'} | head -n 1"
+    result = subprocess.run(command, shell=True, capture_output=True, text=True, timeout=120)
+    assert result.stdout.count("\n") == 1 and "Traceback" not in result.stderr, result.stderr

@@ -879,6 +879,11 @@ CLI_CASES = [
         "(see 'sb3-hfql train --help')",
     ),
     (
+        ["train", MCC, "--n-envs", "100000"],
+        "sb3-hfql train: error: argument --n-envs: expected at most 256 environments, got 100000 "
+        "(see 'sb3-hfql train --help')",
+    ),
+    (
         ["train", MCC, "--seed", str(2**64)],
         "sb3-hfql train: error: argument --seed: seed must be a whole number in [0, 4294967295], got "
         "18446744073709551616 (see 'sb3-hfql train --help')",

@@ -1,6 +1,6 @@
 # HFQL hyperparameters in RL Baselines3 Zoo's format: one section per env id.
-#   python -m sb3_hfql.zoo --env MountainCar-v0              (the zoo, through sb3_hfql.zoo)
-#   sb3-hfql train MountainCar-v0 --config hyperparams/hfql.yml
+#   sb3-hfql-zoo --env MountainCar-v0                         (the zoo, through sb3_hfql.zoo)
+#   sb3-hfql train MountainCar-v0 --tuned
 # Keys other than n_timesteps / n_envs / policy are HFQL's constructor arguments.
 # "measured": greedy evaluation of 2 seeds (0, 1) after n_timesteps, on 2 shared CPU cores.
 
