@@ -88,3 +88,9 @@ def test_kernel_costs_quick(tmp_path):
 def test_scripts_explain_themselves(script):
     result = run_script(script, "--help", timeout=120)
     assert result.returncode == 0 and "--quick" in result.stdout
+
+
+def test_zoo_tuning_quick():
+    result = run_script("zoo_tuning.py", "--env", "MountainCarContinuous-v0", "--quick")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "| trial | value | HFQL arguments |" in result.stderr

@@ -1,0 +1,122 @@
+"""Tune HFQL on a task with RL Baselines3 Zoo's own Optuna search, as a user would tune theirs.
+
+Run (what the tuned entries of sb3_hfql/hyperparams/hfql.yml came from; the study is kept in a
+journal file, so a run can be resumed or shared between machines):
+
+    .venv/bin/python benchmarks/zoo_tuning.py --env CartPole-v1 --trials 60 --jobs 2
+
+It calls ``sb3-hfql-zoo -optimize`` (the zoo's ``train()`` with the ``hfql`` sampler of
+``sb3_hfql.zoo.sample_hfql_params``) with a small zoo-format file holding this script's base
+section for the task (its budget, and any fixed setting such as an observation wrapper), then
+writes ``results/tuning/zoo_<env>.md`` with the best trials as HFQL arguments. The zoo trains
+each trial with an unseeded model (seed None) and scores it on its own evaluation env; the
+training seeds the reported results use (classic_control.py: 100 and up) are never tuned on.
+``--quick`` runs 2 trials of 1,000 steps (the CI smoke) into a temporary folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from sb3_hfql import zoo
+
+RESULTS = Path(__file__).resolve().parent / "results" / "tuning"
+
+# The zoo-format section each trial starts from; the sampler's values override it.
+BASE: dict[str, dict] = {
+    "CartPole-v1": {"n_timesteps": 50_000},
+    "Acrobot-v1": {"n_timesteps": 100_000},
+    "MountainCar-v0": {"n_timesteps": 120_000},
+    "MountainCarContinuous-v0": {"n_timesteps": 50_000},
+    "Pendulum-v1": {"n_timesteps": 20_000, "env_wrapper": "sb3_hfql.wrappers.AngleObservation"},
+    "LunarLander-v3": {"n_timesteps": 300_000},
+}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--env", required=True, choices=sorted(BASE))
+    parser.add_argument("--trials", type=int, default=60, help="trials in all (the zoo's --max-total-trials)")
+    parser.add_argument("--jobs", type=int, default=2, help="trials in parallel (the zoo's --n-jobs)")
+    parser.add_argument("--n-timesteps", type=int, default=None, help="override the base budget")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--n-evaluations", type=int, default=4, help="evaluations per trial (for pruning)")
+    parser.add_argument(
+        "--quick", action="store_true", help="2 trials of 1,000 steps into a temporary folder"
+    )
+    parser.add_argument("--out-dir", type=Path, default=RESULTS)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    args = parse_args(argv)
+    if args.quick:
+        args.trials, args.jobs, args.n_timesteps, args.eval_episodes, args.n_evaluations = 2, 1, 1_000, 2, 1
+        args.out_dir = Path(tempfile.mkdtemp(prefix="zoo_tuning_"))
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    section = {"policy": "FuzzyPolicy", **BASE[args.env]}
+    if args.n_timesteps is not None:
+        section["n_timesteps"] = args.n_timesteps
+    name = args.env.replace("/", "-")
+    conf = args.out_dir / f"zoo_{name}_base.yml"
+    conf.write_text(yaml.safe_dump({args.env: section}))
+    storage = args.out_dir / f"zoo_{name}.log"
+    study_name = f"hfql-{name}"
+    command = [
+        "--env", args.env, "-optimize", "--conf-file", str(conf),
+        "--max-total-trials", str(args.trials), "--n-jobs", str(args.jobs),
+        "--eval-episodes", str(args.eval_episodes), "--n-evaluations", str(args.n_evaluations),
+        "--sampler", "tpe", "--pruner", "median", "--n-startup-trials", str(max(args.trials // 5, 1)),
+        "--storage", str(storage), "--study-name", study_name,
+        "-f", str(args.out_dir / "logs"), "--no-optim-plots", "--verbose", "0",
+    ]  # fmt: skip
+    started = time.perf_counter()
+    zoo.main(command)
+    minutes = (time.perf_counter() - started) / 60
+    return report(args, storage, study_name, section, minutes)
+
+
+def report(
+    args: argparse.Namespace, storage: Path, study_name: str, section: dict, minutes: float
+) -> list[dict]:
+    """``zoo_<env>.md`` and ``.json``: the completed trials, best first, as HFQL arguments."""
+    import optuna
+
+    journal = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
+    study = optuna.load_study(study_name=study_name, storage=journal)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE and t.value is not None]
+    done.sort(key=lambda t: -float(t.value))
+    rows = [dict(trial=t.number, value=float(t.value), hfql=zoo.convert_hfql_params(t.params)) for t in done]
+    counts = {state.name: sum(t.state == state for t in study.trials) for state in optuna.trial.TrialState}
+    name = args.env.replace("/", "-")
+    lines = [
+        f"# sb3-hfql-zoo -optimize on {args.env}",
+        "",
+        f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --trials {args.trials} --jobs {args.jobs}"
+        + (f" --n-timesteps {args.n_timesteps}" if args.n_timesteps else "")
+        + f"` ({minutes:.1f} min this run; the study is `{storage.name}`, resumable). Base section: "
+        f"`{section}`. Trials: {', '.join(f'{k.lower()} {v}' for k, v in counts.items() if v)}. Value: the "
+        f"zoo's last evaluation of the trial, mean return over {args.eval_episodes} episodes; the model's "
+        "seed is None (the zoo does not seed trials).",
+        "",
+        "| trial | value | HFQL arguments |",
+        "|---|---|---|",
+        *[f"| {r['trial']} | {r['value']:.1f} | `{r['hfql']}` |" for r in rows[:15]],
+    ]
+    (args.out_dir / f"zoo_{name}.md").write_text("\n".join(lines) + "\n")
+    (args.out_dir / f"zoo_{name}.json").write_text(json.dumps(dict(section=section, trials=rows), indent=1))
+    print("\n".join(lines), file=sys.stderr)
+    return rows
+
+
+if __name__ == "__main__":
+    main()
