@@ -161,7 +161,11 @@ def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     if config not in settings:
         raise SystemExit(f"{TARGETS[name].env_id} has no tuned settings in sb3_hfql/hyperparams/hfql.yml")
     algo = "hfql" if config in ("default", "tuned") else TARGETS[name].baseline
-    result = run(task, algo, seed, hyperparams=settings[config], budget=budgets[config])
+    # CPU seconds of this one-thread process: its wall-clock on a dedicated core, whatever else the
+    # shared machine runs, so runs made at different times compare fairly.
+    result = run(
+        task, algo, seed, hyperparams=settings[config], budget=budgets[config], clock=time.process_time
+    )
     return dict(result, config=config)
 
 
@@ -288,8 +292,9 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
         "",
         "*Share* is the final return's share of the way from a random policy (measured here) to the RL "
         "Zoo's published score. *Steps / time to threshold*: the first periodic evaluation at or above the "
-        "tuned goal (median over seeds, unreached counting as infinite; training wall-clock, evaluations "
-        "excluded). Rules: the largest rule base over the seeds.",
+        "tuned goal (median over seeds, unreached counting as infinite). Times are training CPU seconds of "
+        "the one-thread worker process (evaluations excluded): the wall-clock it takes on a dedicated "
+        "core, measured so on a shared machine. Rules: the largest rule base over the seeds.",
         "",
         "| task | config | budget | final return | share | threshold | steps to it | time to it | train time | rules / params |",
         "|---|---|---|---|---|---|---|---|---|---|",

@@ -177,26 +177,26 @@ class PeriodicEvaluation(BaseCallback):
     ``curve`` collects one point per evaluation: steps, training seconds, mean return, success rate.
     """
 
-    def __init__(self, eval_envs: list[gym.Env], every: int):
+    def __init__(self, eval_envs: list[gym.Env], every: int, clock: Callable[[], float] = time.perf_counter):
         super().__init__()
-        self.eval_envs, self.every = eval_envs, every
+        self.eval_envs, self.every, self.clock = eval_envs, every, clock
         self.curve: list[dict[str, float]] = []
 
     def _on_training_start(self) -> None:
-        self.started = time.perf_counter()
+        self.started = self.clock()
         self.eval_seconds = 0.0
         self.next_eval = self.every
 
     def training_seconds(self) -> float:
-        return time.perf_counter() - self.started - self.eval_seconds
+        return self.clock() - self.started - self.eval_seconds
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_eval:
             self.next_eval += self.every
             seconds = self.training_seconds()
-            tick = time.perf_counter()
+            tick = self.clock()
             mean_return, success_rate, _ = evaluate(self.model, self.eval_envs)
-            self.eval_seconds += time.perf_counter() - tick
+            self.eval_seconds += self.clock() - tick
             self.curve.append(
                 dict(steps=self.num_timesteps, seconds=seconds, ret=mean_return, success=success_rate)
             )
@@ -244,6 +244,7 @@ def run(
     seed: int,
     hyperparams: dict[str, Any] | None = None,
     budget: int | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> dict[str, Any]:
     """Train one seed with periodic held-out evaluations; returns its raw numbers."""
     import torch
@@ -254,7 +255,7 @@ def run(
     eval_envs = [make_env(task, algo, evaluation=True) for _ in range(task.eval_episodes)]
     every = evaluation_interval(task, budget)
 
-    callback = PeriodicEvaluation(eval_envs, every)
+    callback = PeriodicEvaluation(eval_envs, every, clock)
     model.learn(budget, callback=callback)
     curve = callback.curve
     train_seconds = callback.training_seconds()
