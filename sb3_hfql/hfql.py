@@ -555,7 +555,10 @@ class HFQL(BaseAlgorithm):
         rollout.clipped[0] = 0
         rollout.window_start = rollout.transitions
         self._clipped_fraction = share
-        if share >= CLIPPED_WARNING_SHARE and not self._clipping_warned:
+        # Bounds the user gave may clip on purpose (RobotNav saturates its range sensors): warn only
+        # about the ones HFQL chose (the space's, or measured), as with a VecNormalize env.
+        chosen = self.observation_bounds is None or self.observation_bounds == "auto"
+        if share >= CLIPPED_WARNING_SHARE and chosen and not self._clipping_warned:
             self._clipping_warned = True
             low, high = self.policy.obs_low.tolist(), self.policy.obs_high.tolist()
             warnings.warn(

@@ -199,10 +199,11 @@ def test_vec_normalize_warns_with_the_space_bounds_and_works_with_auto():
     assert auto._clipped_fraction == 0.0
 
 
-def test_clipped_fraction_is_logged(tmp_path):
+def test_clipped_fraction_is_logged_and_chosen_bounds_clip_quietly(tmp_path):
     model = HFQL(Point2DEnv(), observation_bounds=(-0.1, 0.1), seed=0)  # starts are uniform in +-0.8
     model.set_logger(configure(str(tmp_path), ["csv"]))
-    with pytest.warns(UserWarning, match="fell outside"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # bounds the user chose may clip on purpose: no warning
         model.learn(5_000, log_interval=1)
     rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
     assert max(float(row["train/clipped_fraction"]) for row in rows) > 0.05
