@@ -354,8 +354,9 @@ def main(argv: list[str] | None = None) -> dict:
         wall_clock_minutes=(time.perf_counter() - started) / 60,
         machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, torch threads 1",
     )
-    if args.merge:
-        stored = json.loads((args.out_dir / f"{stem}.json").read_text())
+    stored_path = args.out_dir / f"{stem}.json"
+    if args.merge and stored_path.exists():  # the first --merge of a fresh folder starts the file
+        stored = json.loads(stored_path.read_text())
         fresh = {(r["task"], r["config"]) for r in results}
         results = [r for r in stored["runs"] if (r["task"], r["config"]) not in fresh] + results
         randoms = {**stored["randoms"], **randoms}
