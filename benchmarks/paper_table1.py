@@ -76,7 +76,9 @@ HIERARCHICAL = dict(expansion_policy="variance", min_samples=5, splits_per_episo
 # mountain car is solved by pushing along the velocity, braking near the top) and FQL(lambda)
 # with replacing traces, so a crisp rule the car stays in for many steps does not overshoot.
 BANG_BANG = dict(q_init=1.0, action_centres=[[-1.0, 1.0]], trace_lambda=0.95, trace_kind="replacing")
-GOAL_ROW = "HQL ±1 λ td_error"  # the bang-bang row the sensitivity table and Fig. 6 also show
+GOAL_ROW = "HQL ±1 λ td_error"
+# Regions of the paper's Figure 6 ("close to the wall" and "near goal"), in position.
+WALL_REGION, GOAL_REGION = -1.0, 0.3  # the bang-bang row the sensitivity table and Fig. 6 also show
 
 
 def bang_bang_specs() -> list[tuple[str, int, dict]]:
@@ -112,20 +114,65 @@ class Row:
         return np.array([np.nanmean(chunk) for chunk in np.split(values, self.trials)])
 
     def summary(self) -> dict:
-        steps_t = self.per_trial(self.result.steps)
-        done_t = self.per_trial(100.0 * self.result.completed)
+        r = self.result
+        steps_t = self.per_trial(r.steps)
+        done_t = self.per_trial(100.0 * r.completed)
+        positive_t = self.per_trial(100.0 * r.positive)
         return {
             "row": self.name,
             "rules_budget": self.rules_budget,
-            "steps": float(np.nanmean(self.result.steps)),
+            "steps": float(np.nanmean(r.steps)),
             "steps_ci": interval(steps_t),
-            "completed": float(100.0 * self.result.completed.mean()),
+            "completed": float(100.0 * r.completed.mean()),
             "completed_ci": interval(done_t),
-            "rules": float(self.result.n_rules.mean()),
-            "train_steps_per_run": float(self.result.env_steps.mean()),
-            "seconds": self.result.seconds,
+            "positive": float(100.0 * r.positive.mean()),
+            "positive_ci": interval(positive_t),
+            "rules": float(r.n_rules.mean()),
+            "train_steps_per_run": float(r.env_steps.mean()),
+            "seconds": r.seconds,
+            "env_steps_per_second": r.steps_per_second,
+            "growth": growth_summary(r) if "max_rules" in self.kwargs else None,
             "kwargs": self.kwargs,
         }
+
+
+def growth_summary(result: BatchResult) -> dict:
+    """What growth did: when the budget filled, distinct rules, and where the splits went.
+
+    A run's budget "filled" at the episode of its last split if, at the end, specialise could
+    split no more (the budget reached, or no split fits in what is left of it). Split rules are
+    the internal nodes; one "touches" the wall region (x <= -1.0) or the goal region
+    (x >= 0.3) when its support in position reaches into it.
+    """
+    model = result.model(0)
+    rb = model.policy.rulebase
+    scale = (rb.obs_high[0] - rb.obs_low[0]) / rb.lattice_high[0]
+    arrays = result.arrays
+    distinct, wall, goal, split = [], 0, 0, 0
+    for lane in range(result.n_rules.shape[0]):
+        n = int(arrays["counts"][lane, 0])
+        alive = arrays["alive"][lane, :n] == 1
+        centre, width = arrays["centre"][lane, :n], arrays["width"][lane, :n]
+        supports = np.concatenate([centre[alive], width[alive]], axis=1)
+        distinct.append(len(np.unique(supports, axis=0)))
+        inner = (~alive) & (arrays["child_count"][lane, :n] > 0)
+        low = rb.obs_low[0] + (centre[inner, 0] - width[inner, 0]) * scale
+        high = rb.obs_low[0] + (centre[inner, 0] + width[inner, 0]) * scale
+        wall += int((low < WALL_REGION).sum())
+        goal += int((high > GOAL_REGION).sum())
+        split += int(inner.sum())
+    full = result.budget_full
+    filled_at = result.last_split[full].astype(float)
+    return {
+        "filled_share": float(full.mean()),
+        "filled_episode_median": float(np.median(filled_at)) if filled_at.size else float("nan"),
+        "last_split_median": float(np.median(result.last_split)),
+        "first_split_median": float(np.median(result.first_split)),
+        "splits": float(result.n_splits.mean()),
+        "distinct_rules": float(np.mean(distinct)),
+        "wall_share": wall / max(split, 1),
+        "goal_share": goal / max(split, 1),
+    }
 
 
 def interval(trial_means: np.ndarray) -> float:

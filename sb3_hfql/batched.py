@@ -22,8 +22,8 @@ from envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
 from sb3_hfql.hfql import HFQL
 from sb3_hfql.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
 from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
-from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, specialise
-from sb3_hfql.rulebase.geometry import N_RULES, RuleBase
+from sb3_hfql.rulebase.expansion import growth_due, split_cost, specialise
+from sb3_hfql.rulebase.geometry import INDEX_FIELDS, N_CHILD_SLOTS, N_NODES, N_RULES, RuleBase
 
 ENV_ID = "sb3_hfql/PaperMountainCar-v0"
 
@@ -36,31 +36,57 @@ def _clip_observation(position, velocity, obs):
 
 @numba.njit(**HOT)
 def greedy_test(rulebase, learner, ws, centres, test_points, max_steps, obs, action):
-    """Greedy runs from each test point: (mean steps of the runs that reach the goal, fraction reaching it).
+    """Greedy runs from each test point, read both ways the paper's completion can be read.
 
-    obs (2,) and action (action_dim,) are scratch arrays.
+    Returns (mean steps of the runs that reach the goal, fraction reaching the goal,
+    fraction whose summed reward is > 0). The last is the paper's "positive reward signal":
+    a wall hit costs -1 and the goal pays 1 - |v|/0.07 < 1, so a run counts only if it
+    reaches the goal without touching the wall. obs (2,) and action (action_dim,) are scratch.
     """
     reached = 0
+    positive = 0
     total_steps = 0
     for p in range(test_points.shape[0]):
         position, velocity = test_points[p, 0], test_points[p, 1]
+        summed = 0.0
         for step in range(max_steps):
             _clip_observation(position, velocity, obs)
             act_one(obs, rulebase, learner, ws, 0, 0.0, centres, False, action)
             position, velocity, reward, terminated = mountain_car_step(position, velocity, action[0])
+            summed += reward
             if terminated:
                 reached += 1
                 total_steps += step + 1
                 break
+        if summed > 0.0:
+            positive += 1
     mean_steps = total_steps / reached if reached > 0 else np.nan
-    return mean_steps, reached / test_points.shape[0]
+    n = test_points.shape[0]
+    return mean_steps, reached / n, positive / n
 
 
 @numba.njit(**HOT)
 def run_episode(
-    rulebase, learner, ws, settings, centres, start, alpha, epsilon, max_steps, obs, next_obs, action
+    rulebase,
+    learner,
+    ws,
+    settings,
+    centres,
+    start,
+    alpha,
+    epsilon,
+    max_steps,
+    obs,
+    next_obs,
+    action,
+    growth,
+    grow_each_step,
 ):
-    """One training episode from start (position, velocity); returns the steps taken."""
+    """One training episode from start (position, velocity); returns the steps taken.
+
+    With grow_each_step, specialise runs after every update (growth's interval already
+    checked by the caller); a split makes the next action find its match set afresh.
+    """
     position, velocity = start[0], start[1]
     _clip_observation(position, velocity, obs)
     act_one(obs, rulebase, learner, ws, 0, epsilon, centres, False, action)
@@ -71,9 +97,13 @@ def run_episode(
         _clip_observation(position, velocity, next_obs)
         done = terminated or step == max_steps - 1
         update_one(next_obs, reward, terminated, done, rulebase, learner, ws, 0, alpha, settings, centres)
+        split = grow_each_step and specialise(rulebase, learner, growth, ws) > 0
         if done:
             return step + 1
-        act_next(learner, ws, 0, epsilon, centres, False, action)
+        if split:
+            act_one(next_obs, rulebase, learner, ws, 0, epsilon, centres, False, action)
+        else:
+            act_next(learner, ws, 0, epsilon, centres, False, action)
     return max_steps
 
 
@@ -89,21 +119,28 @@ def train_learner(
     epsilon,
     max_episode_steps,
     hierarchical,
-    expansion,
+    growth,
     test_points,
     test_every,
     test_max_steps,
     curve,
+    growth_log,
 ):
-    """One learner through len(starts) episodes; returns its env steps. Writes curve (T, 2)."""
+    """One learner through len(starts) episodes; returns its env steps.
+
+    Writes curve (T, 3): greedy_test every test_every episodes; and growth_log (3,): the
+    episodes of the first and the last split and the number of splits (-1, -1, 0: none).
+    """
     obs = np.zeros(2)
     next_obs = np.zeros(2)
     action = np.zeros(centres.shape[1])
     env_steps = 0
-    policy, mode, max_rules, n_splits, min_samples = expansion
+    growth_log[0], growth_log[1], growth_log[2] = -1, -1, 0
     for episode in range(starts.shape[0]):
-        if hierarchical:  # Algorithm 2, line 1
-            specialise(rulebase, learner, policy, mode, max_rules, n_splits, min_samples)
+        slots = rulebase.counts[N_CHILD_SLOTS]  # grows with every split
+        due = hierarchical and growth_due(growth, episode)
+        if due and not growth.each_step:  # Algorithm 2, line 1
+            specialise(rulebase, learner, growth, ws)
         env_steps += run_episode(
             rulebase,
             learner,
@@ -117,13 +154,30 @@ def train_learner(
             obs,
             next_obs,
             action,
+            growth,
+            due and growth.each_step,
         )
+        if rulebase.counts[N_CHILD_SLOTS] != slots:
+            if growth_log[0] < 0:
+                growth_log[0] = episode
+            growth_log[1] = episode
+            growth_log[2] += _splits_between(rulebase, slots)
         if test_every > 0 and (episode + 1) % test_every == 0:
             row = (episode + 1) // test_every - 1
-            curve[row, 0], curve[row, 1] = greedy_test(
+            curve[row, 0], curve[row, 1], curve[row, 2] = greedy_test(
                 rulebase, learner, ws, centres, test_points, test_max_steps, next_obs, action
             )
     return env_steps
+
+
+@numba.njit(cache=True)
+def _splits_between(rulebase, slots):
+    """Splits since the child slots stood at ``slots``: the nodes whose children start there."""
+    count = 0
+    for node in range(rulebase.counts[N_NODES]):
+        if rulebase.alive[node] == 0 and rulebase.child_start[node] >= slots and rulebase.child_count[node] > 0:
+            count += 1
+    return count
 
 
 @numba.njit(cache=True, parallel=True)
@@ -142,6 +196,12 @@ def _train_all(
     child_count,
     child_index,
     counts,
+    cell_shape,
+    cell_strides,
+    cell_scale,
+    cell_start,
+    cell_rules,
+    index_valid,
     q,
     raw_scores,
     convergence,
@@ -154,13 +214,14 @@ def _train_all(
     epsilon,
     max_episode_steps,
     hierarchical,
-    expansion,
+    growth,
     traces,
     test_points,
     test_every,
     test_max_steps,
     curves,
     env_steps,
+    growth_logs,
 ):
     n_dims = obs_low.shape[0]
     for lane in numba.prange(q.shape[0]):
@@ -179,6 +240,12 @@ def _train_all(
             child_count[lane],
             child_index[lane],
             counts[lane],
+            cell_shape,
+            cell_strides,
+            cell_scale,
+            cell_start[lane],
+            cell_rules[lane],
+            index_valid[lane],
         )
         learner = Learner(q[lane], raw_scores[lane], convergence[lane], rule_stats[lane], rng[lane])
         ws = make_workspace(1, n_dims, centre.shape[1], child_index.shape[1], q.shape[2], traces)
@@ -193,11 +260,12 @@ def _train_all(
             epsilon,
             max_episode_steps,
             hierarchical,
-            expansion,
+            growth,
             test_points,
             test_every,
             test_max_steps,
             curves[lane],
+            growth_logs[lane],
         )
 
 
@@ -207,10 +275,16 @@ class BatchResult:
 
     steps: np.ndarray  # mean steps to the goal over the test points that reach it (final test)
     completed: np.ndarray  # fraction of test points reaching the goal (final test)
+    positive: np.ndarray  # fraction of test points whose summed reward is > 0 (the paper's reading)
     curve_steps: np.ndarray  # (L, T) the same, every test_every episodes
     curve_completed: np.ndarray  # (L, T)
+    curve_positive: np.ndarray  # (L, T)
     n_rules: np.ndarray
     env_steps: np.ndarray  # training steps taken
+    first_split: np.ndarray  # (L,) episode of the first split (-1: none)
+    last_split: np.ndarray  # (L,) episode of the last split (-1: none)
+    n_splits: np.ndarray  # (L,) splits made
+    budget_full: np.ndarray  # (L,) bool: no rule can split any more within the budget
     seconds: float  # wall-clock of the compiled run
     model_kwargs: dict[str, Any]
     arrays: dict[str, np.ndarray] = field(repr=False)
@@ -260,16 +334,11 @@ def run_batch(
     arrays = {name: np.stack([getattr(policy, name).numpy()] * n_learners) for name in LEARNER_BUFFERS}
     arrays["rng_state"] = np.stack([seed_state(int(s) & 0x7FFFFFFF).view(np.int64) for s in seeds])
     rb = policy.rulebase
-    expansion = (
-        EXPANSION_POLICIES[template.expansion_policy],
-        template._split_mode,
-        int(template.max_rules or 0),
-        int(template.splits_per_episode),
-        float(template.min_samples),
-    )
+    index = {name: np.stack([getattr(rb, name)] * n_learners) for name in INDEX_FIELDS[3:]}
     n_tests = n_episodes // test_every if test_every > 0 else 0
-    curves = np.full((n_learners, max(n_tests, 1), 2), np.nan)
+    curves = np.full((n_learners, max(n_tests, 1), 3), np.nan)
     env_steps = np.zeros(n_learners, dtype=np.int64)
+    growth_logs = np.zeros((n_learners, 3), dtype=np.int64)
     test_points = np.ascontiguousarray(test_points, dtype=np.float64)
     start = time.perf_counter()
     _train_all(
@@ -287,6 +356,12 @@ def run_batch(
         arrays["child_count"],
         arrays["child_index"],
         arrays["counts"],
+        rb.cell_shape,
+        rb.cell_strides,
+        rb.cell_scale,
+        index["cell_start"],
+        index["cell_rules"],
+        index["index_valid"],
         arrays["q"],
         arrays["raw_scores"],
         arrays["convergence"],
@@ -299,13 +374,14 @@ def run_batch(
         float(epsilon),
         int(max_episode_steps),
         template.max_rules is not None,
-        expansion,
+        template._growth,
         template.trace_lambda > 0,
         test_points,
         int(test_every),
         int(test_max_steps),
         curves,
         env_steps,
+        growth_logs,
     )
     seconds = time.perf_counter() - start
     final = np.array(
@@ -314,10 +390,16 @@ def run_batch(
     return BatchResult(
         steps=final[:, 0],
         completed=final[:, 1],
+        positive=final[:, 2],
         curve_steps=curves[:, :n_tests, 0],
         curve_completed=curves[:, :n_tests, 1],
+        curve_positive=curves[:, :n_tests, 2],
         n_rules=arrays["counts"][:, N_RULES].copy(),
         env_steps=env_steps,
+        first_split=growth_logs[:, 0].copy(),
+        last_split=growth_logs[:, 1].copy(),
+        n_splits=growth_logs[:, 2].copy(),
+        budget_full=final[:, 3].astype(bool),
         seconds=seconds,
         model_kwargs=dict(model_kwargs),
         arrays=arrays,
@@ -325,20 +407,29 @@ def run_batch(
 
 
 def _final_test(template: HFQL, arrays: dict, lane: int, test_points: np.ndarray, max_steps: int):
-    """The greedy test of one learner, run on the template's policy loaded with that learner."""
+    """The greedy test of one learner, run on the template's policy loaded with that learner,
+    and whether its rule base is full: (steps, reached, positive, full)."""
     policy = template.policy
     policy.copy_trained({name: values[lane] for name, values in arrays.items()})
     obs, action = np.zeros(2), np.zeros(policy.centres_np.shape[1])
-    return greedy_test(
-        policy.rulebase,
-        policy.learner,
-        policy._predict_ws,
-        policy.centres_np,
-        test_points,
-        max_steps,
-        obs,
-        action,
+    ws = policy._predict_ws
+    test = greedy_test(
+        policy.rulebase, policy.learner, ws, policy.centres_np, test_points, max_steps, obs, action
     )
+    full = template.max_rules is not None and _budget_full(policy.rulebase, template._growth, ws)
+    return (*test, float(full))
+
+
+@numba.njit(cache=True)
+def _budget_full(rulebase, growth, ws):
+    """True if specialise can split no more: the budget is reached, or no split fits in it."""
+    if rulebase.counts[N_RULES] >= growth.max_rules:
+        return True
+    for node in range(rulebase.counts[N_NODES]):
+        cost = split_cost(rulebase, node, growth, ws)
+        if cost >= 0 and rulebase.counts[N_RULES] + cost <= growth.max_rules:
+            return False
+    return True
 
 
 def test_grid(n: int = 10) -> np.ndarray:

@@ -23,11 +23,19 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import EXPANSION_POLICIES, SPLIT_MODES, specialise
+from sb3_hfql.rulebase.expansion import (
+    EXPANSION_POLICIES,
+    SPLIT_GEOMETRIES,
+    SPLIT_MODES,
+    growth_due,
+    make_growth,
+    specialise,
+)
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 
 TRACE_KINDS = ("accumulating", "replacing")
+SPLIT_TIMINGS = ("episode", "step")
 
 # The paper's four algorithms (Table I) as settings of this class.
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -79,6 +87,21 @@ class HFQL(BaseAlgorithm):
     :param split_dims: ``"all"`` dimensions of a rule at once, ``"widest"`` one at a time
         (for more than two inputs), or ``"auto"`` (all up to two inputs, else widest)
     :param min_samples: observations a rule needs before the expansion policy may split it
+        (visits, and raw-score samples of its greedy action for ``"variance"``)
+    :param split_maturity: a rule may split only once its greedy action has converged by eq. 9
+        and gathered ``min_samples`` raw-score samples since the rule was made (any policy)
+    :param split_margin: split only when the best rule's score is at least this many times the
+        median score of the rules with evidence; 0 splits whenever a rule qualifies
+    :param split_interval: split only at the start of (or, with ``split_timing="step"``,
+        during) episodes whose number is a multiple of this; 1 is every episode
+    :param split_timing: ``"episode"`` (the paper: before each episode) or ``"step"`` (after
+        every update, as the paper envisaged)
+    :param split_geometry: triangular children of a split: ``"bspline"`` (weights 0.5 at the
+        sides, the value function kept exactly) or ``"replace"`` (unit weights, replacing the
+        parent over its support as in the paper's Figure 2); crisp cells halve either way
+    :param raw_score_window: ``None`` keeps eq. 7's sums over every sample (the paper); an
+        integer W forgets them exponentially, each sample weighing (1 - 1/W) times the next,
+        so the SD follows the recent spread of q instead of its drift while it learns
     :param convergence_tolerance: q[i, j] counts as converged once c[i, j] of eq. 9 reaches
         ``(1 - convergence_tolerance) / (1 - gamma)``
     :param action_centres: Box actions only: candidates per action dimension (a count, default
@@ -123,6 +146,12 @@ class HFQL(BaseAlgorithm):
         splits_per_episode: int = 1,
         split_dims: str = "auto",
         min_samples: int = 20,
+        split_maturity: bool = False,
+        split_margin: float = 0.0,
+        split_interval: int = 1,
+        split_timing: str = "episode",
+        split_geometry: str = "bspline",
+        raw_score_window: int | None = None,
         convergence_tolerance: float = 0.05,
         action_centres: int | Sequence | None = None,
         observation_bounds: tuple | None = None,
@@ -182,6 +211,12 @@ class HFQL(BaseAlgorithm):
         self.splits_per_episode = splits_per_episode
         self.split_dims = split_dims
         self.min_samples = min_samples
+        self.split_maturity = split_maturity
+        self.split_margin = split_margin
+        self.split_interval = split_interval
+        self.split_timing = split_timing
+        self.split_geometry = split_geometry
+        self.raw_score_window = raw_score_window
         self.convergence_tolerance = convergence_tolerance
         self.action_centres = action_centres
         self.observation_bounds = observation_bounds
@@ -217,6 +252,44 @@ class HFQL(BaseAlgorithm):
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.splits_per_episode < 0 or self.min_samples < 0:
             raise ValueError("splits_per_episode and min_samples must be >= 0")
+        self._validate_growth()
+
+    def _validate_growth(self) -> None:
+        """The growth settings (split_* and raw_score_window): each error names the fix."""
+        if not isinstance(self.split_maturity, (bool, np.bool_)):
+            raise ValueError(f"split_maturity must be True or False, got {self.split_maturity!r}")
+        margin = self.split_margin
+        if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0.0 <= margin < np.inf:
+            raise ValueError(
+                f"split_margin must be a finite number >= 0 (a multiple of the median score; 0 turns "
+                f"the margin off), got {margin!r}"
+            )
+        interval = self.split_interval
+        if isinstance(interval, bool) or not isinstance(interval, (int, np.integer)) or interval < 1:
+            raise ValueError(
+                f"split_interval must be a whole number of episodes >= 1 (1 splits every episode), "
+                f"got {interval!r}"
+            )
+        if self.split_timing not in SPLIT_TIMINGS:
+            raise ValueError(f"split_timing must be one of {list(SPLIT_TIMINGS)}, got {self.split_timing!r}")
+        if self.split_geometry not in SPLIT_GEOMETRIES:
+            raise ValueError(
+                f"split_geometry must be one of {sorted(SPLIT_GEOMETRIES)}, got {self.split_geometry!r}"
+            )
+        window = self.raw_score_window
+        if window is None:
+            return
+        if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 2:
+            raise ValueError(
+                f"raw_score_window must be None (keep every sample, as the paper) or a whole number "
+                f"of samples >= 2, got {window!r}"
+            )
+        if self.min_samples >= window:
+            raise ValueError(
+                f"raw_score_window={window} forgets samples so fast that a rule's weighted sample "
+                f"count never reaches min_samples={self.min_samples}; raise raw_score_window above "
+                f"min_samples or lower min_samples"
+            )
 
     # -- model construction ---------------------------------------------------------------------
     def _setup_model(self) -> None:
@@ -249,13 +322,31 @@ class HFQL(BaseAlgorithm):
             bool(self.policy.discrete),
             scale,
             self.trace_kind == "replacing",
+            1.0 if self.raw_score_window is None else 1.0 - 1.0 / float(self.raw_score_window),
         )
         n_dims = self.policy.layout.n_dims
         mode = self.split_dims if self.split_dims != "auto" else ("all" if n_dims <= 2 else "widest")
         self._split_mode = SPLIT_MODES[mode]
+        self._growth = self.growth_settings()
+
+    def growth_settings(self, n_splits: int | None = None):
+        """The ``Growth`` tuple the kernels' specialise takes (rulebase.expansion)."""
+        return make_growth(
+            policy=self.expansion_policy,
+            split_mode="all" if self._split_mode == SPLIT_MODES["all"] else "widest",
+            geometry=self.split_geometry,
+            max_rules=int(self.max_rules or 0),
+            n_splits=int(self.splits_per_episode if n_splits is None else n_splits),
+            min_samples=float(self.min_samples),
+            mature=bool(self.split_maturity),
+            converged_level=float(self._settings.converged_level),
+            margin=float(self.split_margin),
+            interval=int(self.split_interval),
+            each_step=self.split_timing == "step",
+        )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_workspace", "_settings", "exploration_schedule"]
+        return [*super()._excluded_save_params(), "_workspace", "_settings", "_growth", "exploration_schedule"]
 
     def _workspace_for(self, n_envs: int):
         ws = self._workspace
@@ -278,20 +369,15 @@ class HFQL(BaseAlgorithm):
         return self.policy.n_rules
 
     def specialise(self, n_splits: int | None = None) -> int:
-        """Split up to ``n_splits`` rules (default ``splits_per_episode``) now; returns how many."""
+        """Split up to ``n_splits`` rules (default ``splits_per_episode``) now; returns how many.
+
+        Ignores ``split_interval`` (learn applies it); the other growth settings hold.
+        """
         if self.max_rules is None:
             return 0
-        return int(
-            specialise(
-                self.policy.rulebase,
-                self.policy.learner,
-                EXPANSION_POLICIES[self.expansion_policy],
-                self._split_mode,
-                int(self.max_rules),
-                int(self.splits_per_episode if n_splits is None else n_splits),
-                float(self.min_samples),
-            )
-        )
+        growth = self._growth if n_splits is None else self.growth_settings(n_splits)
+        ws = self._workspace if self._workspace is not None else self._workspace_for(1)
+        return int(specialise(self.policy.rulebase, self.policy.learner, growth, ws))
 
     # -- training -----------------------------------------------------------------------------
     def learn(
@@ -323,6 +409,7 @@ class HFQL(BaseAlgorithm):
         actions = np.zeros((n_envs, action_width))
         td_sum, td_count = 0.0, 0
         hierarchical = self.max_rules is not None
+        grow_each_step = hierarchical and self.split_timing == "step"
         obs = np.ascontiguousarray(self._last_obs, dtype=np.float64)
         policy.check_observations(obs)
         # Where an episode goes on and the rule base did not change, the next observation's
@@ -386,6 +473,10 @@ class HFQL(BaseAlgorithm):
             self._last_obs = new_obs  # type: ignore[assignment]
 
             np.logical_not(dones, out=reuse)
+            # Specialising after every update (the paper's envisaged variant) in the episode
+            # under way; a split changes the match sets, so none is reused.
+            if grow_each_step and growth_due(self._growth, self._episode_num) and self.specialise() > 0:
+                reuse[:] = False
             n_finished = int(np.count_nonzero(dones)) if any_done else 0
             # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them
             # learn's locals: self, total_timesteps, ...); a dict, not locals(), in this hot loop.
@@ -402,7 +493,12 @@ class HFQL(BaseAlgorithm):
             if n_finished:
                 for _ in range(n_finished):
                     self._episode_num += 1
-                    if hierarchical and self.specialise() > 0:
+                    if (
+                        hierarchical
+                        and not grow_each_step
+                        and growth_due(self._growth, self._episode_num)
+                        and self.specialise() > 0
+                    ):
                         reuse[:] = False
                     if log_interval is not None and self._episode_num % log_interval == 0:
                         self._td_error = td_sum / max(td_count, 1)

@@ -38,11 +38,24 @@ HOT = {"cache": True, "_nrt": False}
 Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats", "rng"])
 
 # Scalars that do not change during a run. discrete: 1 when the action space is Discrete;
-# replacing_traces: replacing rather than accumulating eligibility traces.
+# replacing_traces: replacing rather than accumulating eligibility traces; raw_score_decay:
+# the weight the raw scores of eq. 7 keep per new sample (1: the paper's, no forgetting).
 Settings = namedtuple(
     "Settings",
-    ["gamma", "trace_decay", "converged_level", "discrete", "disagreement_scale", "replacing_traces"],
+    [
+        "gamma",
+        "trace_decay",
+        "converged_level",
+        "discrete",
+        "disagreement_scale",
+        "replacing_traces",
+        "raw_score_decay",
+    ],
 )
+
+# Children a split can make at most when every dimension splits at once (3 per triangular
+# dimension); past this many dimensions only one-dimension-at-a-time splits fit the scratch.
+MAX_SPLIT_ALL_DIMS = 8
 
 # Scratch space for n_envs parallel episodes (leading axis) plus shared search buffers.
 Workspace = namedtuple(
@@ -63,6 +76,15 @@ Workspace = namedtuple(
         "trace",  # (n_envs, capacity, J) eligibility traces (only if trace_decay > 0)
         "trace_rules",  # (n_envs, capacity) rules holding a trace
         "trace_count",  # (n_envs,)
+        # scratch of specialise / split_rule (rulebase.expansion), which allocate nothing:
+        "split_dims",  # (d,) int64 dimensions a split halves
+        "split_centre",  # (children, d) lattice centres of the children
+        "split_width",  # (children, d)
+        "split_factor",  # (children,) rule weights of the children
+        "split_twin",  # (children,) int64 existing rule with the child's support, or -1
+        "split_keep",  # (children,) int64 1 if the child lies inside the lattice
+        "split_blocked",  # (capacity,) int64 rules that could not be split this call
+        "split_scores",  # (capacity,) scores of the rules with evidence (for the median)
     ],
 )
 
@@ -327,13 +349,14 @@ def update_one(
                 break
     if settled:  # eq. 7's raw scores, only once M1 and M2 have converged (Algorithm 2)
         raw = learner.raw_scores
+        keep = settings.raw_score_decay  # 1.0: the paper's plain sums (and bit for bit the same)
         for n in range(count):
             i = rules[n]
             j = chosen[n]
             value = q[i, j]
-            raw[i, j, RAW_N] += 1.0
-            raw[i, j, RAW_SUM] += value
-            raw[i, j, RAW_SUM_SQ] += value * value
+            raw[i, j, RAW_N] = keep * raw[i, j, RAW_N] + 1.0
+            raw[i, j, RAW_SUM] = keep * raw[i, j, RAW_SUM] + value
+            raw[i, j, RAW_SUM_SQ] = keep * raw[i, j, RAW_SUM_SQ] + value * value
     return delta
 
 
@@ -433,6 +456,7 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
     """Allocate the scratch arrays the kernels need for n_envs parallel episodes."""
     trace_envs = n_envs if traces else 1
     trace_capacity = capacity if traces else 1
+    children = 3**n_dims if n_dims <= MAX_SPLIT_ALL_DIMS else 3
     return Workspace(
         np.zeros(n_dims),
         np.zeros(capacity, dtype=np.int64),
@@ -449,4 +473,12 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
         np.zeros((trace_envs, trace_capacity, n_actions)),
         np.zeros((trace_envs, trace_capacity), dtype=np.int64),
         np.zeros(n_envs, dtype=np.int64),
+        np.zeros(n_dims, dtype=np.int64),
+        np.zeros((children, n_dims)),
+        np.zeros((children, n_dims)),
+        np.zeros(children),
+        np.zeros(children, dtype=np.int64),
+        np.zeros(children, dtype=np.int64),
+        np.zeros(capacity, dtype=np.int64),
+        np.zeros(capacity),
     )

@@ -25,6 +25,7 @@ from sb3_hfql.rulebase.geometry import (
     make_rulebase,
     validate_grid,
 )
+from sb3_hfql.rulebase.index import rebuild_index
 from sb3_hfql.spaces_check import action_centres_of, observation_bounds_of
 
 RULEBASE_BUFFERS = (
@@ -142,6 +143,7 @@ class FuzzyQPolicy(BasePolicy):
         with th.no_grad():
             for name in TRAINED_BUFFERS:
                 getattr(self, name).copy_(th.as_tensor(arrays[name]))
+        rebuild_index(self.rulebase)  # the cell-to-candidates index follows the new geometry
 
     def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):  # type: ignore[override]
         result = super().load_state_dict(state_dict, strict=strict, assign=assign)

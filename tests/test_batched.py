@@ -39,6 +39,28 @@ SETTINGS = {
     "HQL(lambda) replacing": dict(
         membership="crisp", grid=2, max_rules=25, min_samples=3, trace_lambda=0.95, trace_kind="replacing"
     ),
+    "HFQL mature, margin, interval": dict(
+        membership="triangular",
+        grid=2,
+        max_rules=25,
+        min_samples=3,
+        split_maturity=True,
+        split_margin=1.2,
+        split_interval=2,
+    ),
+    "HFQL replace, window, widest": dict(
+        membership="triangular",
+        grid=2,
+        max_rules=25,
+        min_samples=3,
+        split_geometry="replace",
+        raw_score_window=40,
+        split_dims="widest",
+    ),
+    "HFQL each step": dict(membership="triangular", grid=2, max_rules=25, min_samples=3, split_timing="step"),
+    "HQL each step, interval 3": dict(
+        membership="crisp", grid=2, max_rules=25, min_samples=3, split_timing="step", split_interval=3
+    ),
 }
 
 
@@ -64,7 +86,8 @@ def test_engine_matches_hfql_learn_step_for_step(name):
     assert model._episode_num == n_episodes
 
     engine = result.model(0)
-    engine.specialise()  # HFQL.learn specialises once more as its last episode ends
+    if kwargs.get("split_timing", "episode") == "episode" and n_episodes % kwargs.get("split_interval", 1) == 0:
+        engine.specialise()  # HFQL.learn specialises once more as its last episode ends
     for name_ in LEARNER_BUFFERS:
         np.testing.assert_array_equal(
             getattr(model.policy, name_).numpy(), getattr(engine.policy, name_).numpy(), err_msg=name_

@@ -42,6 +42,7 @@ from sb3_hfql.rulebase.expansion import (
     TD_ERROR_POLICY,
     VARIANCE,
     expansion_score,
+    make_growth,
     raw_score_sd,
     specialise,
     split_rule,
@@ -140,20 +141,23 @@ def reference_step(q, conv, stats, raw, wx, chosen, wy, reward, terminated, alph
     return delta
 
 
-def reference_score(learner, i, policy, min_samples):
+def reference_score(learner, i, growth):
+    """The expansion score of rule i: -1 without enough evidence (or, with maturity, unconverged)."""
     stats = learner.rule_stats
-    if stats[i, VISITS] < min_samples:
+    if stats[i, VISITS] < growth.min_samples:
         return -1.0
-    if policy == VARIANCE:
-        j = int(np.argmax(learner.q[i]))
-        n = learner.raw_scores[i, j, RAW_N]
-        if n < min_samples:
+    j = int(np.argmax(learner.q[i]))
+    n = learner.raw_scores[i, j, RAW_N]
+    if growth.mature and (learner.convergence[i, j] < growth.converged_level or n < growth.min_samples):
+        return -1.0
+    if growth.policy == VARIANCE:
+        if n < growth.min_samples:
             return -1.0
         if n < 1:
             return 0.0
         total, squares = learner.raw_scores[i, j, RAW_SUM], learner.raw_scores[i, j, RAW_SUM_SQ]
         return float(np.sqrt(max((squares - total**2 / n) / n, 0.0)))  # eq. 7
-    return float(stats[i, TD_ERROR if policy == TD_ERROR_POLICY else DISAGREEMENT])
+    return float(stats[i, TD_ERROR if growth.policy == TD_ERROR_POLICY else DISAGREEMENT])
 
 
 # --- building ----------------------------------------------------------------------------------
@@ -192,7 +196,8 @@ def policies(draw, max_splits=4):
         )
     ):
         rules = np.flatnonzero(policy.rulebase.alive == 1)
-        split_rule(policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), mode, max_rules)
+        growth = make_growth(split_mode=mode, max_rules=max_rules)
+        split_rule(policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), growth, policy._predict_ws)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     policy.learner.q[:] = rng.normal(0.0, 2.0, policy.learner.q.shape)
     return policy, rng
@@ -205,7 +210,7 @@ def workspace_of(policy, traces=False):
     )
 
 
-def settings_of(policy, gamma, trace_decay=0.0, converged_level=None, replacing=False):
+def settings_of(policy, gamma, trace_decay=0.0, converged_level=None, replacing=False, raw_decay=1.0):
     level = 0.99 / (1.0 - gamma) if converged_level is None else converged_level
     return Settings(
         float(gamma),
@@ -214,6 +219,7 @@ def settings_of(policy, gamma, trace_decay=0.0, converged_level=None, replacing=
         bool(policy.discrete),
         scale_of(policy.centres_np),
         bool(replacing),
+        float(raw_decay),
     )
 
 
@@ -597,14 +603,25 @@ def make_rulebase_of(layout: RuleBaseLayout):
 POLICIES = st.sampled_from([VARIANCE, TD_ERROR_POLICY, DISAGREEMENT_POLICY])
 
 
+def growth_of(policy, mode=SPLIT_ALL, max_rules=0, n_splits=1, min_samples=0.0, **options):
+    return make_growth(
+        policy=policy, split_mode=mode, max_rules=max_rules, n_splits=n_splits, min_samples=min_samples, **options
+    )
+
+
+def workspace_for(layout: RuleBaseLayout, n_actions: int):
+    return make_workspace(1, layout.n_dims, layout.node_capacity, layout.child_capacity, n_actions, False)
+
+
 @FAST
-@given(POLICIES, st.integers(0, 40), st.integers(1, 4), st.integers(0, 2**32 - 1))
-def test_expansion_score_for_the_three_policies(policy, min_samples, n_actions, seed):
+@given(POLICIES, st.integers(0, 40), st.integers(1, 4), st.booleans(), st.integers(0, 2**32 - 1))
+def test_expansion_score_for_the_three_policies(policy, min_samples, n_actions, mature, seed):
     layout = RuleBaseLayout("triangular", (3, 3), 20)
     learner = make_learner(layout, n_actions, np.random.default_rng(seed))
+    growth = growth_of(policy, min_samples=float(min_samples), mature=mature, converged_level=5.0)
     for i in range(layout.node_capacity):
-        score = expansion_score(learner, i, policy, float(min_samples))
-        assert score == pytest.approx(reference_score(learner, i, policy, min_samples), abs=1e-9)
+        score = expansion_score(learner, i, growth)
+        assert score == pytest.approx(reference_score(learner, i, growth), abs=1e-9)
 
 
 def copy_state(rulebase, learner):
@@ -614,19 +631,21 @@ def copy_state(rulebase, learner):
     return rb, Learner(*(np.array(a, copy=True) for a in learner))
 
 
-def reference_specialise(rulebase, learner, policy, mode, max_rules, n_splits, min_samples):
+def reference_specialise(rulebase, learner, growth, ws):
+    """Split the best-scoring rules (lowest index on ties) while the best stands out enough."""
     done, blocked = 0, set()
-    while done < n_splits and rulebase.counts[N_RULES] < max_rules:
-        best, best_score = -1, 0.0
-        for i in range(int(rulebase.counts[N_NODES])):
-            if rulebase.alive[i] != 1 or i in blocked:
-                continue
-            score = reference_score(learner, i, policy, min_samples)
-            if score > best_score:
-                best, best_score = i, score
-        if best < 0:
+    while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
+        alive = np.flatnonzero(rulebase.alive[: int(rulebase.counts[N_NODES])] == 1)
+        scores = {int(i): reference_score(learner, int(i), growth) for i in alive}
+        evidence = [score for score in scores.values() if score >= 0.0]
+        candidates = {i: score for i, score in scores.items() if i not in blocked and score > 0.0}
+        if not candidates:
             break
-        if split_rule(rulebase, learner, best, mode, max_rules):
+        top = max(candidates.values())
+        best = min(i for i, score in candidates.items() if score == top)
+        if growth.margin > 0.0 and top < growth.margin * float(np.median(evidence)):
+            break
+        if split_rule(rulebase, learner, best, growth, ws):
             done += 1
         else:
             blocked.add(best)
@@ -642,24 +661,33 @@ def reference_specialise(rulebase, learner, policy, mode, max_rules, n_splits, m
     st.integers(0, 12),
     st.integers(1, 6),
     st.integers(0, 30),
+    st.booleans(),
+    st.sampled_from([0.0, 0.5, 1.0, 1.5, 3.0]),
     st.integers(0, 2**32 - 1),
 )
 def test_specialise_splits_the_highest_scoring_eligible_rules(
-    membership, d, policy, mode, extra_rules, n_splits, min_samples, seed
+    membership, d, policy, mode, extra_rules, n_splits, min_samples, mature, margin, seed
 ):
     grid = (3,) * d
     layout = RuleBaseLayout(membership, grid, 3**d + extra_rules)
     rulebase, learner = make_rulebase_of(layout), make_learner(layout, 3, np.random.default_rng(seed))
     ref_rulebase, ref_learner = copy_state(rulebase, learner)
-    max_rules = layout.max_rules
-    done = specialise(rulebase, learner, policy, mode, max_rules, n_splits, float(min_samples))
-    expected = reference_specialise(ref_rulebase, ref_learner, policy, mode, max_rules, n_splits, min_samples)
+    growth = growth_of(
+        policy, mode, layout.max_rules, n_splits, float(min_samples), mature=mature, converged_level=5.0, margin=margin
+    )
+    done = specialise(rulebase, learner, growth, workspace_for(layout, 3))
+    expected = reference_specialise(ref_rulebase, ref_learner, growth, workspace_for(layout, 3))
     assert done == expected
     for name, value in rulebase._asdict().items():
         np.testing.assert_array_equal(value, getattr(ref_rulebase, name), err_msg=name)
     for name, value in learner._asdict().items():
         np.testing.assert_array_equal(value, getattr(ref_learner, name), err_msg=name)
-    assert int(rulebase.counts[N_RULES]) <= max_rules
+    assert int(rulebase.counts[N_RULES]) <= layout.max_rules
+
+
+def _specialise(layout, learner, rulebase, policy, max_rules, n_splits, min_samples, **options):
+    growth = growth_of(policy, SPLIT_ALL, max_rules, n_splits, min_samples, **options)
+    return specialise(rulebase, learner, growth, workspace_for(layout, learner.q.shape[1]))
 
 
 @pytest.mark.parametrize("policy, column", [(TD_ERROR_POLICY, TD_ERROR), (DISAGREEMENT_POLICY, DISAGREEMENT)])
@@ -670,9 +698,9 @@ def test_specialise_respects_min_samples(policy, column):
     learner.rule_stats[:] = 0.0
     learner.rule_stats[:5, VISITS] = [20, 3, 20, 20, 20]
     learner.rule_stats[:5, column] = [0.1, 0.9, 0.0, 0.5, 0.2]  # rule 1 scores best, too few visits
-    assert specialise(rulebase, learner, policy, SPLIT_ALL, 30, 1, 10.0) == 1
+    assert _specialise(layout, learner, rulebase, policy, 30, 1, 10.0) == 1
     assert rulebase.alive[:5].tolist() == [1, 1, 1, 0, 1]
-    assert specialise(rulebase, learner, policy, SPLIT_ALL, 30, 1, 3.0) == 1  # now rule 1 may go
+    assert _specialise(layout, learner, rulebase, policy, 30, 1, 3.0) == 1  # now rule 1 may go
     assert rulebase.alive[1] == 0
 
 
@@ -687,9 +715,9 @@ def test_specialise_variance_needs_raw_scores_of_the_greedy_action():
     learner.raw_scores[0, 1] = [50, 0.0, 50 * 9.0]
     learner.raw_scores[2, 0] = [50, 50 * 1.0, 50 * (1.0 + 0.25)]  # SD 0.5
     learner.raw_scores[3, 0] = [5, 5 * 1.0, 5 * (1.0 + 4.0)]  # SD 2, but only 5 samples
-    assert specialise(rulebase, learner, VARIANCE, SPLIT_ALL, 30, 1, 10.0) == 1
+    assert _specialise(layout, learner, rulebase, VARIANCE, 30, 1, 10.0) == 1
     assert rulebase.alive[:4].tolist() == [1, 1, 0, 1]
-    assert specialise(rulebase, learner, VARIANCE, SPLIT_ALL, 30, 5, 10.0) == 0  # nothing eligible
+    assert _specialise(layout, learner, rulebase, VARIANCE, 30, 5, 10.0) == 0  # nothing eligible
 
 
 def test_specialise_stops_at_the_budget():
@@ -698,6 +726,6 @@ def test_specialise_stops_at_the_budget():
     learner = make_learner(layout, 2, np.random.default_rng(0))
     learner.rule_stats[:, VISITS] = 50
     learner.rule_stats[:, TD_ERROR] = 1.0
-    done = specialise(rulebase, learner, TD_ERROR_POLICY, SPLIT_ALL, 8, 10, 0.0)
+    done = _specialise(layout, learner, rulebase, TD_ERROR_POLICY, 8, 10, 0.0)
     assert 1 <= done < 10
     assert int(rulebase.counts[N_RULES]) <= 8

@@ -26,7 +26,7 @@ from sb3_hfql.kernels import (
     state_value,
 )
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import SPLIT_ALL, SPLIT_WIDEST, split_rule
+from sb3_hfql.rulebase.expansion import BSPLINE, REPLACE, SPLIT_ALL, SPLIT_WIDEST, make_growth, split_rule
 from sb3_hfql.rulebase.geometry import (
     CRISP,
     N_NODES,
@@ -36,6 +36,7 @@ from sb3_hfql.rulebase.geometry import (
     initial_arrays,
     make_rulebase,
 )
+from sb3_hfql.rulebase.index import index_reference
 from sb3_hfql.rulebase.match import match_set, memberships_reference, to_lattice
 
 FAST = settings(
@@ -55,9 +56,12 @@ class Built:
     ws: object
     centres: np.ndarray
     max_rules: int
+    geometry: int = BSPLINE
 
 
-def build(membership, grid, max_rules, n_actions=3, low=None, high=None, action_dim=1, seed=0) -> Built:
+def build(
+    membership, grid, max_rules, n_actions=3, low=None, high=None, action_dim=1, seed=0, geometry=BSPLINE
+) -> Built:
     layout = RuleBaseLayout(membership, tuple(grid), max_rules)
     d = layout.n_dims
     low = np.zeros(d) if low is None else np.asarray(low, dtype=np.float64)
@@ -74,7 +78,13 @@ def build(membership, grid, max_rules, n_actions=3, low=None, high=None, action_
     ws = make_workspace(1, d, capacity, layout.child_capacity, n_actions, False)
     centres = np.random.default_rng(seed).uniform(-1.0, 1.0, (n_actions, action_dim))
     budget = layout.n_roots if max_rules is None else int(max_rules)
-    return Built(layout, rulebase, learner, ws, centres, budget)
+    return Built(layout, rulebase, learner, ws, centres, budget, geometry)
+
+
+def split(b: Built, node: int, mode: int, max_rules: int) -> bool:
+    """split_rule with these settings and b's geometry, on b's own scratch space."""
+    growth = make_growth(split_mode=mode, geometry=b.geometry, max_rules=max_rules)
+    return bool(split_rule(b.rulebase, b.learner, node, growth, b.ws))
 
 
 def snapshot(b: Built) -> dict[str, np.ndarray]:
@@ -187,7 +197,9 @@ fraction = st.one_of(
 
 
 @st.composite
-def cases(draw, memberships=("triangular", "crisp"), hierarchical=None, max_splits=16):
+def cases(
+    draw, memberships=("triangular", "crisp"), hierarchical=None, max_splits=16, geometries=(BSPLINE, REPLACE)
+):
     membership = draw(st.sampled_from(memberships))
     d = draw(st.integers(1, 3))
     smallest = 2 if membership == "triangular" else 1
@@ -214,7 +226,8 @@ def cases(draw, memberships=("triangular", "crisp"), hierarchical=None, max_spli
     )
     points = draw(st.lists(st.lists(fraction, min_size=d, max_size=d), min_size=1, max_size=4))
     integer_q = draw(st.booleans())  # small integers: many ties between actions and rules
-    b = build(membership, grid, max_rules, n_actions, low, high, action_dim, seed)
+    geometry = draw(st.sampled_from(geometries))
+    b = build(membership, grid, max_rules, n_actions, low, high, action_dim, seed, geometry)
     return b, splits, points, integer_q, np.random.default_rng(seed)
 
 
@@ -240,7 +253,7 @@ def grow(case, each_state=None, each_split=None):
         node = choose(b, pick)
         before = snapshot(b)
         context = each_split(b, node, points, "before") if each_split else None
-        done = split_rule(b.rulebase, b.learner, node, mode, b.max_rules)
+        done = split(b, node, mode, b.max_rules)
         if not done:
             assert_unchanged(before, b)
         elif each_split:
@@ -258,6 +271,27 @@ def assert_invariants(b: Built) -> None:
     assert int(rb.counts[N_RULES]) == int((rb.alive[:n_nodes] == 1).sum())
     assert n_nodes <= rb.centre.shape[0]
     assert (rb.alive[n_nodes:] == 0).all()
+    assert duplicate_supports(b) == 0, "two rules share a support"
+    assert_index_matches_reference(b)
+
+
+def duplicate_supports(b: Built) -> int:
+    """Alive rules whose support (centre and width on every dimension) another alive rule has too."""
+    rules = alive_rules(b)
+    supports = np.concatenate([b.rulebase.centre[rules], b.rulebase.width[rules]], axis=1)
+    return int(rules.shape[0] - np.unique(supports, axis=0).shape[0])
+
+
+def assert_index_matches_reference(b: Built) -> None:
+    """The cell-to-candidates index lists, per cell and in node order, the rules meeting it."""
+    rb = b.rulebase
+    if rb.cell_rules.shape[0] <= 1:  # a uniform rule base has no index
+        assert rb.index_valid[0] == 0
+        return
+    assert rb.index_valid[0] == 1
+    for cell, expected in enumerate(index_reference(rb)):
+        listed = rb.cell_rules[rb.cell_start[cell] : rb.cell_start[cell + 1]].tolist()
+        assert listed == expected, f"cell {cell}"
 
 
 # --- memberships -----------------------------------------------------------------------------
@@ -274,8 +308,10 @@ def test_memberships_non_negative_and_partition_of_unity(case):
             assert (mu >= 0.0).all()
             if b.rulebase.kind == CRISP:
                 assert sorted(mu[mu > 0].tolist()) == [1.0]
-            else:
+            elif b.geometry == BSPLINE:
                 assert abs(mu.sum() - 1.0) < 1e-12
+            else:  # unit-weight children overlap their coarse neighbours: no hole, no unity
+                assert mu.sum() > 0.0
 
     grow(case, each_state=check)
 
@@ -345,29 +381,106 @@ def _assert_same_values(before, after, kernel_after):
     assert q0[jk] >= q0.max() - 1e-9
 
 
+def _points_around(b: Built, node: int, points) -> list[np.ndarray]:
+    """The case's points plus points inside the support of the rule being split."""
+    xs = [observation(b, f) for f in points]
+    rb = b.rulebase
+    centre_obs = rb.obs_low + rb.centre[node] / rb.lattice_high * (rb.obs_high - rb.obs_low)
+    spread = rb.width[node] / rb.lattice_high * (rb.obs_high - rb.obs_low)
+    rng = np.random.default_rng(node)
+    return xs + [centre_obs + spread * rng.uniform(-1.0, 1.0, centre_obs.shape) for _ in range(3)]
+
+
+def _twins_disagree(b: Built, node: int, greedy_before: np.ndarray) -> bool:
+    """Whether the split merged a child into an existing rule whose greedy action differs."""
+    rb, q = b.rulebase, b.learner.q
+    n = greedy_before.shape[0]
+    merged = [i for i in range(n) if rb.alive[i] == 1 and i in set(_children(b, node).tolist())]
+    return any(greedy_before[i] != greedy_before[node] for i in merged) and q.shape[1] > 1
+
+
+def _children(b: Built, node: int) -> np.ndarray:
+    rb = b.rulebase
+    start = int(rb.child_start[node])
+    return rb.child_index[start : start + int(rb.child_count[node])]
+
+
 @FAST
-@given(cases(hierarchical=True, max_splits=20))
-def test_specialisation_preserves_the_value_function(case):
+@given(cases(hierarchical=True, max_splits=20, geometries=(BSPLINE,)))
+def test_bspline_splits_keep_q_exactly_and_v_unless_disagreeing_twins_merge(case):
+    """BSPLINE: Q(x, j) for every j is unchanged by a split; V(x) and the greedy blend too,
+    unless a child merged into a rule with another greedy action (max of an average)."""
+
     def around(b, node, points, context):
-        xs = [observation(b, f) for f in points]
-        # plus points inside the split rule's support, where its children take over
-        rb = b.rulebase
-        centre_obs = rb.obs_low + rb.centre[node] / rb.lattice_high * (rb.obs_high - rb.obs_low)
-        spread = rb.width[node] / rb.lattice_high * (rb.obs_high - rb.obs_low)
-        rng = np.random.default_rng(node)
-        xs += [centre_obs + spread * rng.uniform(-1.0, 1.0, centre_obs.shape) for _ in range(3)]
         if context == "before":
-            return xs, [reference_values(x, b) for x in xs]
-        xs, values = context
+            xs = _points_around(b, node, points)
+            greedy = np.argmax(b.learner.q[: int(b.rulebase.counts[N_NODES])], axis=1)
+            return xs, [reference_values(x, b) for x in xs], greedy
+        xs, values, greedy = context
+        exact_v = b.rulebase.kind == CRISP or not _twins_disagree(b, node, greedy)
         for x, before in zip(xs, values, strict=True):
-            _assert_same_values(before, reference_values(x, b), kernel_values(x, b))
+            after = reference_values(x, b)
+            if exact_v:
+                _assert_same_values(before, after, kernel_values(x, b))
+            else:
+                np.testing.assert_allclose(after[0], before[0], rtol=0, atol=1e-9, err_msg="Q(x, j) changed")
 
     grow(case, each_split=around)
 
 
-def _line(n_actions=3, grid=4):
+@FAST
+@given(cases(hierarchical=True, max_splits=20, geometries=(REPLACE,)))
+def test_replace_splits_only_reweight_the_estimates_active_before(case):
+    """REPLACE: children take the parent's weight and q (or a twin's average with it), so at
+    every point the blended Q(x, j) after a split lies between the q[i, j] of the rules that
+    were active there before; crisp splits keep every value exactly."""
+
+    def around(b, node, points, context):
+        if context == "before":
+            xs = _points_around(b, node, points)
+            active = [naive_memberships(x, b) > 0 for x in xs]
+            return xs, [reference_values(x, b) for x in xs], active, b.learner.q.copy()
+        xs, values, active, q_before = context
+        for x, before, was_active in zip(xs, values, active, strict=True):
+            blended = reference_values(x, b)[0]
+            low = q_before[: was_active.shape[0]][was_active].min(axis=0)
+            high = q_before[: was_active.shape[0]][was_active].max(axis=0)
+            assert (blended >= low - 1e-9).all() and (blended <= high + 1e-9).all()
+            if b.rulebase.kind == CRISP:
+                _assert_same_values(before, reference_values(x, b), kernel_values(x, b))
+        children = _children(b, node)
+        assert (b.rulebase.weight[children] == b.rulebase.weight[node]).all(), "unit weights"
+
+    grow(case, each_split=around)
+
+
+@FAST
+@given(cases(hierarchical=True, max_splits=20))
+def test_children_cover_exactly_the_parent_support(case):
+    """Both geometries: the children's supports lie inside the parent's and cover it (crisp:
+    tile it); no split leaves two rules with the same support (assert_invariants counts)."""
+
+    def around(b, node, points, context):
+        if context == "before":
+            return None
+        rb = b.rulebase
+        children = _children(b, node)
+        low, high = rb.centre[node] - rb.width[node], rb.centre[node] + rb.width[node]
+        c_low, c_high = rb.centre[children] - rb.width[children], rb.centre[children] + rb.width[children]
+        assert (c_low >= low).all() and (c_high <= high).all()
+        clipped_low = np.maximum(low, 0.0)
+        clipped_high = np.minimum(high, rb.lattice_high)
+        rng = np.random.default_rng(node)
+        for t in clipped_low + (clipped_high - clipped_low) * rng.uniform(0.0, 1.0, (20, low.shape[0])):
+            inside = np.all((c_low <= t) & (t <= c_high), axis=1)
+            assert inside.any(), "a point of the parent's support outside every child"
+
+    grow(case, each_split=around)
+
+
+def _line(n_actions=3, grid=4, geometry=BSPLINE):
     """1-D triangular grid on [0, grid - 1]: rule k is centred at x = k."""
-    return build("triangular", (grid,), 40, n_actions)
+    return build("triangular", (grid,), 40, n_actions, geometry=geometry)
 
 
 def _values_on_a_grid(b: Built):
@@ -376,27 +489,45 @@ def _values_on_a_grid(b: Built):
 
 
 @pytest.mark.parametrize("agree", [True, False])
-def test_neighbouring_splits_merge_twin_children_only_when_greedy_actions_agree(agree):
+def test_neighbouring_splits_merge_twin_children_whatever_their_greedy_actions(agree):
     b = _line()
     q = b.learner.q
     q[:4] = [[3.0, 1.0, 0.0], [2.0, -1.0, 0.5], [0.0, 4.0, 1.0], [1.0, 1.0, 1.0]]
     if agree:
         q[2] = [5.0, 4.0, 1.0]  # greedy action 0, as rule 1's
-    assert split_rule(b.rulebase, b.learner, 1, SPLIT_ALL, b.max_rules)
+    assert split(b, 1, SPLIT_ALL, b.max_rules)
     assert int(b.rulebase.counts[N_RULES]) == 6
     before, xs = _values_on_a_grid(b)
     twin = int(b.rulebase.counts[N_NODES]) - 1  # rule 1's right child, centred at 1.5
     assert b.rulebase.centre[twin, 0] == 1.5 * UNIT and b.rulebase.weight[twin] == 0.5
-    assert split_rule(b.rulebase, b.learner, 2, SPLIT_ALL, b.max_rules)
-    expected_rules = 6 - 1 + (2 if agree else 3)
-    assert int(b.rulebase.counts[N_RULES]) == expected_rules
-    if agree:  # merged: weights add, q is the weight-average
-        assert b.rulebase.weight[twin] == 1.0
-        np.testing.assert_allclose(b.learner.q[twin], 0.5 * (np.array([2.0, -1.0, 0.5]) + q[2]))
+    parent_q = q[2].copy()
+    assert split(b, 2, SPLIT_ALL, b.max_rules)
+    assert int(b.rulebase.counts[N_RULES]) == 7  # one twin merged: two new rules, not three
+    assert duplicate_supports(b) == 0
+    assert b.rulebase.weight[twin] == 1.0  # merged: weights add, q is the weight-average
+    np.testing.assert_allclose(b.learner.q[twin], 0.5 * (np.array([2.0, -1.0, 0.5]) + parent_q))
     for x, value in zip(xs, before, strict=True):
         after = reference_values(x, b)
-        _assert_same_values(value, after, kernel_values(x, b))
+        if agree:
+            _assert_same_values(value, after, kernel_values(x, b))
+        else:  # Q(x, j) is exact; V(x) takes the max of an average, no longer the average of maxes
+            np.testing.assert_allclose(after[0], value[0], rtol=0, atol=1e-9)
         assert abs(naive_memberships(x, b).sum() - 1.0) < 1e-12
+
+
+def test_replace_geometry_children_have_unit_weights_and_merge_without_adding_weight():
+    b = _line(geometry=REPLACE)
+    b.learner.q[:4] = [[3.0, 1.0, 0.0], [2.0, -1.0, 0.5], [0.0, 4.0, 1.0], [1.0, 1.0, 1.0]]
+    assert split(b, 1, SPLIT_ALL, b.max_rules)
+    children = _children(b, 1)
+    assert (b.rulebase.weight[children] == 1.0).all()
+    np.testing.assert_array_equal(b.rulebase.centre[children, 0], [0.5 * UNIT, UNIT, 1.5 * UNIT])
+    np.testing.assert_array_equal(b.rulebase.width[children, 0], [0.5 * UNIT] * 3)
+    twin = int(children[2])
+    assert split(b, 2, SPLIT_ALL, b.max_rules)
+    assert int(_children(b, 2)[0]) == twin and b.rulebase.weight[twin] == 1.0
+    np.testing.assert_allclose(b.learner.q[twin], [1.0, 1.5, 0.75])  # the plain average of rules 1, 2
+    assert duplicate_supports(b) == 0 and int(b.rulebase.counts[N_RULES]) == 7
 
 
 def test_two_dimensional_neighbouring_splits_merge_and_keep_values():
@@ -407,7 +538,7 @@ def test_two_dimensional_neighbouring_splits_merge_and_keep_values():
     before = [reference_values(x, b) for x in xs]
     for node in (4, 5, 1):  # the centre and two neighbours
         n_rules = int(b.rulebase.counts[N_RULES])
-        assert split_rule(b.rulebase, b.learner, node, SPLIT_ALL, b.max_rules)
+        assert split(b, node, SPLIT_ALL, b.max_rules)
         grown = int(b.rulebase.counts[N_RULES]) - n_rules
         if node != 4:
             assert grown < 8, "neighbouring splits should share (merge) side children"
@@ -427,7 +558,7 @@ def test_budget_is_never_exceeded(case):
     for _ in range(200):
         before = snapshot(b)
         node = int(alive_rules(b)[0])
-        if not split_rule(b.rulebase, b.learner, node, SPLIT_ALL, b.max_rules):
+        if not split(b, node, SPLIT_ALL, b.max_rules):
             assert_unchanged(before, b)
             break
         assert_invariants(b)
@@ -438,9 +569,9 @@ def test_split_refused_when_over_budget_changes_nothing():
     b = _line(grid=3)
     b.learner.q[:] = np.arange(b.learner.q.size).reshape(b.learner.q.shape)
     before = snapshot(b)
-    assert not split_rule(b.rulebase, b.learner, 1, SPLIT_ALL, 4)  # needs 3 + 2 = 5 rules
+    assert not split(b, 1, SPLIT_ALL, 4)  # needs 3 + 2 = 5 rules
     assert_unchanged(before, b)
-    assert split_rule(b.rulebase, b.learner, 1, SPLIT_ALL, 5)
+    assert split(b, 1, SPLIT_ALL, 5)
     assert int(b.rulebase.counts[N_RULES]) == 5
 
 
@@ -460,15 +591,15 @@ def _shrunk(b: Built, capacity: int, child_capacity: int) -> Built:
 def test_split_refused_when_capacity_would_be_exceeded_changes_nothing(capacity, child_capacity):
     b = _shrunk(_line(grid=3), capacity, child_capacity)  # 3 roots; a split needs 3 nodes, 3 slots
     before = snapshot(b)
-    assert not split_rule(b.rulebase, b.learner, 1, SPLIT_ALL, b.max_rules)
+    assert not split(b, 1, SPLIT_ALL, b.max_rules)
     assert_unchanged(before, b)
 
 
 def test_split_of_an_internal_node_is_refused():
     b = _line(grid=3)
-    assert split_rule(b.rulebase, b.learner, 1, SPLIT_ALL, b.max_rules)
+    assert split(b, 1, SPLIT_ALL, b.max_rules)
     before = snapshot(b)
-    assert not split_rule(b.rulebase, b.learner, 1, SPLIT_ALL, b.max_rules)
+    assert not split(b, 1, SPLIT_ALL, b.max_rules)
     assert_unchanged(before, b)
 
 
@@ -484,7 +615,7 @@ def test_crisp_splits_halve_cells(d, k, mode, data):
         node = choose(b, data.draw(st.integers(0, 10**6)))
         parent_centre, parent_width = rb.centre[node].copy(), rb.width[node].copy()
         first = int(rb.counts[N_NODES])
-        if not split_rule(rb, b.learner, node, mode, b.max_rules):
+        if not split(b, node, mode, b.max_rules):
             continue
         children = np.arange(first, int(rb.counts[N_NODES]))
         halved = rb.width[children] != parent_width
@@ -526,7 +657,7 @@ def test_lattice_exactness_after_many_splits(membership, d, k, mode, point):
     for _ in range(1000):  # drill down at one point to the bottom of the lattice
         node = most_active_rule(b, point)
         first = int(rb.counts[N_NODES])
-        if not split_rule(rb, b.learner, node, mode, b.max_rules):
+        if not split(b, node, mode, b.max_rules):
             break
         for child in range(first, int(rb.counts[N_NODES])):
             parents[child] = node
@@ -539,11 +670,11 @@ def test_lattice_exactness_after_many_splits(membership, d, k, mode, point):
     assert (centre >= 0).all() and (centre <= rb.lattice_high).all()
     for child, parent in parents.items():
         offset = (rb.centre[child] - rb.centre[parent]) / rb.width[child]
-        split = rb.width[child] != rb.width[parent]
-        np.testing.assert_array_equal(rb.width[child][split] * 2, rb.width[parent][split])
+        halved = rb.width[child] != rb.width[parent]
+        np.testing.assert_array_equal(rb.width[child][halved] * 2, rb.width[parent][halved])
         allowed = {-1.0, 1.0} if rb.kind == CRISP else {-1.0, 0.0, 1.0}
-        assert set(offset[split].tolist()) <= allowed
-        assert (offset[~split] == 0.0).all()
+        assert set(offset[halved].tolist()) <= allowed
+        assert (offset[~halved] == 0.0).all()
     x = observation(b, point)
     mu = naive_memberships(x, b)
     if rb.kind == CRISP:
@@ -559,7 +690,7 @@ def test_width_one_rules_cannot_be_split():
     for _ in range(200):
         node = most_active_rule(b, [0.3])
         before = snapshot(b)
-        if not split_rule(rb, b.learner, node, SPLIT_ALL, b.max_rules):
+        if not split(b, node, SPLIT_ALL, b.max_rules):
             assert_unchanged(before, b)
             break
     assert rb.width[node, 0] == 1.0
@@ -603,9 +734,8 @@ def test_blended_action_lies_inside_the_action_space(policy_space, seed, epsilon
         st.lists(st.tuples(st.sampled_from([SPLIT_ALL, SPLIT_WIDEST]), st.integers(0, 10**6)), max_size=5)
     ):
         rules = np.flatnonzero(policy.rulebase.alive == 1)
-        split_rule(
-            policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), mode, policy.max_rules or 0
-        )
+        growth = make_growth(split_mode=mode, max_rules=policy.max_rules or 0)
+        split_rule(policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), growth, policy._predict_ws)
     q[:] = rng.normal(size=q.shape)
     obs = rng.uniform(-1.5, 1.5, (64, policy.layout.n_dims))
     actions = policy.act(obs, epsilon)

@@ -1,23 +1,50 @@
 """Expansion policies and specialisation (paper section IV, Algorithm 2).
 
-At the start of an episode the rule with the highest expansion score is replaced by more
-specific children covering its support, until the rule budget is reached.
+The paper: at the start of each episode the rule its expansion policy ranks first (the
+highest raw-score variance, eq. 7) is replaced by more specific rules covering its region,
+until the rule budget is reached; it "envisaged" specialising after every update instead.
+Everything else below is ours, and each piece is a setting of ``Growth`` so that the paper's
+reading stays one choice among several:
 
-How children are made, and why. A triangular set of half-width w centred at c is exactly
-the sum 0.5*T(c - w/2) + T(c) + 0.5*T(c + w/2) of three sets of half-width w/2 (the
-refinement of a linear B-spline). Children therefore carry a rule weight (the height of
-their membership function: 1 in the middle, 0.5 on the sides, multiplied per split
-dimension) and inherit the parent's q row; the sum of their activations equals the
-parent's at every point, so Q(x, j) for every j, V(x) and the greedy action are unchanged
-by a split. Two side children of neighbouring rules can have the same support: they are
-merged into one rule (weights add, q is the weight-average) when their greedy actions agree,
-which keeps V exact; otherwise both stay. Crisp cells split into halves, which is exact too.
-Children start with fresh statistics (no raw scores, convergence 0, no visits), so a new
-rule must settle before it can be split again. Children of a triangular rule whose centre
-lies outside the bounds are dropped: they have no activation inside them.
+- *when*: ``interval`` (splits only at the start of every k-th episode), ``each_step``
+  (after every update, the paper's envisaged variant), ``margin`` (only when the best score
+  stands out from the median score of the rules with evidence);
+- *who may split*: a rule needs ``min_samples`` visits, and for the variance policy as many
+  raw-score samples of its greedy action; with ``mature`` the greedy action must also have
+  converged by eq. 9 and hold ``min_samples`` raw-score samples, whatever the policy (the
+  samples only start once the rule and its neighbours converged: Algorithm 2, line 11);
+- *how*: ``geometry`` and ``split_mode``, below.
+
+How children are made, and why (both geometries are ours: the paper's Figure 2 only shows a
+region replaced by finer rules). Triangular rules, half-width w at centre c, split per chosen
+dimension into three children of half-width w/2 at c - w/2, c and c + w/2:
+
+- ``BSPLINE``: a triangular set is exactly 0.5*T(c - w/2) + T(c) + 0.5*T(c + w/2) (the
+  refinement of a linear B-spline), so the children carry rule weights 0.5 on the sides and
+  1 in the middle (multiplied per split dimension) and inherit the parent's q row: the sum of
+  their activations equals the parent's at every point, so Q(x, j) for every j, V(x) and the
+  greedy action are unchanged by a split.
+- ``REPLACE`` (closer to Figure 2): the same children with the parent's weight (1 for every
+  rule grown from the grid): they replace the parent over its support at full height, so
+  they learn at the rate of a root rule instead of alpha * mu with mu <= 0.5. The value
+  function is not preserved exactly: the children outweigh the coarse neighbours near them.
+
+A child with exactly the support of an existing rule (the side child of a neighbour that was
+split before) is merged into it: q becomes the weight-average (BSPLINE: weights add, so
+Q(x, j) is kept exactly; REPLACE: the weight stays, q the plain average), its raw scores
+restart and its convergence estimate shrinks by the merged share. A split therefore never
+leaves two rules with the same support. Children whose centre lies outside the lattice are
+dropped (they have no activation inside it). Crisp cells split into halves in both
+geometries, which keeps every value. New children start with fresh statistics (no raw
+scores, convergence 0, no visits), so a rule must settle before it can be split again.
+
+Every function here allocates nothing (scratch space comes from the kernels' Workspace), so
+``specialise`` can run inside the hot training loop when ``each_step`` is set.
 """
 
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numba
 import numpy as np
@@ -32,6 +59,7 @@ from sb3_hfql.kernels import (
     greedy_index,
 )
 from sb3_hfql.rulebase.geometry import CRISP, N_CHILD_SLOTS, N_NODES, N_RULES
+from sb3_hfql.rulebase.index import rebuild_index
 
 VARIANCE, TD_ERROR_POLICY, DISAGREEMENT_POLICY = 0, 1, 2
 EXPANSION_POLICIES = {"variance": VARIANCE, "td_error": TD_ERROR_POLICY, "disagreement": DISAGREEMENT_POLICY}
@@ -39,10 +67,74 @@ EXPANSION_POLICIES = {"variance": VARIANCE, "td_error": TD_ERROR_POLICY, "disagr
 SPLIT_ALL, SPLIT_WIDEST = 0, 1
 SPLIT_MODES = {"all": SPLIT_ALL, "widest": SPLIT_WIDEST}
 
+BSPLINE, REPLACE = 0, 1
+SPLIT_GEOMETRIES = {"bspline": BSPLINE, "replace": REPLACE}
+
+# Growth settings that do not change during a run (HFQL builds one from its arguments).
+Growth = namedtuple(
+    "Growth",
+    [
+        "policy",  # VARIANCE, TD_ERROR_POLICY or DISAGREEMENT_POLICY
+        "split_mode",  # SPLIT_ALL or SPLIT_WIDEST
+        "geometry",  # BSPLINE or REPLACE
+        "max_rules",  # the rule budget
+        "n_splits",  # rules split per call of specialise
+        "min_samples",  # visits (and raw-score samples) a rule needs before it may split
+        "mature",  # also require the greedy action converged by eq. 9, with min_samples raw scores
+        "converged_level",  # c[i, j] of eq. 9 at which q[i, j] counts as converged
+        "margin",  # split only if the best score >= margin * the median score (0: always)
+        "interval",  # splits only in episodes whose number is a multiple of this
+        "each_step",  # specialise after every update, not only at the start of an episode
+    ],
+)
+
+
+def make_growth(
+    policy: str | int = "variance",
+    split_mode: str | int = "all",
+    geometry: str | int = "bspline",
+    max_rules: int = 0,
+    n_splits: int = 1,
+    min_samples: float = 0.0,
+    mature: bool = False,
+    converged_level: float = 0.0,
+    margin: float = 0.0,
+    interval: int = 1,
+    each_step: bool = False,
+) -> Growth:
+    """A Growth tuple; policy, split_mode and geometry by name or by their integer code."""
+
+    def code(value, table):
+        return table[value] if isinstance(value, str) else int(value)
+
+    return Growth(
+        code(policy, EXPANSION_POLICIES),
+        code(split_mode, SPLIT_MODES),
+        code(geometry, SPLIT_GEOMETRIES),
+        int(max_rules),
+        int(n_splits),
+        float(min_samples),
+        bool(mature),
+        float(converged_level),
+        float(margin),
+        int(interval),
+        bool(each_step),
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def growth_due(growth, episode):
+    """Whether specialisation may run during (or at the start of) episode number ``episode``."""
+    return episode % growth.interval == 0
+
 
 @numba.njit(cache=True)
 def raw_score_sd(raw, i, j):
-    """eq. 7: SD = sqrt((sum q^2 - (sum q)^2 / n) / n), clamped at 0 against round-off."""
+    """eq. 7: SD = sqrt((sum q^2 - (sum q)^2 / n) / n), clamped at 0 against round-off.
+
+    With forgetting (``raw_score_window``) the sums are exponentially weighted and n is the
+    sum of the weights: the same formula gives the weighted SD.
+    """
     n = raw[i, j, RAW_N]
     if n < 1.0:
         return 0.0
@@ -51,17 +143,23 @@ def raw_score_sd(raw, i, j):
 
 
 @numba.njit(cache=True)
-def expansion_score(learner, i, policy, min_samples):
-    """Score of rule i under an expansion policy; -1 when it has too little evidence."""
+def expansion_score(learner, i, growth):
+    """Score of rule i under the growth's expansion policy; -1 when it has too little evidence."""
     stats = learner.rule_stats
+    min_samples = growth.min_samples
     if stats[i, VISITS] < min_samples:
         return -1.0
-    if policy == VARIANCE:  # the variance of a rule is that of its greedy action
-        j = greedy_index(learner.q[i])
+    j = greedy_index(learner.q[i])  # the variance of a rule is that of its greedy action
+    if growth.mature:
+        if learner.convergence[i, j] < growth.converged_level:
+            return -1.0
+        if learner.raw_scores[i, j, RAW_N] < min_samples:
+            return -1.0
+    if growth.policy == VARIANCE:
         if learner.raw_scores[i, j, RAW_N] < min_samples:
             return -1.0
         return raw_score_sd(learner.raw_scores, i, j)
-    if policy == TD_ERROR_POLICY:
+    if growth.policy == TD_ERROR_POLICY:
         return stats[i, TD_ERROR]
     return stats[i, DISAGREEMENT]
 
@@ -90,11 +188,10 @@ def _split_dims(rulebase, node, mode, out):
 
 
 @numba.njit(cache=True)
-def _find_alive_twin(rulebase, centre, width, greedy_row, q):
-    """An alive rule with exactly this support whose greedy action equals greedy_row's."""
+def find_twin(rulebase, centre, width):
+    """The alive rule with exactly this support, or -1."""
     n_nodes = rulebase.counts[N_NODES]
     d = centre.shape[0]
-    target = greedy_index(greedy_row)
     for node in range(n_nodes):
         if rulebase.alive[node] != 1:
             continue
@@ -103,37 +200,24 @@ def _find_alive_twin(rulebase, centre, width, greedy_row, q):
             if rulebase.centre[node, k] != centre[k] or rulebase.width[node, k] != width[k]:
                 same = False
                 break
-        if same and greedy_index(q[node]) == target:
+        if same:
             return node
     return -1
 
 
 @numba.njit(cache=True)
-def split_rule(rulebase, learner, node, mode, max_rules):
-    """Replace rule ``node`` by its children; False (nothing changed) if it cannot be split."""
-    if rulebase.alive[node] != 1:  # only rules split; an internal node already has children
-        return False
-    d = rulebase.centre.shape[1]
-    dims = np.empty(d, dtype=np.int64)
-    n_split = _split_dims(rulebase, node, mode, dims)
-    if n_split == 0:
-        return False
+def _plan_children(rulebase, node, dims, n_split, geometry, ws):
+    """Centres, widths and weights of node's children in ws; returns (combos, kept, new rules)."""
     crisp = rulebase.kind == CRISP
     radix = 2 if crisp else 3
     n_combos = radix**n_split
-    q = learner.q
-    capacity = rulebase.centre.shape[0]
-
-    centres = np.empty((n_combos, d))
-    widths = np.empty((n_combos, d))
-    factors = np.empty(n_combos)
-    twins = np.full(n_combos, -1, dtype=np.int64)
-    keep = np.zeros(n_combos, dtype=np.bool_)
     n_new = 0
     n_keep = 0
     for combo in range(n_combos):
-        centres[combo] = rulebase.centre[node]
-        widths[combo] = rulebase.width[node]
+        centre = ws.split_centre[combo]
+        width = ws.split_width[combo]
+        centre[:] = rulebase.centre[node]
+        width[:] = rulebase.width[node]
         factor = rulebase.weight[node]
         inside = True
         code = combo
@@ -144,85 +228,162 @@ def split_rule(rulebase, learner, node, mode, max_rules):
             half = rulebase.width[node, k] / 2.0
             offset = (-1.0 if digit == 0 else 1.0) if crisp else float(digit - 1)
             c = rulebase.centre[node, k] + offset * half
-            centres[combo, k] = c
-            widths[combo, k] = half
+            centre[k] = c
+            width[k] = half
             if not crisp:
-                if digit != 1:
+                if digit != 1 and geometry == BSPLINE:
                     factor *= 0.5
                 if c < 0.0 or c > rulebase.lattice_high[k]:
                     inside = False
+        ws.split_keep[combo] = 1 if inside else 0
         if not inside:
             continue
-        keep[combo] = True
         n_keep += 1
-        factors[combo] = factor
-        if not crisp:
-            twins[combo] = _find_alive_twin(rulebase, centres[combo], widths[combo], q[node], q)
-        if twins[combo] < 0:
+        ws.split_factor[combo] = factor
+        twin = find_twin(rulebase, centre, width) if not crisp else -1
+        ws.split_twin[combo] = twin
+        if twin < 0:
             n_new += 1
+    return n_combos, n_keep, n_new
+
+
+@numba.njit(cache=True)
+def _merge_into(rulebase, learner, twin, parent, factor, geometry):
+    """Fold a child of parent (weight factor) into the existing rule twin with its support."""
+    q = learner.q
+    if geometry == BSPLINE:  # weights add and q is the weight-average: Q(x, j) is unchanged
+        total = rulebase.weight[twin] + factor
+        share = factor / total
+        rulebase.weight[twin] = total
+    else:  # unit heights stay; the two estimates count alike
+        share = 0.5
+        rulebase.weight[twin] = max(rulebase.weight[twin], factor)
+    for j in range(q.shape[1]):
+        q[twin, j] += share * (q[parent, j] - q[twin, j])
+        learner.convergence[twin, j] *= 1.0 - share
+    learner.raw_scores[twin] = 0.0
+
+
+@numba.njit(cache=True)
+def _new_child(rulebase, learner, child, parent, centre, width, factor):
+    rulebase.centre[child] = centre
+    rulebase.width[child] = width
+    rulebase.weight[child] = factor
+    rulebase.alive[child] = 1
+    rulebase.child_count[child] = 0
+    learner.q[child] = learner.q[parent]
+    learner.convergence[child] = 0.0
+    learner.raw_scores[child] = 0.0
+    learner.rule_stats[child] = 0.0
+
+
+@numba.njit(cache=True)
+def split_cost(rulebase, node, growth, ws):
+    """Rules a split of node would add (children made minus the parent), -1 if it cannot split."""
+    if rulebase.alive[node] != 1:
+        return -1
+    n_split = _split_dims(rulebase, node, growth.split_mode, ws.split_dims)
+    radix = 2 if rulebase.kind == CRISP else 3
+    if n_split == 0 or radix**n_split > ws.split_keep.shape[0]:
+        return -1
+    _, _, n_new = _plan_children(rulebase, node, ws.split_dims, n_split, growth.geometry, ws)
+    return n_new - 1
+
+
+@numba.njit(cache=True)
+def split_rule(rulebase, learner, node, growth, ws):
+    """Replace rule ``node`` by its children; False (nothing changed) if it cannot be split."""
+    if rulebase.alive[node] != 1:  # only rules split; an internal node already has children
+        return False
+    dims = ws.split_dims
+    n_split = _split_dims(rulebase, node, growth.split_mode, dims)
+    if n_split == 0:
+        return False
+    radix = 2 if rulebase.kind == CRISP else 3
+    if radix**n_split > ws.split_keep.shape[0]:  # more children than the scratch space holds
+        return False
+    n_combos, n_keep, n_new = _plan_children(rulebase, node, dims, n_split, growth.geometry, ws)
 
     n_nodes = rulebase.counts[N_NODES]
     slots = rulebase.counts[N_CHILD_SLOTS]
-    if rulebase.counts[N_RULES] + n_new - 1 > max_rules:
+    if rulebase.counts[N_RULES] + n_new - 1 > growth.max_rules:
         return False
-    if n_nodes + n_new > capacity or slots + n_keep > rulebase.child_index.shape[0]:
+    if n_nodes + n_new > rulebase.centre.shape[0] or slots + n_keep > rulebase.child_index.shape[0]:
         return False
 
     rulebase.alive[node] = 0
     rulebase.child_start[node] = slots
     rulebase.child_count[node] = n_keep
     for combo in range(n_combos):
-        if not keep[combo]:
+        if ws.split_keep[combo] == 0:
             continue
-        twin = twins[combo]
-        if twin >= 0:  # merge: same support, weights add, q is the weight-average
-            total = rulebase.weight[twin] + factors[combo]
-            share = factors[combo] / total
-            for j in range(q.shape[1]):
-                q[twin, j] += share * (q[node, j] - q[twin, j])
-                learner.convergence[twin, j] *= 1.0 - share
-            learner.raw_scores[twin] = 0.0
-            rulebase.weight[twin] = total
-            child = twin
+        child = ws.split_twin[combo]
+        if child >= 0:
+            _merge_into(rulebase, learner, child, node, ws.split_factor[combo], growth.geometry)
         else:
             child = n_nodes
             n_nodes += 1
-            rulebase.centre[child] = centres[combo]
-            rulebase.width[child] = widths[combo]
-            rulebase.weight[child] = factors[combo]
-            rulebase.alive[child] = 1
-            rulebase.child_count[child] = 0
-            q[child] = q[node]
-            learner.convergence[child] = 0.0
-            learner.raw_scores[child] = 0.0
-            learner.rule_stats[child] = 0.0
+            _new_child(
+                rulebase, learner, child, node, ws.split_centre[combo], ws.split_width[combo], ws.split_factor[combo]
+            )
         rulebase.child_index[slots] = child
         slots += 1
     rulebase.counts[N_NODES] = n_nodes
     rulebase.counts[N_CHILD_SLOTS] = slots
     rulebase.counts[N_RULES] += n_new - 1
+    rebuild_index(rulebase)
     return True
 
 
 @numba.njit(cache=True)
-def specialise(rulebase, learner, policy, mode, max_rules, n_splits, min_samples):
-    """Algorithm 2, line 1: split up to n_splits highest-scoring rules; return how many."""
+def median_of(values, n):
+    """The median of values[:n] (n >= 1), reordering them (insertion sort: n is a few hundred)."""
+    for a in range(1, n):
+        v = values[a]
+        b = a - 1
+        while b >= 0 and values[b] > v:
+            values[b + 1] = values[b]
+            b -= 1
+        values[b + 1] = v
+    if n % 2 == 1:
+        return values[n // 2]
+    return 0.5 * (values[n // 2 - 1] + values[n // 2])
+
+
+@numba.njit(cache=True)
+def _best_candidate(rulebase, learner, growth, ws):
+    """(rule, score) of the best unblocked rule with evidence, or (-1, 0) if none (or no margin)."""
+    best = -1
+    best_score = 0.0
+    n_scored = 0
+    for i in range(rulebase.counts[N_NODES]):
+        if rulebase.alive[i] != 1:
+            continue
+        score = expansion_score(learner, i, growth)
+        if score < 0.0:
+            continue
+        ws.split_scores[n_scored] = score
+        n_scored += 1
+        if ws.split_blocked[i] == 0 and score > best_score:
+            best = i
+            best_score = score
+    if best >= 0 and growth.margin > 0.0:
+        if best_score < growth.margin * median_of(ws.split_scores, n_scored):
+            return -1, 0.0
+    return best, best_score
+
+
+@numba.njit(cache=True)
+def specialise(rulebase, learner, growth, ws):
+    """Algorithm 2, line 1: split up to growth.n_splits highest-scoring rules; return how many."""
     done = 0
-    blocked = np.zeros(rulebase.centre.shape[0], dtype=np.bool_)
-    while done < n_splits and rulebase.counts[N_RULES] < max_rules:
-        best = -1
-        best_score = 0.0
-        for i in range(rulebase.counts[N_NODES]):
-            if rulebase.alive[i] != 1 or blocked[i]:
-                continue
-            score = expansion_score(learner, i, policy, min_samples)
-            if score > best_score:
-                best = i
-                best_score = score
+    ws.split_blocked[:] = 0
+    while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
+        best, _ = _best_candidate(rulebase, learner, growth, ws)
         if best < 0:
             break
-        if split_rule(rulebase, learner, best, mode, max_rules):
+        if split_rule(rulebase, learner, best, growth, ws):
             done += 1
         else:
-            blocked[best] = True
+            ws.split_blocked[best] = 1
     return done

@@ -49,8 +49,18 @@ RuleBase = namedtuple(
         "child_count",  # (capacity,) int64
         "child_index",  # (child_capacity,) int64
         "counts",  # (3,) int64 n_nodes, n_rules, child slots used
+        # The cell-to-candidates index (rulebase.index), derived from the above, never saved:
+        "cell_shape",  # (d,) int64 cells per dimension
+        "cell_strides",  # (d,) int64 C-order strides of the cells
+        "cell_scale",  # (d,) cells per lattice unit
+        "cell_start",  # (n_cells + 1,) int64 first entry of each cell in cell_rules
+        "cell_rules",  # (entries,) int64 candidate rules of each cell, in node order
+        "index_valid",  # (1,) int64 1 once built and complete; 0: match sets descend instead
     ],
 )
+
+
+INDEX_FIELDS = RuleBase._fields[-6:]
 
 
 @dataclass(frozen=True)
@@ -161,8 +171,15 @@ def initial_arrays(layout: RuleBaseLayout) -> dict[str, np.ndarray]:
 def make_rulebase(
     kind: int, obs_low: np.ndarray, obs_high: np.ndarray, lattice_high: np.ndarray, arrays: dict
 ) -> RuleBase:
-    """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels."""
-    return RuleBase(
+    """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels.
+
+    The cell-to-candidates index (``rulebase.index``) is allocated and built here from the
+    geometry; it belongs to this bundle alone.
+    """
+    from sb3_hfql.rulebase.index import index_arrays, rebuild_index
+
+    index = index_arrays(kind, arrays["root_shape"], arrays["centre"].shape[0])
+    rulebase = RuleBase(
         int(kind),
         np.ascontiguousarray(obs_low, dtype=np.float64),
         np.ascontiguousarray(obs_high, dtype=np.float64),
@@ -177,4 +194,7 @@ def make_rulebase(
         arrays["child_count"],
         arrays["child_index"],
         arrays["counts"],
+        *(index[name] for name in INDEX_FIELDS),
     )
+    rebuild_index(rulebase)
+    return rulebase

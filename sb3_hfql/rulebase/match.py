@@ -2,8 +2,10 @@
 
 ``to_lattice`` maps an observation onto the rule lattice, clipping it into the declared
 bounds (points outside the bounds activate the edge rules). ``match_set`` finds every rule
-with mu_i(x) > 0 by descending from the root grid, so its cost follows the active rules.
-The ``*_reference`` functions are slow, obvious numpy versions the tests compare against.
+with mu_i(x) > 0: in a grown rule base from the candidates its cell-to-candidates index
+lists (``rulebase.index``), otherwise (a uniform grid, or an index that overflowed) from the
+root grid and, below it, by descending the hierarchy. Either way its cost follows the active
+rules. The ``*_reference`` functions are slow, obvious numpy versions the tests compare against.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import numba
 import numpy as np
 
 from sb3_hfql.rulebase.geometry import CRISP, UNIT, RuleBase
+from sb3_hfql.rulebase.index import cell_of
 
 
 @numba.njit(cache=True, inline="always")
@@ -59,7 +62,30 @@ def _take(rulebase, node, mu, out_rules, out_mu, count, stack, n_stack):
 
 @numba.njit(cache=True, inline="always")
 def match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
-    """Fill out_rules/out_mu with the active rules at lattice point t; return their count.
+    """Fill out_rules/out_mu with the active rules at lattice point t; return their count."""
+    if rulebase.index_valid[0] == 1:
+        return _indexed_match_set(t, rulebase, out_rules, out_mu)
+    return _descended_match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu)
+
+
+@numba.njit(cache=True, inline="always")
+def _indexed_match_set(t, rulebase, out_rules, out_mu):
+    """The candidates of t's index cell with mu > 0, in node order."""
+    cell = cell_of(t, rulebase)
+    count = 0
+    for e in range(rulebase.cell_start[cell], rulebase.cell_start[cell + 1]):
+        node = rulebase.cell_rules[e]
+        mu = membership(rulebase, node, t)
+        if mu > 0.0:
+            out_rules[count] = node
+            out_mu[count] = mu
+            count += 1
+    return count
+
+
+@numba.njit(cache=True, inline="always")
+def _descended_match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_mu):
+    """match_set without an index: the roots from t's position, then down the hierarchy.
 
     The roots' activations come straight from t's position in the root grid; internal
     nodes are descended. ``stamp`` (one int64 per node) and a fresh ``stamp_value`` per

@@ -1,0 +1,170 @@
+"""Tuning the growth of hierarchical rule bases (issue 10) on seeds the reported table never sees.
+
+Run:
+    .venv/bin/python benchmarks/growth_tuning.py --seed 1                 # every config, 4 trials x 10 runs
+    .venv/bin/python benchmarks/growth_tuning.py --seed 2 --configs a,b   # some of them
+    .venv/bin/python benchmarks/growth_tuning.py --list                   # the config names
+
+Each config is a row of ``paper_table1.py``'s protocol (the paper's mountain car, 500 episodes,
+the greedy test from the 10 x 10 grid of cell centres) with fewer trials and runs, and its
+--seed (start states and run seeds) is never 0: ``paper_table1.py --seed 0`` reports the
+chosen settings on the full protocol. Writes growth_tuning_seed<SEED>.md/.json (--tag adds to
+the name) with both completion readings and what growth did.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from paper_table1 import RULE_BASES, Row, fmt, protocol_inputs
+
+from sb3_hfql.batched import run_batch, test_grid
+
+parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+parser.add_argument("--seed", type=int, default=1)
+parser.add_argument("--trials", type=int, default=4)
+parser.add_argument("--runs", type=int, default=10, help="runs per trial")
+parser.add_argument("--episodes", type=int, default=500)
+parser.add_argument("--epsilon", type=float, default=0.1)
+parser.add_argument("--configs", default="all", help="comma-separated names, or 'all'")
+parser.add_argument("--list", action="store_true", help="print the config names and stop")
+parser.add_argument("--tag", default="", help="added to the output file names")
+parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results" / "tuning")
+
+PAPER = dict(learning_rate=0.1, gamma=0.98, q_init=0.0)
+# The growth of the rows before issue 10: split at every episode start, evidence of 5 samples.
+OLD = dict(
+    expansion_policy="variance",
+    min_samples=5,
+    splits_per_episode=1,
+    split_maturity=False,
+    split_margin=0.0,
+    split_interval=1,
+    split_timing="episode",
+    split_geometry="bspline",
+    raw_score_window=None,
+)
+
+
+def hfql(budget: int, grid: int = 3, **growth) -> tuple[int, dict]:
+    return budget, dict(PAPER, membership="triangular", grid=grid, max_rules=budget, **dict(OLD, **growth))
+
+
+def hql(budget: int, grid: int = 2, **growth) -> tuple[int, dict]:
+    return budget, dict(PAPER, membership="crisp", grid=grid, max_rules=budget, **dict(OLD, **growth))
+
+
+def uniform(name: str, budget: int) -> tuple[int, dict]:
+    return budget, dict(PAPER, **RULE_BASES[(name, budget)])
+
+
+CONFIGS: dict[str, tuple[int, dict]] = {
+    "FQL 25": uniform("FQL", 25),
+    "FQL 100": uniform("FQL", 100),
+    "QL 25": uniform("QL", 25),
+    "HFQL 25 old": hfql(25),
+    "HFQL 100 old": hfql(100),
+    "HQL 25 old": hql(25),
+    # one option at a time on HFQL 25
+    "HFQL 25 interval 20": hfql(25, split_interval=20),
+    "HFQL 25 mature": hfql(25, split_maturity=True),
+    "HFQL 25 mature 50": hfql(25, split_maturity=True, min_samples=50),
+    "HFQL 25 margin 2": hfql(25, split_margin=2.0),
+    "HFQL 25 window 100": hfql(25, raw_score_window=100),
+    "HFQL 25 replace": hfql(25, split_geometry="replace"),
+    "HFQL 25 widest": hfql(25, split_dims="widest"),
+    "HFQL 25 step": hfql(25, split_timing="step"),
+}
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    args = parser.parse_args(argv)
+    if args.list:
+        print("\n".join(CONFIGS))
+        return []
+    if args.seed == 0:
+        parser.error("--seed 0 is the reporting seed of paper_table1.py; tune on --seed 1, 2, ...")
+    names = list(CONFIGS) if args.configs == "all" else [n.strip() for n in args.configs.split(",")]
+    unknown = [n for n in names if n not in CONFIGS]
+    if unknown:
+        parser.error(f"unknown configs {unknown}; --list shows the names")
+    starts, seeds = protocol_inputs(args.trials, args.runs, args.episodes, args.seed)
+    rows = []
+    for name in names:
+        budget, kwargs = CONFIGS[name]
+        tic = time.perf_counter()
+        result = run_batch(kwargs, starts, seeds, args.epsilon, test_grid(10))
+        summary = Row(name, budget, kwargs, result, args.trials).summary()
+        summary["wall_seconds"] = time.perf_counter() - tic
+        rows.append(summary)
+        print(line_of(summary), flush=True)
+    write(args, rows)
+    return rows
+
+
+def line_of(s: dict) -> str:
+    text = (
+        f"{s['row']:32s} steps {fmt(s['steps'], s['steps_ci'])}  reached {fmt(s['completed'], s['completed_ci'])}"
+        f"  reward>0 {fmt(s['positive'], s['positive_ci'])}  rules {s['rules']:.1f}"
+        f"  {s['env_steps_per_second'] / 1e6:.1f}M/s"
+    )
+    g = s.get("growth")
+    if g:
+        text += (
+            f"  filled {100 * g['filled_share']:.0f}% @ {g['filled_episode_median']:.0f}"
+            f"  last {g['last_split_median']:.0f}  splits {g['splits']:.1f}"
+            f"  wall {100 * g['wall_share']:.0f}% goal {100 * g['goal_share']:.0f}%"
+        )
+    return text
+
+
+def write(args, rows: list[dict]) -> None:
+    """The report of these rows, after the rows of earlier runs with the same protocol (rerun
+    names replace their old rows), so several invocations build one file."""
+    out = args.output_dir
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"growth_tuning_seed{args.seed}{args.tag}"
+    protocol = {k: str(getattr(args, k)) for k in ("seed", "trials", "runs", "episodes", "epsilon")}
+    previous = out / f"{stem}.json"
+    if previous.exists():
+        old = json.loads(previous.read_text())
+        if all(old["args"].get(k) == v for k, v in protocol.items()):
+            fresh = {s["row"] for s in rows}
+            rows = [s for s in old["rows"] if s["row"] not in fresh] + rows
+    lines = [
+        f"# Growth tuning, seed {args.seed} ({args.trials} trials x {args.runs} runs x {args.episodes} episodes)",
+        "",
+        f"Command: `python benchmarks/growth_tuning.py --seed {args.seed} --trials {args.trials} "
+        f"--runs {args.runs} --configs ...`. Reached: % of test points reaching the goal; reward > 0: "
+        "the paper's reading (summed reward of the test run > 0). Filled: % of runs whose budget "
+        "filled, at the median episode of their last split.",
+        "",
+        "| Config | Steps | % reached | % reward > 0 | Rules | Filled (% @ episode) | Last split | "
+        "Splits | Wall / goal share | M steps/s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in rows:
+        g = s.get("growth")
+        growth = (
+            f"{100 * g['filled_share']:.0f} @ {fmt(g['filled_episode_median'], digits=0)} | "
+            f"{g['last_split_median']:.0f} | {g['splits']:.1f} | "
+            f"{100 * g['wall_share']:.0f} / {100 * g['goal_share']:.0f} %"
+            if g
+            else "- | - | - | -"
+        )
+        lines.append(
+            f"| {s['row']} | {fmt(s['steps'], s['steps_ci'])} | {fmt(s['completed'], s['completed_ci'])} | "
+            f"{fmt(s['positive'], s['positive_ci'])} | {s['rules']:.1f} | {growth} | "
+            f"{s['env_steps_per_second'] / 1e6:.1f} |"
+        )
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    raw = {"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}
+    (out / f"{stem}.json").write_text(json.dumps(raw, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
