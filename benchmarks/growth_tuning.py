@@ -62,6 +62,16 @@ def uniform(name: str, budget: int) -> tuple[int, dict]:
     return budget, dict(PAPER, **RULE_BASES[(name, budget)])
 
 
+def fql(grid, **settings) -> tuple[int, dict]:
+    """A uniform triangular grid (a reference row), e.g. the grid a hierarchical row grows from."""
+    n = int(np.prod(grid)) if not np.isscalar(grid) else int(grid) ** 2
+    return n, dict(PAPER, membership="triangular", grid=grid, **settings)
+
+
+# The bang-bang settings of paper_table1.py: candidates -1/+1, q = 1, FQL(lambda) 0.95 replacing.
+BANG = dict(q_init=1.0, action_centres=[[-1.0, 1.0]], trace_lambda=0.95, trace_kind="replacing")
+
+
 CONFIGS: dict[str, tuple[int, dict]] = {
     "FQL 25": uniform("FQL", 25),
     "FQL 100": uniform("FQL", 100),
@@ -78,6 +88,48 @@ CONFIGS: dict[str, tuple[int, dict]] = {
     "HFQL 25 replace": hfql(25, split_geometry="replace"),
     "HFQL 25 widest": hfql(25, split_dims="widest"),
     "HFQL 25 step": hfql(25, split_timing="step"),
+    "HFQL 25 interval 40": hfql(25, split_interval=40),
+    "HFQL 25 margin 1.5": hfql(25, split_margin=1.5),
+    "HFQL 25 margin 3": hfql(25, split_margin=3.0),
+    "HFQL 25 window 1000": hfql(25, raw_score_window=1000),
+    "HFQL 25 widest interval 20": hfql(25, split_dims="widest", split_interval=20),
+    "HFQL 25 replace interval 20": hfql(25, split_geometry="replace", split_interval=20),
+    "HFQL 25 grid 4": hfql(25, grid=4),
+    "HFQL 25 grid 4 widest": hfql(25, grid=4, split_dims="widest"),
+    "HFQL 25 grid 4 widest interval 20": hfql(25, grid=4, split_dims="widest", split_interval=20),
+    # uniform references: the grids hierarchical rows grow from
+    "FQL 9": fql(3),
+    "FQL 16": fql(4),
+    "FQL 36": fql(6),
+    "FQL 64": fql(8),
+    "FQL 4x6": fql((4, 6)),
+    "FQL 6x4": fql((6, 4)),
+    "FQL 5x4": fql((5, 4)),
+    "FQL 3x8": fql((3, 8)),
+    # bang-bang candidates
+    "FQL 25 bang": fql(5, **BANG),
+    "FQL 16 bang": fql(4, **BANG),
+    "HFQL 25 bang td_error": hfql(25, **BANG, expansion_policy="td_error"),
+    "HFQL 25 grid 4 bang td_error": hfql(25, grid=4, **BANG, expansion_policy="td_error"),
+    "HFQL 25 grid 4 bang disagreement": hfql(25, grid=4, **BANG, expansion_policy="disagreement"),
+    "HFQL 25 grid 4 bang variance": hfql(25, grid=4, **BANG),
+    "HFQL 25 grid 4 bang widest disagreement": hfql(
+        25, grid=4, **BANG, expansion_policy="disagreement", split_dims="widest"
+    ),
+    "HFQL 25 grid 4 bang widest td_error i20": hfql(
+        25, grid=4, **BANG, expansion_policy="td_error", split_dims="widest", split_interval=20
+    ),
+    "HQL 25 bang td_error": hql(25, **BANG, expansion_policy="td_error"),
+    "HFQL 25 action": hfql(25, split_dims="action"),
+    "HFQL 25 grid 4 action": hfql(25, grid=4, split_dims="action"),
+    "HFQL 25 grid 4 action i20": hfql(25, grid=4, split_dims="action", split_interval=20),
+    "HFQL 25 action disagreement": hfql(25, split_dims="action", expansion_policy="disagreement"),
+    "HFQL 25 grid 4 bang action disagreement": hfql(
+        25, grid=4, **BANG, expansion_policy="disagreement", split_dims="action"
+    ),
+    "HFQL 25 grid 4 bang action td_error": hfql(
+        25, grid=4, **BANG, expansion_policy="td_error", split_dims="action"
+    ),
 }
 
 

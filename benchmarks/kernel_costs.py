@@ -56,11 +56,24 @@ def _match_sets(points, rulebase, ws, rules, mu):
 
 
 @numba.njit(**HOT)
-def _episodes(rulebase, learner, ws, settings, centres, starts, epsilon, obs, next_obs, action):
+def _episodes(rulebase, learner, ws, settings, centres, starts, epsilon, obs, next_obs, action, growth):
     steps = 0
     for e in range(starts.shape[0]):
         steps += run_episode(
-            rulebase, learner, ws, settings, centres, starts[e], 0.1, epsilon, 10_000, obs, next_obs, action
+            rulebase,
+            learner,
+            ws,
+            settings,
+            centres,
+            starts[e],
+            0.1,
+            epsilon,
+            10_000,
+            obs,
+            next_obs,
+            action,
+            growth,
+            False,
         )
     return steps
 
@@ -78,14 +91,14 @@ def measure(name: str, kwargs: dict, args) -> dict:
     call = (policy.rulebase, policy.learner, ws, trained._settings, policy.centres_np)
 
     _match_sets(points[:10], policy.rulebase, ws, ws.m1_rules[0], ws.m1_mu[0])  # compile
-    _episodes(*call, timed_starts[:1], 0.1, obs, next_obs, action)
+    _episodes(*call, timed_starts[:1], 0.1, obs, next_obs, action, trained._growth)
     match_ns, step_ns, sizes, steps = [], [], 0, 0
     for _ in range(args.repeats):
         tic = time.perf_counter()
         sizes = _match_sets(points, policy.rulebase, ws, ws.m1_rules[0], ws.m1_mu[0])
         match_ns.append((time.perf_counter() - tic) / len(points) * 1e9)
         tic = time.perf_counter()
-        steps = _episodes(*call, timed_starts, 0.1, obs, next_obs, action)
+        steps = _episodes(*call, timed_starts, 0.1, obs, next_obs, action, trained._growth)
         step_ns.append((time.perf_counter() - tic) / steps * 1e9)
     row = dict(
         rule_base=name,

@@ -175,7 +175,11 @@ def _splits_between(rulebase, slots):
     """Splits since the child slots stood at ``slots``: the nodes whose children start there."""
     count = 0
     for node in range(rulebase.counts[N_NODES]):
-        if rulebase.alive[node] == 0 and rulebase.child_start[node] >= slots and rulebase.child_count[node] > 0:
+        if (
+            rulebase.alive[node] == 0
+            and rulebase.child_start[node] >= slots
+            and rulebase.child_count[node] > 0
+        ):
             count += 1
     return count
 
@@ -416,17 +420,19 @@ def _final_test(template: HFQL, arrays: dict, lane: int, test_points: np.ndarray
     test = greedy_test(
         policy.rulebase, policy.learner, ws, policy.centres_np, test_points, max_steps, obs, action
     )
-    full = template.max_rules is not None and _budget_full(policy.rulebase, template._growth, ws)
+    full = template.max_rules is not None and _budget_full(
+        policy.rulebase, policy.learner, template._growth, ws
+    )
     return (*test, float(full))
 
 
 @numba.njit(cache=True)
-def _budget_full(rulebase, growth, ws):
+def _budget_full(rulebase, learner, growth, ws):
     """True if specialise can split no more: the budget is reached, or no split fits in it."""
     if rulebase.counts[N_RULES] >= growth.max_rules:
         return True
     for node in range(rulebase.counts[N_NODES]):
-        cost = split_cost(rulebase, node, growth, ws)
+        cost = split_cost(rulebase, learner, node, growth, ws)
         if cost >= 0 and rulebase.counts[N_RULES] + cost <= growth.max_rules:
             return False
     return True

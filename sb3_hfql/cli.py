@@ -137,7 +137,7 @@ _HYPER_OPTIONS: dict[str, dict[str, Any]] = {
         choices=["variance", "td_error", "disagreement"], help="which rule a growing rule base splits"
     ),
     "splits_per_episode": dict(type=int, metavar="N"),
-    "split_dims": dict(choices=["all", "widest", "auto"]),
+    "split_dims": dict(choices=["all", "widest", "action", "auto"]),
     "min_samples": dict(type=int, metavar="N"),
     "convergence_tolerance": dict(type=_finite_float, metavar="EPS"),
     "action_centres": dict(

@@ -84,8 +84,9 @@ class HFQL(BaseAlgorithm):
         greedy action's q once converged), ``"td_error"`` (recent |TD error|) or
         ``"disagreement"`` (the rule's greedy action against its neighbours' blend)
     :param splits_per_episode: rules split at the start of each episode
-    :param split_dims: ``"all"`` dimensions of a rule at once, ``"widest"`` one at a time
-        (for more than two inputs), or ``"auto"`` (all up to two inputs, else widest)
+    :param split_dims: ``"all"`` dimensions of a rule at once, one at a time: ``"widest"`` (its
+        coarsest) or ``"action"`` (where the greedy action changes most across the rule), or
+        ``"auto"`` (all up to two inputs, else widest)
     :param min_samples: observations a rule needs before the expansion policy may split it
         (visits, and raw-score samples of its greedy action for ``"variance"``)
     :param split_maturity: a rule may split only once its greedy action has converged by eq. 9
@@ -244,7 +245,7 @@ class HFQL(BaseAlgorithm):
                 f"expansion_policy must be one of {sorted(EXPANSION_POLICIES)}, got {self.expansion_policy!r}"
             )
         if self.split_dims not in (*SPLIT_MODES, "auto"):
-            raise ValueError(f"split_dims must be 'all', 'widest' or 'auto', got {self.split_dims!r}")
+            raise ValueError(f"split_dims must be one of {[*SPLIT_MODES, 'auto']}, got {self.split_dims!r}")
         if not 0.0 < self.convergence_tolerance < 1.0:
             raise ValueError(f"convergence_tolerance must be in (0, 1), got {self.convergence_tolerance}")
         for name in ("exploration_initial_eps", "exploration_final_eps"):
@@ -333,7 +334,7 @@ class HFQL(BaseAlgorithm):
         """The ``Growth`` tuple the kernels' specialise takes (rulebase.expansion)."""
         return make_growth(
             policy=self.expansion_policy,
-            split_mode="all" if self._split_mode == SPLIT_MODES["all"] else "widest",
+            split_mode=self._split_mode,
             geometry=self.split_geometry,
             max_rules=int(self.max_rules or 0),
             n_splits=int(self.splits_per_episode if n_splits is None else n_splits),
@@ -346,7 +347,13 @@ class HFQL(BaseAlgorithm):
         )
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_workspace", "_settings", "_growth", "exploration_schedule"]
+        return [
+            *super()._excluded_save_params(),
+            "_workspace",
+            "_settings",
+            "_growth",
+            "exploration_schedule",
+        ]
 
     def _workspace_for(self, n_envs: int):
         ws = self._workspace

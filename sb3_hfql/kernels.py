@@ -85,6 +85,10 @@ Workspace = namedtuple(
         "split_keep",  # (children,) int64 1 if the child lies inside the lattice
         "split_blocked",  # (capacity,) int64 rules that could not be split this call
         "split_scores",  # (capacity,) scores of the rules with evidence (for the median)
+        "probe_point",  # (d,) a lattice point where split_dims="action" reads the greedy actions
+        "probe_rules",  # (capacity,) int64 its match set (m1/m2 stay untouched for act_next)
+        "probe_mu",  # (capacity,)
+        "probe_votes",  # (2, J) share of the activation voting for each candidate, at two probes
     ],
 )
 
@@ -139,8 +143,9 @@ def find_match_set(observation, rulebase, ws, out_rules, out_mu):
     total = 0.0
     for n in range(count):
         total += out_mu[n]
+    scale = 1.0 / total
     for n in range(count):
-        out_mu[n] /= total
+        out_mu[n] *= scale
     return count
 
 
@@ -261,6 +266,20 @@ def greedy_blend(q, rules, mu, count, centres, out):
 
 
 @numba.njit(cache=True, inline="always")
+def _value_and_greedy_blend(q, rules, mu, count, centres, out):
+    """state_value (eq. 5) and greedy_blend of one match set in one pass; returns V."""
+    out[:] = 0.0
+    v = 0.0
+    for n in range(count):
+        i = rules[n]
+        g = greedy_index(q[i])
+        v += mu[n] * q[i, g]
+        for k in range(centres.shape[1]):
+            out[k] += mu[n] * centres[g, k]
+    return v
+
+
+@numba.njit(cache=True, inline="always")
 def update_one(
     next_observation, reward, terminated, done, rulebase, learner, ws, env, alpha, settings, centres
 ):
@@ -283,8 +302,6 @@ def update_one(
         q_sa += mu[n] * q[rules[n], chosen[n]]
     count2 = find_match_set(next_observation, rulebase, ws, rules2, mu2)
     ws.m2_count[env] = count2
-    bootstrap = 0.0 if terminated else state_value(q, rules2, mu2, count2, discrete)
-    delta = reward + settings.gamma * bootstrap - q_sa
 
     # Inputs of the other expansion policies, on the values before this update. Disagreement
     # between neighbours: how far a rule's greedy action is from the greedy action of the
@@ -294,9 +311,12 @@ def update_one(
     if discrete:
         blended_values(q, rules2, mu2, count2, reference[: q.shape[1]])
         best = greedy_index(reference[: q.shape[1]])
+        value = reference[best]  # max_j Q(y, j)
     else:
         best = 0
-        greedy_blend(q, rules2, mu2, count2, centres, reference[: centres.shape[1]])
+        value = _value_and_greedy_blend(q, rules2, mu2, count2, centres, reference[: centres.shape[1]])
+    bootstrap = 0.0 if terminated else value
+    delta = reward + settings.gamma * bootstrap - q_sa
     for n in range(count):
         i = rules[n]
         rate = alpha * mu[n]
@@ -481,4 +501,8 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
         np.zeros(children, dtype=np.int64),
         np.zeros(capacity, dtype=np.int64),
         np.zeros(capacity),
+        np.zeros(n_dims),
+        np.zeros(capacity, dtype=np.int64),
+        np.zeros(capacity),
+        np.zeros((2, n_actions)),
     )

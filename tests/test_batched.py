@@ -86,7 +86,10 @@ def test_engine_matches_hfql_learn_step_for_step(name):
     assert model._episode_num == n_episodes
 
     engine = result.model(0)
-    if kwargs.get("split_timing", "episode") == "episode" and n_episodes % kwargs.get("split_interval", 1) == 0:
+    if (
+        kwargs.get("split_timing", "episode") == "episode"
+        and n_episodes % kwargs.get("split_interval", 1) == 0
+    ):
         engine.specialise()  # HFQL.learn specialises once more as its last episode ends
     for name_ in LEARNER_BUFFERS:
         np.testing.assert_array_equal(

@@ -37,6 +37,7 @@ from sb3_hfql.kernels import (
 from sb3_hfql.policies import FuzzyQPolicy
 from sb3_hfql.rulebase.expansion import (
     DISAGREEMENT_POLICY,
+    SPLIT_ACTION,
     SPLIT_ALL,
     SPLIT_WIDEST,
     TD_ERROR_POLICY,
@@ -192,12 +193,15 @@ def policies(draw, max_splits=4):
     )
     for mode, pick in draw(
         st.lists(
-            st.tuples(st.sampled_from([SPLIT_ALL, SPLIT_WIDEST]), st.integers(0, 10**6)), max_size=max_splits
+            st.tuples(st.sampled_from([SPLIT_ALL, SPLIT_WIDEST, SPLIT_ACTION]), st.integers(0, 10**6)),
+            max_size=max_splits,
         )
     ):
         rules = np.flatnonzero(policy.rulebase.alive == 1)
         growth = make_growth(split_mode=mode, max_rules=max_rules)
-        split_rule(policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), growth, policy._predict_ws)
+        split_rule(
+            policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), growth, policy._predict_ws
+        )
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     policy.learner.q[:] = rng.normal(0.0, 2.0, policy.learner.q.shape)
     return policy, rng
@@ -605,7 +609,12 @@ POLICIES = st.sampled_from([VARIANCE, TD_ERROR_POLICY, DISAGREEMENT_POLICY])
 
 def growth_of(policy, mode=SPLIT_ALL, max_rules=0, n_splits=1, min_samples=0.0, **options):
     return make_growth(
-        policy=policy, split_mode=mode, max_rules=max_rules, n_splits=n_splits, min_samples=min_samples, **options
+        policy=policy,
+        split_mode=mode,
+        max_rules=max_rules,
+        n_splits=n_splits,
+        min_samples=min_samples,
+        **options,
     )
 
 
@@ -657,7 +666,7 @@ def reference_specialise(rulebase, learner, growth, ws):
     st.sampled_from(["triangular", "crisp"]),
     st.integers(1, 2),
     POLICIES,
-    st.sampled_from([SPLIT_ALL, SPLIT_WIDEST]),
+    st.sampled_from([SPLIT_ALL, SPLIT_WIDEST, SPLIT_ACTION]),
     st.integers(0, 12),
     st.integers(1, 6),
     st.integers(0, 30),
@@ -673,7 +682,14 @@ def test_specialise_splits_the_highest_scoring_eligible_rules(
     rulebase, learner = make_rulebase_of(layout), make_learner(layout, 3, np.random.default_rng(seed))
     ref_rulebase, ref_learner = copy_state(rulebase, learner)
     growth = growth_of(
-        policy, mode, layout.max_rules, n_splits, float(min_samples), mature=mature, converged_level=5.0, margin=margin
+        policy,
+        mode,
+        layout.max_rules,
+        n_splits,
+        float(min_samples),
+        mature=mature,
+        converged_level=5.0,
+        margin=margin,
     )
     done = specialise(rulebase, learner, growth, workspace_for(layout, 3))
     expected = reference_specialise(ref_rulebase, ref_learner, growth, workspace_for(layout, 3))

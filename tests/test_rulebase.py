@@ -26,7 +26,15 @@ from sb3_hfql.kernels import (
     state_value,
 )
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import BSPLINE, REPLACE, SPLIT_ALL, SPLIT_WIDEST, make_growth, split_rule
+from sb3_hfql.rulebase.expansion import (
+    BSPLINE,
+    REPLACE,
+    SPLIT_ACTION,
+    SPLIT_ALL,
+    SPLIT_WIDEST,
+    make_growth,
+    split_rule,
+)
 from sb3_hfql.rulebase.geometry import (
     CRISP,
     N_NODES,
@@ -220,7 +228,11 @@ def cases(
         st.lists(fraction, min_size=d, max_size=d),  # the most active rule at a point: neighbours
     )
     splits = (
-        draw(st.lists(st.tuples(st.sampled_from([SPLIT_ALL, SPLIT_WIDEST]), pick), max_size=max_splits))
+        draw(
+            st.lists(
+                st.tuples(st.sampled_from([SPLIT_ALL, SPLIT_WIDEST, SPLIT_ACTION]), pick), max_size=max_splits
+            )
+        )
         if is_hierarchical
         else []
     )
@@ -607,7 +619,9 @@ def test_split_of_an_internal_node_is_refused():
 
 
 @FAST
-@given(st.integers(1, 3), st.integers(1, 3), st.sampled_from([SPLIT_ALL, SPLIT_WIDEST]), st.data())
+@given(
+    st.integers(1, 3), st.integers(1, 3), st.sampled_from([SPLIT_ALL, SPLIT_WIDEST, SPLIT_ACTION]), st.data()
+)
 def test_crisp_splits_halve_cells(d, k, mode, data):
     b = build("crisp", (k,) * d, k**d + 60, 2)
     rb = b.rulebase
@@ -646,7 +660,7 @@ def test_crisp_splits_halve_cells(d, k, mode, data):
     st.sampled_from(["triangular", "crisp"]),
     st.integers(1, 3),
     st.integers(2, 3),
-    st.sampled_from([SPLIT_ALL, SPLIT_WIDEST]),
+    st.sampled_from([SPLIT_ALL, SPLIT_WIDEST, SPLIT_ACTION]),
     st.lists(fraction, min_size=3, max_size=3),
 )
 def test_lattice_exactness_after_many_splits(membership, d, k, mode, point):
@@ -731,11 +745,16 @@ def test_blended_action_lies_inside_the_action_space(policy_space, seed, epsilon
     rng = np.random.default_rng(seed)
     q = policy.learner.q
     for mode, pick in data.draw(
-        st.lists(st.tuples(st.sampled_from([SPLIT_ALL, SPLIT_WIDEST]), st.integers(0, 10**6)), max_size=5)
+        st.lists(
+            st.tuples(st.sampled_from([SPLIT_ALL, SPLIT_WIDEST, SPLIT_ACTION]), st.integers(0, 10**6)),
+            max_size=5,
+        )
     ):
         rules = np.flatnonzero(policy.rulebase.alive == 1)
         growth = make_growth(split_mode=mode, max_rules=policy.max_rules or 0)
-        split_rule(policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), growth, policy._predict_ws)
+        split_rule(
+            policy.rulebase, policy.learner, int(rules[pick % rules.shape[0]]), growth, policy._predict_ws
+        )
     q[:] = rng.normal(size=q.shape)
     obs = rng.uniform(-1.5, 1.5, (64, policy.layout.n_dims))
     actions = policy.act(obs, epsilon)

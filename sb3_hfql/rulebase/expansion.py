@@ -13,7 +13,11 @@ reading stays one choice among several:
   raw-score samples of its greedy action; with ``mature`` the greedy action must also have
   converged by eq. 9 and hold ``min_samples`` raw-score samples, whatever the policy (the
   samples only start once the rule and its neighbours converged: Algorithm 2, line 11);
-- *how*: ``geometry`` and ``split_mode``, below.
+- *how*: ``geometry`` and ``split_mode``: every dimension of the rule at once (``SPLIT_ALL``),
+  or one: its coarsest (``SPLIT_WIDEST``), or the one along which the greedy action changes
+  most across its support (``SPLIT_ACTION``: the share of activation voting for each candidate
+  at the two ends of the support, compared; the coarsest on a tie), so a fuzzy split spends
+  two rules where the policy switches instead of eight.
 
 How children are made, and why (both geometries are ours: the paper's Figure 2 only shows a
 region replaced by finer rules). Triangular rules, half-width w at centre c, split per chosen
@@ -60,12 +64,13 @@ from sb3_hfql.kernels import (
 )
 from sb3_hfql.rulebase.geometry import CRISP, N_CHILD_SLOTS, N_NODES, N_RULES
 from sb3_hfql.rulebase.index import rebuild_index
+from sb3_hfql.rulebase.match import match_set
 
 VARIANCE, TD_ERROR_POLICY, DISAGREEMENT_POLICY = 0, 1, 2
 EXPANSION_POLICIES = {"variance": VARIANCE, "td_error": TD_ERROR_POLICY, "disagreement": DISAGREEMENT_POLICY}
 
-SPLIT_ALL, SPLIT_WIDEST = 0, 1
-SPLIT_MODES = {"all": SPLIT_ALL, "widest": SPLIT_WIDEST}
+SPLIT_ALL, SPLIT_WIDEST, SPLIT_ACTION = 0, 1, 2
+SPLIT_MODES = {"all": SPLIT_ALL, "widest": SPLIT_WIDEST, "action": SPLIT_ACTION}
 
 BSPLINE, REPLACE = 0, 1
 SPLIT_GEOMETRIES = {"bspline": BSPLINE, "replace": REPLACE}
@@ -75,7 +80,7 @@ Growth = namedtuple(
     "Growth",
     [
         "policy",  # VARIANCE, TD_ERROR_POLICY or DISAGREEMENT_POLICY
-        "split_mode",  # SPLIT_ALL or SPLIT_WIDEST
+        "split_mode",  # SPLIT_ALL, SPLIT_WIDEST or SPLIT_ACTION
         "geometry",  # BSPLINE or REPLACE
         "max_rules",  # the rule budget
         "n_splits",  # rules split per call of specialise
@@ -165,7 +170,7 @@ def expansion_score(learner, i, growth):
 
 
 @numba.njit(cache=True)
-def _split_dims(rulebase, node, mode, out):
+def _split_dims(rulebase, learner, node, mode, ws, out):
     """Dimensions to split (width >= 2 lattice units left); returns how many."""
     d = rulebase.centre.shape[1]
     count = 0
@@ -176,15 +181,57 @@ def _split_dims(rulebase, node, mode, out):
                 count += 1
         return count
     best = -1
-    for k in range(d):  # the coarsest dimension of the rule, lowest index on ties
-        if rulebase.width[node, k] >= 2.0 and (
-            best < 0 or rulebase.width[node, k] > rulebase.width[node, best]
+    best_change = 0.0
+    for k in range(d):  # the largest action change (SPLIT_ACTION), then the coarsest, then the lowest index
+        if rulebase.width[node, k] < 2.0:
+            continue
+        change = _action_change(rulebase, learner, node, k, ws) if mode == SPLIT_ACTION else 0.0
+        if (
+            best < 0
+            or change > best_change
+            or (change == best_change and rulebase.width[node, k] > rulebase.width[node, best])
         ):
             best = k
+            best_change = change
     if best >= 0:
         out[0] = best
         count = 1
     return count
+
+
+@numba.njit(cache=True)
+def _greedy_votes(rulebase, learner, ws, out):
+    """At lattice point ws.probe_point: each candidate's share of the activation of the rules
+    for which it is the greedy action."""
+    ws.stamp_value[0] += 1
+    count = match_set(
+        ws.probe_point, rulebase, ws.stamp, ws.stamp_value[0], ws.stack, ws.probe_rules, ws.probe_mu
+    )
+    out[:] = 0.0
+    total = 0.0
+    for n in range(count):
+        out[greedy_index(learner.q[ws.probe_rules[n]])] += ws.probe_mu[n]
+        total += ws.probe_mu[n]
+    if total > 0.0:
+        out /= total
+
+
+@numba.njit(cache=True)
+def _action_change(rulebase, learner, node, k, ws):
+    """How much the greedy action changes along dimension k across node's support: the
+    total-variation distance (0 to 1) between the greedy votes at its two ends."""
+    crisp = rulebase.kind == CRISP
+    top = rulebase.lattice_high[k] - (0.5 if crisp else 0.0)
+    ws.probe_point[:] = rulebase.centre[node]
+    low_end = rulebase.centre[node, k] - rulebase.width[node, k] - (0.5 if crisp else 0.0)
+    ws.probe_point[k] = min(max(low_end, 0.0), top)
+    _greedy_votes(rulebase, learner, ws, ws.probe_votes[0])
+    ws.probe_point[k] = min(max(rulebase.centre[node, k] + rulebase.width[node, k], 0.0), top)
+    _greedy_votes(rulebase, learner, ws, ws.probe_votes[1])
+    change = 0.0
+    for j in range(ws.probe_votes.shape[1]):
+        change += abs(ws.probe_votes[0, j] - ws.probe_votes[1, j])
+    return 0.5 * change
 
 
 @numba.njit(cache=True)
@@ -278,11 +325,11 @@ def _new_child(rulebase, learner, child, parent, centre, width, factor):
 
 
 @numba.njit(cache=True)
-def split_cost(rulebase, node, growth, ws):
+def split_cost(rulebase, learner, node, growth, ws):
     """Rules a split of node would add (children made minus the parent), -1 if it cannot split."""
     if rulebase.alive[node] != 1:
         return -1
-    n_split = _split_dims(rulebase, node, growth.split_mode, ws.split_dims)
+    n_split = _split_dims(rulebase, learner, node, growth.split_mode, ws, ws.split_dims)
     radix = 2 if rulebase.kind == CRISP else 3
     if n_split == 0 or radix**n_split > ws.split_keep.shape[0]:
         return -1
@@ -296,7 +343,7 @@ def split_rule(rulebase, learner, node, growth, ws):
     if rulebase.alive[node] != 1:  # only rules split; an internal node already has children
         return False
     dims = ws.split_dims
-    n_split = _split_dims(rulebase, node, growth.split_mode, dims)
+    n_split = _split_dims(rulebase, learner, node, growth.split_mode, ws, dims)
     if n_split == 0:
         return False
     radix = 2 if rulebase.kind == CRISP else 3
@@ -324,7 +371,13 @@ def split_rule(rulebase, learner, node, growth, ws):
             child = n_nodes
             n_nodes += 1
             _new_child(
-                rulebase, learner, child, node, ws.split_centre[combo], ws.split_width[combo], ws.split_factor[combo]
+                rulebase,
+                learner,
+                child,
+                node,
+                ws.split_centre[combo],
+                ws.split_width[combo],
+                ws.split_factor[combo],
             )
         rulebase.child_index[slots] = child
         slots += 1
