@@ -72,6 +72,22 @@ def fql(grid, **settings) -> tuple[int, dict]:
 BANG = dict(q_init=1.0, action_centres=[[-1.0, 1.0]], trace_lambda=0.95, trace_kind="replacing")
 
 
+# One growth option at a time, from the rows' old growth (OLD).
+ONE_AT_A_TIME = {
+    "old": {},
+    "i10": dict(split_interval=10),
+    "i30": dict(split_interval=30),
+    "margin 2": dict(split_margin=2.0),
+    "window 200": dict(raw_score_window=200),
+    "mature 100": dict(split_maturity=True, min_samples=100),
+    "replace": dict(split_geometry="replace"),
+    "widest": dict(split_dims="widest"),
+    "action": dict(split_dims="action"),
+    "td_error": dict(expansion_policy="td_error"),
+    "disagreement": dict(expansion_policy="disagreement", min_samples=20),
+    "step": dict(split_timing="step"),
+}
+
 CONFIGS: dict[str, tuple[int, dict]] = {
     "FQL 25": uniform("FQL", 25),
     "FQL 100": uniform("FQL", 100),
@@ -106,6 +122,7 @@ CONFIGS: dict[str, tuple[int, dict]] = {
     "FQL 6x4": fql((6, 4)),
     "FQL 5x4": fql((5, 4)),
     "FQL 3x8": fql((3, 8)),
+    "FQL 3x4": fql((3, 4)),
     # bang-bang candidates
     "FQL 25 bang": fql(5, **BANG),
     "FQL 16 bang": fql(4, **BANG),
@@ -130,6 +147,34 @@ CONFIGS: dict[str, tuple[int, dict]] = {
     "HFQL 25 grid 4 bang action td_error": hfql(
         25, grid=4, **BANG, expansion_policy="td_error", split_dims="action"
     ),
+    **{
+        f"HFQL 25 g{''.join(map(str, np.atleast_1d(grid)))} {label}": hfql(25, grid=grid, **options)
+        for grid in (3, 4, (3, 4))
+        for label, options in ONE_AT_A_TIME.items()
+    },
+    **{
+        f"HFQL 100 g{grid} {label}": hfql(100, grid=grid, **options)
+        for grid in (4, 6, 8)
+        for label, options in ONE_AT_A_TIME.items()
+        if label != "step"
+    },
+    **{
+        f"HQL {budget} g2 {label}": hql(budget, **options)
+        for budget in (25, 100)
+        for label, options in ONE_AT_A_TIME.items()
+        if label not in ("replace", "step")
+    },
+    "QL 100": uniform("QL", 100),
+    **{
+        f"HFQL 100 grid {grid} {label}": hfql(100, grid=grid, **options)
+        for grid in (4, 6, 8)
+        for label, options in {
+            "old": {},
+            "i10": dict(split_interval=10),
+            "action i10": dict(split_dims="action", split_interval=10),
+            "widest i10": dict(split_dims="widest", split_interval=10),
+        }.items()
+    },
 }
 
 
@@ -145,6 +190,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if unknown:
         parser.error(f"unknown configs {unknown}; --list shows the names")
     starts, seeds = protocol_inputs(args.trials, args.runs, args.episodes, args.seed)
+    budget, kwargs = CONFIGS[names[0]]
+    run_batch(kwargs, starts[:2, :3], seeds[:2], args.epsilon, test_grid(2))  # compile outside the timings
     rows = []
     for name in names:
         budget, kwargs = CONFIGS[name]

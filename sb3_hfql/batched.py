@@ -22,7 +22,7 @@ from envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
 from sb3_hfql.hfql import HFQL
 from sb3_hfql.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
 from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
-from sb3_hfql.rulebase.expansion import growth_due, split_cost, specialise
+from sb3_hfql.rulebase.expansion import growth_due, specialise, specialise_matched, split_cost
 from sb3_hfql.rulebase.geometry import INDEX_FIELDS, N_CHILD_SLOTS, N_NODES, N_RULES, RuleBase
 
 ENV_ID = "sb3_hfql/PaperMountainCar-v0"
@@ -84,8 +84,8 @@ def run_episode(
 ):
     """One training episode from start (position, velocity); returns the steps taken.
 
-    With grow_each_step, specialise runs after every update (growth's interval already
-    checked by the caller); a split makes the next action find its match set afresh.
+    With grow_each_step, specialise_matched runs after every update (growth's interval
+    already checked by the caller); a split makes the next action find its match set afresh.
     """
     position, velocity = start[0], start[1]
     _clip_observation(position, velocity, obs)
@@ -97,7 +97,7 @@ def run_episode(
         _clip_observation(position, velocity, next_obs)
         done = terminated or step == max_steps - 1
         update_one(next_obs, reward, terminated, done, rulebase, learner, ws, 0, alpha, settings, centres)
-        split = grow_each_step and specialise(rulebase, learner, growth, ws) > 0
+        split = grow_each_step and specialise_matched(rulebase, learner, growth, ws) > 0
         if done:
             return step + 1
         if split:

@@ -30,6 +30,7 @@ from sb3_hfql.rulebase.expansion import (
     growth_due,
     make_growth,
     specialise,
+    specialise_matched,
 )
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
@@ -95,8 +96,8 @@ class HFQL(BaseAlgorithm):
         median score of the rules with evidence; 0 splits whenever a rule qualifies
     :param split_interval: split only at the start of (or, with ``split_timing="step"``,
         during) episodes whose number is a multiple of this; 1 is every episode
-    :param split_timing: ``"episode"`` (the paper: before each episode) or ``"step"`` (after
-        every update, as the paper envisaged)
+    :param split_timing: ``"episode"`` (the paper: before each episode, the best of all rules)
+        or ``"step"`` (after every update, the best of the rules it updated, as the paper envisaged)
     :param split_geometry: triangular children of a split: ``"bspline"`` (weights 0.5 at the
         sides, the value function kept exactly) or ``"replace"`` (unit weights, replacing the
         parent over its support as in the paper's Figure 2); crisp cells halve either way
@@ -480,9 +481,13 @@ class HFQL(BaseAlgorithm):
             self._last_obs = new_obs  # type: ignore[assignment]
 
             np.logical_not(dones, out=reuse)
-            # Specialising after every update (the paper's envisaged variant) in the episode
-            # under way; a split changes the match sets, so none is reused.
-            if grow_each_step and growth_due(self._growth, self._episode_num) and self.specialise() > 0:
+            # Specialising after every update (the paper's envisaged variant) among the rules it
+            # updated, in the episode under way; a split changes the match sets: none is reused.
+            if (
+                grow_each_step
+                and growth_due(self._growth, self._episode_num)
+                and specialise_matched(rulebase, learner, self._growth, ws) > 0
+            ):
                 reuse[:] = False
             n_finished = int(np.count_nonzero(dones)) if any_done else 0
             # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them

@@ -14,8 +14,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from envs.mountain_car import mountain_car_step
 from sb3_hfql import HFQL
 from sb3_hfql.batched import greedy_test, random_starts, run_batch
-from sb3_hfql.policies import TRAINED_BUFFERS
 from sb3_hfql.batched import test_grid as grid_points
+from sb3_hfql.policies import TRAINED_BUFFERS
 from sb3_hfql.rulebase.expansion import (
     BSPLINE,
     REPLACE,
@@ -329,3 +329,21 @@ def test_action_split_halves_the_dimension_along_which_the_greedy_action_switche
     assert split_rule(policy.rulebase, policy.learner, 1, growth, policy._predict_ws)
     children = rb.child_index[rb.child_start[1] : rb.child_start[1] + rb.child_count[1]]
     assert (rb.width[children, 0] == UNIT / 2).all() and (rb.width[children, 1] == UNIT).all()
+
+
+def test_step_timing_considers_only_the_rules_the_update_touched():
+    from sb3_hfql.kernels import TD_ERROR, VISITS
+    from sb3_hfql.rulebase.expansion import specialise, specialise_matched
+
+    model = HFQL(paper_car(), **dict(GROWN, expansion_policy="td_error", min_samples=0))
+    policy = model.policy
+    ws = model._workspace_for(1)
+    stats = policy.learner.rule_stats
+    stats[:4, VISITS] = 10.0
+    stats[:4, TD_ERROR] = [0.1, 0.9, 0.3, 0.2]  # rule 1 is the best of all
+    ws.m1_rules[0, :2] = [2, 3]  # the update touched rules 2 and 3 only
+    ws.m1_count[0] = 2
+    assert specialise_matched(policy.rulebase, policy.learner, model._growth, ws) == 1
+    assert policy.rulebase.alive[:4].tolist() == [1, 1, 0, 1]  # the best of the touched rules
+    assert specialise(policy.rulebase, policy.learner, model._growth, ws) == 1
+    assert policy.rulebase.alive[1] == 0  # at an episode's start: the best of all

@@ -404,39 +404,92 @@ def median_of(values, n):
 
 
 @numba.njit(cache=True)
-def _best_candidate(rulebase, learner, growth, ws):
-    """(rule, score) of the best unblocked rule with evidence, or (-1, 0) if none (or no margin)."""
-    best = -1
-    best_score = 0.0
+def _margin_allows(rulebase, learner, growth, ws, best_score):
+    """Whether best_score stands out: at least growth.margin times the median score of the
+    alive rules with evidence (always, when the margin is off)."""
+    if growth.margin <= 0.0:
+        return True
     n_scored = 0
     for i in range(rulebase.counts[N_NODES]):
-        if rulebase.alive[i] != 1:
-            continue
-        score = expansion_score(learner, i, growth)
-        if score < 0.0:
-            continue
-        ws.split_scores[n_scored] = score
-        n_scored += 1
-        if ws.split_blocked[i] == 0 and score > best_score:
-            best = i
-            best_score = score
-    if best >= 0 and growth.margin > 0.0:
-        if best_score < growth.margin * median_of(ws.split_scores, n_scored):
-            return -1, 0.0
+        if rulebase.alive[i] == 1:
+            score = expansion_score(learner, i, growth)
+            if score >= 0.0:
+                ws.split_scores[n_scored] = score
+                n_scored += 1
+    return best_score >= growth.margin * median_of(ws.split_scores, n_scored)
+
+
+@numba.njit(cache=True)
+def _consider(rulebase, learner, growth, ws, i, stamp, best, best_score):
+    """best and best_score after looking at rule i (alive, not blocked in this call)."""
+    if rulebase.alive[i] != 1 or ws.split_blocked[i] == stamp:
+        return best, best_score
+    score = expansion_score(learner, i, growth)
+    if score > best_score or (score == best_score and best >= 0 and i < best):
+        return i, score
     return best, best_score
 
 
 @numba.njit(cache=True)
+def _split_best(rulebase, learner, growth, ws, best, best_score, stamp):
+    """Split best if the margin allows; 1 if split, 0 if refused (best is then blocked), -1 to stop."""
+    if best < 0 or not _margin_allows(rulebase, learner, growth, ws, best_score):
+        return -1
+    if split_rule(rulebase, learner, best, growth, ws):
+        return 1
+    ws.split_blocked[best] = stamp
+    return 0
+
+
+@numba.njit(cache=True)
+def _call_stamp(ws):
+    """A fresh mark for the rules blocked during one call (no array to clear)."""
+    ws.stamp_value[0] += 1
+    return ws.stamp_value[0]
+
+
+@numba.njit(cache=True)
 def specialise(rulebase, learner, growth, ws):
-    """Algorithm 2, line 1: split up to growth.n_splits highest-scoring rules; return how many."""
+    """Algorithm 2, line 1: split up to growth.n_splits highest-scoring rules; return how many.
+
+    Rules with a score of 0 never split; ties go to the lowest rule index.
+    """
     done = 0
-    ws.split_blocked[:] = 0
+    if growth.n_splits <= 0 or rulebase.counts[N_RULES] >= growth.max_rules:
+        return done
+    stamp = _call_stamp(ws)
     while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
-        best, _ = _best_candidate(rulebase, learner, growth, ws)
-        if best < 0:
+        best = -1
+        best_score = 0.0
+        for i in range(rulebase.counts[N_NODES]):
+            best, best_score = _consider(rulebase, learner, growth, ws, i, stamp, best, best_score)
+        outcome = _split_best(rulebase, learner, growth, ws, best, best_score, stamp)
+        if outcome < 0:
             break
-        if split_rule(rulebase, learner, best, growth, ws):
-            done += 1
-        else:
-            ws.split_blocked[best] = 1
+        done += outcome
+    return done
+
+
+@numba.njit(cache=True)
+def specialise_matched(rulebase, learner, growth, ws):
+    """specialise after an update (the paper's envisaged variant), among the rules it updated.
+
+    Only the rules of the match sets M1 in ws (every env's) gained evidence in that update, so
+    only they are candidates; the margin still compares with the whole rule base's median.
+    """
+    done = 0
+    if growth.n_splits <= 0 or rulebase.counts[N_RULES] >= growth.max_rules:
+        return done
+    stamp = _call_stamp(ws)
+    while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
+        best = -1
+        best_score = 0.0
+        for env in range(ws.m1_count.shape[0]):
+            for n in range(ws.m1_count[env]):
+                i = ws.m1_rules[env, n]
+                best, best_score = _consider(rulebase, learner, growth, ws, i, stamp, best, best_score)
+        outcome = _split_best(rulebase, learner, growth, ws, best, best_score, stamp)
+        if outcome < 0:
+            break
+        done += outcome
     return done
