@@ -454,20 +454,7 @@ def specialise(rulebase, learner, growth, ws):
 
     Rules with a score of 0 never split; ties go to the lowest rule index.
     """
-    done = 0
-    if growth.n_splits <= 0 or rulebase.counts[N_RULES] >= growth.max_rules:
-        return done
-    stamp = _call_stamp(ws)
-    while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
-        best = -1
-        best_score = 0.0
-        for i in range(rulebase.counts[N_NODES]):
-            best, best_score = _consider(rulebase, learner, growth, ws, i, stamp, best, best_score)
-        outcome = _split_best(rulebase, learner, growth, ws, best, best_score, stamp)
-        if outcome < 0:
-            break
-        done += outcome
-    return done
+    return _specialise(rulebase, learner, growth, ws, False)
 
 
 @numba.njit(cache=True)
@@ -477,6 +464,11 @@ def specialise_matched(rulebase, learner, growth, ws):
     Only the rules of the match sets M1 in ws (every env's) gained evidence in that update, so
     only they are candidates; the margin still compares with the whole rule base's median.
     """
+    return _specialise(rulebase, learner, growth, ws, True)
+
+
+@numba.njit(cache=True)
+def _specialise(rulebase, learner, growth, ws, matched_only):
     done = 0
     if growth.n_splits <= 0 or rulebase.counts[N_RULES] >= growth.max_rules:
         return done
@@ -484,9 +476,13 @@ def specialise_matched(rulebase, learner, growth, ws):
     while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
         best = -1
         best_score = 0.0
-        for env in range(ws.m1_count.shape[0]):
-            for n in range(ws.m1_count[env]):
-                i = ws.m1_rules[env, n]
+        if matched_only:
+            for env in range(ws.m1_count.shape[0]):
+                for n in range(ws.m1_count[env]):
+                    i = ws.m1_rules[env, n]
+                    best, best_score = _consider(rulebase, learner, growth, ws, i, stamp, best, best_score)
+        else:
+            for i in range(rulebase.counts[N_NODES]):
                 best, best_score = _consider(rulebase, learner, growth, ws, i, stamp, best, best_score)
         outcome = _split_best(rulebase, learner, growth, ws, best, best_score, stamp)
         if outcome < 0:
