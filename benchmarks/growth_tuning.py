@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         summary["wall_seconds"] = time.perf_counter() - tic
         rows.append(summary)
         print(line_of(summary), flush=True)
-    write(args, rows)
+        write(args, rows)  # after every row: an interrupted run keeps what it measured
     return rows
 
 

@@ -9,7 +9,9 @@ Per-rule arrays (capacity rows, J candidate actions):
 - ``raw_scores[i, j, :]``: n, sum q_t, sum q_t**2 of eq. 7, gathered once converged;
 - ``convergence[i, j]``: the estimate c[i, j] of eq. 9;
 - ``rule_stats[i, :]``: visits, activation mass, EMA of |TD error|, EMA of policy
-  disagreement (the inputs of the other expansion policies).
+  disagreement (the inputs of the other expansion policies), and the rule base's child-slot
+  count + 1 when a split of the rule was last refused (0: never), so a refused rule is not
+  tried again until some other split changes the rule base.
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ import numpy as np
 from sb3_hfql.rulebase.match import match_set, to_lattice
 
 # Columns of rule_stats.
-VISITS, ACTIVATION, TD_ERROR, DISAGREEMENT = 0, 1, 2, 3
-N_RULE_STATS = 4
+VISITS, ACTIVATION, TD_ERROR, DISAGREEMENT, REFUSED_AT = 0, 1, 2, 3, 4
+N_RULE_STATS = 5
 # Columns of raw_scores.
 RAW_N, RAW_SUM, RAW_SUM_SQ = 0, 1, 2
 # Traces below this fraction of an activation are dropped.
@@ -83,7 +85,6 @@ Workspace = namedtuple(
         "split_factor",  # (children,) rule weights of the children
         "split_twin",  # (children,) int64 existing rule with the child's support, or -1
         "split_keep",  # (children,) int64 1 if the child lies inside the lattice
-        "split_blocked",  # (capacity,) int64 rules that could not be split this call
         "split_scores",  # (capacity,) scores of the rules with evidence (for the median)
         "probe_point",  # (d,) a lattice point where split_dims="action" reads the greedy actions
         "probe_rules",  # (capacity,) int64 its match set (m1/m2 stay untouched for act_next)
@@ -499,7 +500,6 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
         np.zeros(children),
         np.zeros(children, dtype=np.int64),
         np.zeros(children, dtype=np.int64),
-        np.zeros(capacity, dtype=np.int64),
         np.zeros(capacity),
         np.zeros(n_dims),
         np.zeros(capacity, dtype=np.int64),

@@ -20,6 +20,7 @@ from sb3_hfql.kernels import (
     RAW_N,
     RAW_SUM,
     RAW_SUM_SQ,
+    REFUSED_AT,
     TD_ERROR,
     TRACE_FLOOR,
     VISITS,
@@ -48,7 +49,14 @@ from sb3_hfql.rulebase.expansion import (
     specialise,
     split_rule,
 )
-from sb3_hfql.rulebase.geometry import N_NODES, N_RULES, RuleBaseLayout, initial_arrays, make_rulebase
+from sb3_hfql.rulebase.geometry import (
+    N_CHILD_SLOTS,
+    N_NODES,
+    N_RULES,
+    RuleBaseLayout,
+    initial_arrays,
+    make_rulebase,
+)
 from sb3_hfql.rulebase.match import memberships_reference
 
 FAST = settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])
@@ -641,13 +649,16 @@ def copy_state(rulebase, learner):
 
 
 def reference_specialise(rulebase, learner, growth, ws):
-    """Split the best-scoring rules (lowest index on ties) while the best stands out enough."""
-    done, blocked = 0, set()
+    """Split the best-scoring rules (lowest index on ties) while the best stands out enough; a
+    refused rule waits until some split changes the rule base (its REFUSED_AT mark)."""
+    done = 0
     while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
         alive = np.flatnonzero(rulebase.alive[: int(rulebase.counts[N_NODES])] == 1)
         scores = {int(i): reference_score(learner, int(i), growth) for i in alive}
         evidence = [score for score in scores.values() if score >= 0.0]
-        candidates = {i: score for i, score in scores.items() if i not in blocked and score > 0.0}
+        slots = rulebase.counts[N_CHILD_SLOTS]
+        refused = {i for i in scores if learner.rule_stats[i, REFUSED_AT] == slots + 1}
+        candidates = {i: score for i, score in scores.items() if i not in refused and score > 0.0}
         if not candidates:
             break
         top = max(candidates.values())
@@ -657,7 +668,7 @@ def reference_specialise(rulebase, learner, growth, ws):
         if split_rule(rulebase, learner, best, growth, ws):
             done += 1
         else:
-            blocked.add(best)
+            learner.rule_stats[best, REFUSED_AT] = slots + 1
     return done
 
 

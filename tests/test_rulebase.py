@@ -668,7 +668,7 @@ def test_lattice_exactness_after_many_splits(membership, d, k, mode, point):
     rb = b.rulebase
     point = point[:d]
     parents = {}
-    for _ in range(1000):  # drill down at one point to the bottom of the lattice
+    for _ in range(5000):  # drill down at one point to the bottom of the lattice (3-D: ~1000 splits)
         node = most_active_rule(b, point)
         first = int(rb.counts[N_NODES])
         if not split(b, node, mode, b.max_rules):

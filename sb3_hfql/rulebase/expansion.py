@@ -58,12 +58,13 @@ from sb3_hfql.kernels import (
     RAW_N,
     RAW_SUM,
     RAW_SUM_SQ,
+    REFUSED_AT,
     TD_ERROR,
     VISITS,
     greedy_index,
 )
 from sb3_hfql.rulebase.geometry import CRISP, N_CHILD_SLOTS, N_NODES, N_RULES
-from sb3_hfql.rulebase.index import rebuild_index
+from sb3_hfql.rulebase.index import cell_of, rebuild_index
 from sb3_hfql.rulebase.match import match_set
 
 VARIANCE, TD_ERROR_POLICY, DISAGREEMENT_POLICY = 0, 1, 2
@@ -236,20 +237,30 @@ def _action_change(rulebase, learner, node, k, ws):
 
 @numba.njit(cache=True)
 def find_twin(rulebase, centre, width):
-    """The alive rule with exactly this support, or -1."""
-    n_nodes = rulebase.counts[N_NODES]
-    d = centre.shape[0]
-    for node in range(n_nodes):
-        if rulebase.alive[node] != 1:
-            continue
-        same = True
-        for k in range(d):
-            if rulebase.centre[node, k] != centre[k] or rulebase.width[node, k] != width[k]:
-                same = False
-                break
-        if same:
+    """The alive rule with exactly this support, or -1.
+
+    Such a rule contains its centre, so the index cell holding the centre lists it; without a
+    valid index every node is looked at.
+    """
+    if rulebase.index_valid[0] == 1:
+        cell = cell_of(centre, rulebase)
+        for e in range(rulebase.cell_start[cell], rulebase.cell_start[cell + 1]):
+            node = rulebase.cell_rules[e]
+            if _same_support(rulebase, node, centre, width):
+                return node
+        return -1
+    for node in range(rulebase.counts[N_NODES]):
+        if rulebase.alive[node] == 1 and _same_support(rulebase, node, centre, width):
             return node
     return -1
+
+
+@numba.njit(cache=True, inline="always")
+def _same_support(rulebase, node, centre, width):
+    for k in range(centre.shape[0]):
+        if rulebase.centre[node, k] != centre[k] or rulebase.width[node, k] != width[k]:
+            return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -420,9 +431,10 @@ def _margin_allows(rulebase, learner, growth, ws, best_score):
 
 
 @numba.njit(cache=True)
-def _consider(rulebase, learner, growth, ws, i, stamp, best, best_score):
-    """best and best_score after looking at rule i (alive, not blocked in this call)."""
-    if rulebase.alive[i] != 1 or ws.split_blocked[i] == stamp:
+def _consider(rulebase, learner, growth, i, best, best_score):
+    """best and best_score after looking at rule i (alive, and not refused since the rule
+    base last changed)."""
+    if rulebase.alive[i] != 1 or learner.rule_stats[i, REFUSED_AT] == rulebase.counts[N_CHILD_SLOTS] + 1:
         return best, best_score
     score = expansion_score(learner, i, growth)
     if score > best_score or (score == best_score and best >= 0 and i < best):
@@ -431,21 +443,15 @@ def _consider(rulebase, learner, growth, ws, i, stamp, best, best_score):
 
 
 @numba.njit(cache=True)
-def _split_best(rulebase, learner, growth, ws, best, best_score, stamp):
-    """Split best if the margin allows; 1 if split, 0 if refused (best is then blocked), -1 to stop."""
+def _split_best(rulebase, learner, growth, ws, best, best_score):
+    """Split best if the margin allows: 1 if split, 0 if refused (marked so), -1 to stop."""
     if best < 0 or not _margin_allows(rulebase, learner, growth, ws, best_score):
         return -1
     if split_rule(rulebase, learner, best, growth, ws):
         return 1
-    ws.split_blocked[best] = stamp
+    # Refused (the budget, the lattice's depth or the capacity): not again while nothing changes.
+    learner.rule_stats[best, REFUSED_AT] = rulebase.counts[N_CHILD_SLOTS] + 1
     return 0
-
-
-@numba.njit(cache=True)
-def _call_stamp(ws):
-    """A fresh mark for the rules blocked during one call (no array to clear)."""
-    ws.stamp_value[0] += 1
-    return ws.stamp_value[0]
 
 
 @numba.njit(cache=True)
@@ -472,7 +478,6 @@ def _specialise(rulebase, learner, growth, ws, matched_only):
     done = 0
     if growth.n_splits <= 0 or rulebase.counts[N_RULES] >= growth.max_rules:
         return done
-    stamp = _call_stamp(ws)
     while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
         best = -1
         best_score = 0.0
@@ -480,11 +485,11 @@ def _specialise(rulebase, learner, growth, ws, matched_only):
             for env in range(ws.m1_count.shape[0]):
                 for n in range(ws.m1_count[env]):
                     i = ws.m1_rules[env, n]
-                    best, best_score = _consider(rulebase, learner, growth, ws, i, stamp, best, best_score)
+                    best, best_score = _consider(rulebase, learner, growth, i, best, best_score)
         else:
             for i in range(rulebase.counts[N_NODES]):
-                best, best_score = _consider(rulebase, learner, growth, ws, i, stamp, best, best_score)
-        outcome = _split_best(rulebase, learner, growth, ws, best, best_score, stamp)
+                best, best_score = _consider(rulebase, learner, growth, i, best, best_score)
+        outcome = _split_best(rulebase, learner, growth, ws, best, best_score)
         if outcome < 0:
             break
         done += outcome
