@@ -88,6 +88,18 @@ ONE_AT_A_TIME = {
     "step": dict(split_timing="step"),
 }
 
+# Combinations of the options that helped one at a time on seed 1.
+COMBINATIONS = {
+    "mature+margin": dict(split_maturity=True, min_samples=100, split_margin=2.0),
+    "mature+step": dict(split_maturity=True, min_samples=100, split_timing="step"),
+    "margin+step": dict(split_margin=2.0, split_timing="step"),
+    "mature+margin+step": dict(split_maturity=True, min_samples=100, split_margin=2.0, split_timing="step"),
+    "mature+margin+step+window": dict(
+        split_maturity=True, min_samples=100, split_margin=2.0, split_timing="step", raw_score_window=200
+    ),
+    "mature+margin1.5": dict(split_maturity=True, min_samples=100, split_margin=1.5),
+}
+
 CONFIGS: dict[str, tuple[int, dict]] = {
     "FQL 25": uniform("FQL", 25),
     "FQL 100": uniform("FQL", 100),
@@ -159,12 +171,25 @@ CONFIGS: dict[str, tuple[int, dict]] = {
         if label != "step"
     },
     **{
+        f"HFQL {budget} g{''.join(map(str, np.atleast_1d(grid)))} {label}": hfql(budget, grid=grid, **options)
+        for budget, grids in ((25, (3, 4, (3, 4))), (100, (4, 6, 8)))
+        for grid in grids
+        for label, options in COMBINATIONS.items()
+    },
+    **{
         f"HQL {budget} g2 {label}": hql(budget, **options)
         for budget in (25, 100)
         for label, options in ONE_AT_A_TIME.items()
         if label not in ("replace", "step")
     },
     "QL 100": uniform("QL", 100),
+    "QL 16": (16, dict(PAPER, membership="crisp", grid=4)),
+    **{
+        f"HQL 25 g{grid} {label}": hql(25, grid=grid, **options)
+        for grid in (2, 4)
+        for label, options in dict(old={}, **COMBINATIONS).items()
+        if not (grid == 2 and label == "old")
+    },
     **{
         f"HFQL 100 grid {grid} {label}": hfql(100, grid=grid, **options)
         for grid in (4, 6, 8)

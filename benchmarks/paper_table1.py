@@ -8,19 +8,25 @@ Protocol (the paper's): for each row, 10 trials x 20 runs; a trial is a fixed se
 start states (position and velocity uniform), the same for each of its runs; runs differ only in their
 exploration stream. After the 500 episodes each run's greedy policy is tested from 100 test points, the
 centres of a 10 x 10 grid of cells over the state space, each for at most --test-max-steps steps.
-Measures: "steps" is the mean number of steps to the goal over the test points that reach it; "%
-completed" is the share of test points that reach it (a positive reward). A row's figure is the mean
-over its 200 runs; its 95 % interval is a t interval over the 10 trial means (the runs of a trial share
-their start states, so trials, not runs, are the independent units).
+Measures: "steps" is the mean number of steps to the goal over the test points that reach it. Completion
+is read two ways: "% reached", the share of test points that reach the goal, and "% reward > 0", the
+paper's "percentage of test points that result in a positive reward signal" read as the test run's
+summed reward > 0 (a wall hit costs -1, the goal pays 1 - |v|/0.07 < 1: the goal without touching the
+wall). The paper's column is compared with the summed-reward reading. A row's figure is the mean over
+its 200 runs; its 95 % interval is a t interval over the 10 trial means (the runs of a trial share their
+start states, so trials, not runs, are the independent units).
 
 The paper gives no alpha, gamma or epsilon; ours are the arguments below, and the sensitivity table
-varies them. The paper starts every q at zero, as the main table does; the "beyond the paper" rows
-start optimistic (q = 1, the largest reward) and add the other expansion policies.
+varies them. The paper starts every q at zero, as the main table does. Hierarchical rows grow with
+HFQL's default growth (issue 10, chosen on seeds 1 and 2 by benchmarks/growth_tuning.py; --seed 0, the
+default here, is the reporting seed that tuning never saw); the "growth options" table turns its
+options off one at a time.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import time
 from dataclasses import dataclass
@@ -29,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats as scipy_stats
 
+from sb3_hfql import HFQL
 from sb3_hfql.batched import BatchResult, random_starts, run_batch, test_grid
 
 # --- arguments (CleanRL style: all the knobs at the top) ------------------------------------------
@@ -46,6 +53,7 @@ parser.add_argument("--seed", type=int, default=0)
 parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results")
 parser.add_argument("--no-sensitivity", action="store_true")
 parser.add_argument("--no-figures", action="store_true")
+parser.add_argument("--only-paper-rows", action="store_true", help="Table I's 8 rows only (a timing run)")
 
 # The paper's Table I: (steps taken, % completed).
 PAPER = {
@@ -58,48 +66,162 @@ PAPER = {
     ("HFQL", 25): (80.38, 67.4),
     ("HFQL", 100): (71.65, 73.6),  # the paper's HFQL row reports 93.7 rules on average
 }
-# Rule bases of the rows. Hierarchical rows grow from a coarse grid to the budget (the paper does not
-# say which grid it starts from): crisp from 2 x 2 cells, triangular from a 3 x 3 grid (a 2 x 2
-# triangular grid has four rules that each cover the whole space; see the README's discussion).
+# The grids the hierarchical rows grow from (the paper gives none; ours, chosen on seed 1 by
+# growth_tuning.py). Crisp rows start from 2 x 2 cells. A triangular grid with an even number of sets
+# per input puts no rule at velocity 0, where the car's best push flips sign; 4 x 4 and 6 x 6 do.
+START_GRID = {("HQL", 25): 2, ("HQL", 100): 2, ("HFQL", 25): 4, ("HFQL", 100): 6}
 RULE_BASES = {
     ("QL", 25): dict(membership="crisp", grid=5),
     ("QL", 100): dict(membership="crisp", grid=10),
     ("FQL", 25): dict(membership="triangular", grid=5),
     ("FQL", 100): dict(membership="triangular", grid=10),
-    ("HQL", 25): dict(membership="crisp", grid=2, max_rules=25),
-    ("HQL", 100): dict(membership="crisp", grid=2, max_rules=100),
-    ("HFQL", 25): dict(membership="triangular", grid=3, max_rules=25),
-    ("HFQL", 100): dict(membership="triangular", grid=3, max_rules=100),
+    ("HQL", 25): dict(membership="crisp", grid=START_GRID[("HQL", 25)], max_rules=25),
+    ("HQL", 100): dict(membership="crisp", grid=START_GRID[("HQL", 100)], max_rules=100),
+    ("HFQL", 25): dict(membership="triangular", grid=START_GRID[("HFQL", 25)], max_rules=25),
+    ("HFQL", 100): dict(membership="triangular", grid=START_GRID[("HFQL", 100)], max_rules=100),
 }
-HIERARCHICAL = dict(expansion_policy="variance", min_samples=5, splits_per_episode=1)
+# The paper's claim: each hierarchical row against the uniform row of the same budget.
+CLAIMS = [(("HQL", 25), ("QL", 25)), (("HFQL", 25), ("FQL", 25)), (("HFQL", 100), ("FQL", 100))]
+STEPS_SLACK = 1.05  # "mean steps at most 5 % worse"
+
+# The growth settings of HFQL's constructor, their values before issue 10 (the paper's reading plus
+# our old choices), and the alternative an ablation row tries where the default kept the old value.
+GROWTH_ARGUMENTS = (
+    "expansion_policy",
+    "min_samples",
+    "split_maturity",
+    "split_margin",
+    "split_interval",
+    "split_timing",
+    "split_geometry",
+    "split_dims",
+    "raw_score_window",
+)
+OLD_GROWTH = dict(
+    expansion_policy="variance",
+    min_samples=5,
+    split_maturity=False,
+    split_margin=0.0,
+    split_interval=1,
+    split_timing="episode",
+    split_geometry="bspline",
+    split_dims="auto",
+    raw_score_window=None,
+)
+ALTERNATIVE = dict(
+    expansion_policy="td_error",
+    min_samples=50,
+    split_maturity=True,
+    split_margin=2.0,
+    split_interval=20,
+    split_timing="step",
+    split_geometry="replace",
+    split_dims="action",
+    raw_score_window=200,
+)
+ABLATED = [("HFQL", 25), ("HFQL", 100), ("HQL", 25)]
 # The "bang-bang" rows: optimistic q, two candidate actions (full push either way; the paper's
 # mountain car is solved by pushing along the velocity, braking near the top) and FQL(lambda)
 # with replacing traces, so a crisp rule the car stays in for many steps does not overshoot.
 BANG_BANG = dict(q_init=1.0, action_centres=[[-1.0, 1.0]], trace_lambda=0.95, trace_kind="replacing")
-GOAL_ROW = "HQL ±1 λ td_error"
+GOAL_ROW = "HQL ±1 λ td_error"  # the bang-bang row the sensitivity table and Fig. 6 also show
 # Regions of the paper's Figure 6 ("close to the wall" and "near goal"), in position.
-WALL_REGION, GOAL_REGION = -1.0, 0.3  # the bang-bang row the sensitivity table and Fig. 6 also show
+WALL_REGION, GOAL_REGION = -1.0, 0.3
+# The fuzzy 25-rule goal: a hierarchical triangular row completing >= 95 % in <= 62 steps.
+FUZZY_GOAL = (95.0, 62.0)
+
+
+def default_growth() -> dict:
+    """HFQL's defaults for the growth arguments (what a hierarchical rule base grows with)."""
+    signature = inspect.signature(HFQL.__init__)
+    return {name: signature.parameters[name].default for name in GROWTH_ARGUMENTS}
+
+
+def ablation_specs(key: tuple[str, int]) -> list[tuple[str, dict]]:
+    """One row per growth option moved off its default (to the old value, else to the alternative),
+    then all of them at their old values: (label, HFQL arguments)."""
+    defaults = default_growth()
+    specs = [("default growth", dict(RULE_BASES[key]))]
+    for name in GROWTH_ARGUMENTS:
+        value = OLD_GROWTH[name] if defaults[name] != OLD_GROWTH[name] else ALTERNATIVE[name]
+        if key[0] == "HQL" and name == "split_geometry":
+            continue  # crisp cells halve in either geometry
+        specs.append((f"{name}={value!r}", dict(RULE_BASES[key], **{name: value})))
+    specs.append(("old growth (before issue 10)", dict(RULE_BASES[key], **OLD_GROWTH)))
+    return specs
+
+
+def fuzzy_goal_specs() -> list[tuple[str, int, dict]]:
+    """Hierarchical triangular 25-rule candidates for the fuzzy goal (settings in the names)."""
+    base = dict(membership="triangular", max_rules=25)
+    return [
+        ("HFQL 25 default, q=0", 25, dict(RULE_BASES[("HFQL", 25)])),
+        ("HFQL 25 ±1 λ td_error", 25, dict(base, grid=4, **BANG_BANG, expansion_policy="td_error")),
+        ("HFQL 25 ±1 λ variance", 25, dict(base, grid=4, **BANG_BANG)),
+        (
+            "HFQL 25 ±1 λ disagreement, action",
+            25,
+            dict(base, grid=4, **BANG_BANG, expansion_policy="disagreement", split_dims="action"),
+        ),
+    ]
 
 
 def bang_bang_specs() -> list[tuple[str, int, dict]]:
     """The rows with BANG_BANG settings: (name, budget, HFQL arguments)."""
     policies = {
-        "variance": dict(HIERARCHICAL),
-        "td_error": dict(HIERARCHICAL, expansion_policy="td_error"),
-        "disagreement": dict(HIERARCHICAL, expansion_policy="disagreement", min_samples=20),
+        "variance": {},
+        "td_error": dict(expansion_policy="td_error"),
+        "disagreement": dict(expansion_policy="disagreement"),
     }
     specs = [
         ("QL ±1 λ", 25, dict(RULE_BASES[("QL", 25)], **BANG_BANG)),
         ("FQL ±1 λ", 25, dict(RULE_BASES[("FQL", 25)], **BANG_BANG)),
+        ("FQL ±1 λ (4 x 4)", 16, dict(membership="triangular", grid=4, **BANG_BANG)),
     ]
     specs += [
         (f"HQL ±1 λ {name}", 25, dict(RULE_BASES[("HQL", 25)], **BANG_BANG, **policy))
         for name, policy in policies.items()
     ]
-    specs.append(
-        ("HFQL ±1 λ td_error", 25, dict(RULE_BASES[("HFQL", 25)], **BANG_BANG, **policies["td_error"]))
-    )
     return specs
+
+
+def beyond_specs() -> list[tuple[str, int, dict]]:
+    """Optimistic q (=1, the largest reward) with the paper's candidates, each expansion policy."""
+    policies = {
+        "variance": {},
+        "td_error": dict(expansion_policy="td_error"),
+        "disagreement": dict(expansion_policy="disagreement"),
+    }
+    specs = [
+        ("QL q=1", 25, dict(RULE_BASES[("QL", 25)], q_init=1.0)),
+        ("FQL q=1", 25, dict(RULE_BASES[("FQL", 25)], q_init=1.0)),
+    ]
+    for algorithm in ("HQL", "HFQL"):
+        specs += [
+            (f"{algorithm} q=1 {name}", 25, dict(RULE_BASES[(algorithm, 25)], q_init=1.0, **policy))
+            for name, policy in policies.items()
+        ]
+    specs += [
+        ("FQL q=1", 100, dict(RULE_BASES[("FQL", 100)], q_init=1.0)),
+        ("HFQL q=1 variance", 100, dict(RULE_BASES[("HFQL", 100)], q_init=1.0)),
+    ]
+    return specs + bang_bang_specs()
+
+
+def reference_specs() -> list[tuple[str, int, dict]]:
+    """The uniform grid each hierarchical row starts from, as a row of its own."""
+    starts: dict[tuple[str, int], list[str]] = {}
+    for (algorithm, budget), grid in START_GRID.items():
+        membership = RULE_BASES[(algorithm, budget)]["membership"]
+        starts.setdefault((membership, grid), []).append(f"{algorithm} {budget}")
+    return [
+        (
+            f"{'QL' if membership == 'crisp' else 'FQL'} {grid} x {grid} (the start of {' and '.join(rows)})",
+            grid * grid,
+            dict(membership=membership, grid=grid),
+        )
+        for (membership, grid), rows in starts.items()
+    ]
 
 
 @dataclass
@@ -131,7 +253,7 @@ class Row:
             "train_steps_per_run": float(r.env_steps.mean()),
             "seconds": r.seconds,
             "env_steps_per_second": r.steps_per_second,
-            "growth": growth_summary(r) if "max_rules" in self.kwargs else None,
+            "growth": growth_summary(r) if self.kwargs.get("max_rules") else None,
             "kwargs": self.kwargs,
         }
 
@@ -202,11 +324,25 @@ def run_row(name, budget, kwargs, starts, seeds, args, trials, test_every=0) -> 
         test_every=test_every,
         test_max_steps=args.test_max_steps,
     )
-    return Row(name, budget, kwargs, result, trials)
+    row = Row(name, budget, kwargs, result, trials)
+    s = row.summary()
+    print(
+        f"{name:40s} {budget:4d}: {fmt(s['steps'])} steps, {fmt(s['completed'])} % reached, "
+        f"{fmt(s['positive'])} % reward > 0, {s['env_steps_per_second'] / 1e6:.1f}M steps/s",
+        flush=True,
+    )
+    return row
+
+
+def run_rows(specs, base, starts, seeds, args) -> list[Row]:
+    return [
+        run_row(name, budget, dict(base, **kwargs), starts, seeds, args, args.trials)
+        for name, budget, kwargs in specs
+    ]
 
 
 def fmt(value: float, half: float | None = None, digits: int = 1) -> str:
-    if not np.isfinite(value):
+    if value is None or not np.isfinite(value):
         return "n/a"
     text = f"{value:.{digits}f}"
     if half is not None and np.isfinite(half):
@@ -222,130 +358,82 @@ def main() -> None:
     out = args.output_dir
     out.mkdir(parents=True, exist_ok=True)
     suffix = "_quick" if args.quick else ""
-    base = dict(learning_rate=args.alpha, gamma=args.gamma)
+    base = dict(learning_rate=args.alpha, gamma=args.gamma, q_init=0.0)
     starts, seeds = protocol_inputs(args.trials, args.runs, args.episodes, args.seed)
 
     # Compile once, outside every measured figure.
     tic = time.perf_counter()
-    run_batch(
-        dict(base, q_init=0.0, **RULE_BASES[("HFQL", 25)], **HIERARCHICAL),
-        starts[:2, :3],
-        seeds[:2],
-        args.epsilon,
-        test_grid(2),
-    )
+    run_batch(dict(base, **RULE_BASES[("HFQL", 25)]), starts[:2, :3], seeds[:2], args.epsilon, test_grid(2))
     compile_seconds = time.perf_counter() - tic
 
     # --- Table I, the paper's settings (q starts at zero) ----------------------------------------------
     wall = time.perf_counter()
-    rows: list[Row] = []
-    for (algorithm, budget), rule_base in RULE_BASES.items():
-        kwargs = dict(base, q_init=0.0, **rule_base)
-        if "max_rules" in rule_base:
-            kwargs.update(HIERARCHICAL)
-        rows.append(run_row(algorithm, budget, kwargs, starts, seeds, args, args.trials))
-        print(
-            f"{algorithm:5s} {budget:4d}: {rows[-1].summary()['steps']:.1f} steps, "
-            f"{rows[-1].summary()['completed']:.1f} %",
-            flush=True,
-        )
-    protocol_seconds = time.perf_counter() - wall
-    engine_seconds = sum(row.result.seconds for row in rows)
-    train_steps = sum(int(row.result.env_steps.sum()) for row in rows)
-
-    # --- Beyond the paper: optimistic start and the other expansion policies ---------------------------
-    beyond: list[Row] = []
-    beyond_specs = [
-        ("QL q=1", 25, dict(RULE_BASES[("QL", 25)], q_init=1.0)),
-        ("FQL q=1", 25, dict(RULE_BASES[("FQL", 25)], q_init=1.0)),
-        ("HQL q=1 variance", 25, dict(RULE_BASES[("HQL", 25)], q_init=1.0, **HIERARCHICAL)),
-        (
-            "HQL q=1 td_error",
-            25,
-            dict(RULE_BASES[("HQL", 25)], q_init=1.0, **dict(HIERARCHICAL, expansion_policy="td_error")),
-        ),
-        (
-            "HQL q=1 disagreement",
-            25,
-            dict(
-                RULE_BASES[("HQL", 25)],
-                q_init=1.0,
-                **dict(HIERARCHICAL, expansion_policy="disagreement", min_samples=20),
-            ),
-        ),
-        ("HFQL q=1 variance", 25, dict(RULE_BASES[("HFQL", 25)], q_init=1.0, **HIERARCHICAL)),
-        (
-            "HFQL q=1 td_error",
-            25,
-            dict(RULE_BASES[("HFQL", 25)], q_init=1.0, **dict(HIERARCHICAL, expansion_policy="td_error")),
-        ),
-        (
-            "HFQL q=1 disagreement",
-            25,
-            dict(RULE_BASES[("HFQL", 25)], q_init=1.0, **dict(HIERARCHICAL, expansion_policy="disagreement")),
-        ),
-        ("FQL q=1", 100, dict(RULE_BASES[("FQL", 100)], q_init=1.0)),
-        (
-            "HFQL q=1 disagreement",
-            100,
-            dict(
-                RULE_BASES[("HFQL", 100)], q_init=1.0, **dict(HIERARCHICAL, expansion_policy="disagreement")
-            ),
-        ),
-        *bang_bang_specs(),
-    ]
-    for name, budget, rule_base in beyond_specs:
-        beyond.append(run_row(name, budget, dict(base, **rule_base), starts, seeds, args, args.trials))
-        print(
-            f"{name:24s} {budget:4d}: {beyond[-1].summary()['steps']:.1f} steps, "
-            f"{beyond[-1].summary()['completed']:.1f} %",
-            flush=True,
-        )
-
-    # --- Sensitivity: alpha, gamma, epsilon one at a time, on two rows, fewer trials ------------------
-    sensitivity = []
-    if not args.no_sensitivity:
-        s_trials, s_runs = 3, 10
-        s_starts, s_seeds = protocol_inputs(s_trials, s_runs, args.episodes, args.seed + 1)
-        grid_values = {"alpha": [0.05, 0.1, 0.3], "gamma": [0.95, 0.98, 0.99], "epsilon": [0.05, 0.1, 0.2]}
-        subjects = [
-            ("FQL 25", dict(RULE_BASES[("FQL", 25)], q_init=0.0)),
-            ("HQL 25", dict(RULE_BASES[("HQL", 25)], q_init=0.0, **HIERARCHICAL)),
-            *[(f"{name} {budget}", spec) for name, budget, spec in bang_bang_specs() if name == GOAL_ROW],
-        ]
-        for label, rule_base in subjects:
-            for knob, values in grid_values.items():
-                for value in values:
-                    alpha = value if knob == "alpha" else args.alpha
-                    gamma = value if knob == "gamma" else args.gamma
-                    epsilon = value if knob == "epsilon" else args.epsilon
-                    kwargs = dict(rule_base, learning_rate=alpha, gamma=gamma)
-                    result = run_batch(
-                        kwargs, s_starts, s_seeds, epsilon, test_grid(10), test_max_steps=args.test_max_steps
-                    )
-                    summary = Row(label, 25, kwargs, result, s_trials).summary()
-                    sensitivity.append(dict(summary, knob=knob, value=value, epsilon=epsilon))
-                    print(
-                        f"sensitivity {label} {knob}={value}: {summary['steps']:.1f} steps, "
-                        f"{summary['completed']:.1f} %",
-                        flush=True,
-                    )
-
-    # --- Figures 4-6 ------------------------------------------------------------------------------------
-    figures = []
-    if not args.no_figures:
-        figures = make_figures(args, base, starts, seeds, rows, beyond, out, suffix)
-
+    paper_specs = [(algorithm, budget, rule_base) for (algorithm, budget), rule_base in RULE_BASES.items()]
+    rows = run_rows(paper_specs, base, starts, seeds, args)
     timing = dict(
         compile_seconds=compile_seconds,
-        protocol_seconds=protocol_seconds,
-        engine_seconds=engine_seconds,
-        train_steps=train_steps,
+        protocol_seconds=time.perf_counter() - wall,
+        engine_seconds=sum(row.result.seconds for row in rows),
+        train_steps=sum(int(row.result.env_steps.sum()) for row in rows),
     )
-    write_report(args, rows, beyond, sensitivity, figures, out, suffix, timing)
+    sections: dict[str, list[Row]] = {"paper": rows}
+    if not args.only_paper_rows:
+        sections["reference"] = run_rows(reference_specs(), base, starts, seeds, args)
+        sections["ablation"] = [
+            row
+            for key in ABLATED
+            for row in run_rows(
+                [(f"{key[0]} {key[1]}: {label}", key[1], kwargs) for label, kwargs in ablation_specs(key)],
+                base,
+                starts,
+                seeds,
+                args,
+            )
+        ]
+        sections["fuzzy_goal"] = run_rows(fuzzy_goal_specs(), base, starts, seeds, args)
+        sections["beyond"] = run_rows(beyond_specs(), base, starts, seeds, args)
+    sensitivity = [] if args.no_sensitivity or args.only_paper_rows else run_sensitivity(args)
+    figures = (
+        []
+        if args.no_figures or args.only_paper_rows
+        else make_figures(args, starts, seeds, sections, out, suffix)
+    )
+    write_report(args, sections, sensitivity, figures, out, suffix, timing)
 
 
-def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[str]:
+def run_sensitivity(args) -> list[dict]:
+    """alpha, gamma and epsilon one at a time on four rows, 3 trials x 10 runs (start seed --seed + 1)."""
+    s_trials, s_runs = 3, 10
+    s_starts, s_seeds = protocol_inputs(s_trials, s_runs, args.episodes, args.seed + 1)
+    grid_values = {"alpha": [0.05, 0.1, 0.3], "gamma": [0.95, 0.98, 0.99], "epsilon": [0.05, 0.1, 0.2]}
+    subjects = [
+        ("FQL 25", dict(RULE_BASES[("FQL", 25)], q_init=0.0)),
+        ("HQL 25", dict(RULE_BASES[("HQL", 25)], q_init=0.0)),
+        ("HFQL 25", dict(RULE_BASES[("HFQL", 25)], q_init=0.0)),
+        *[(f"{name} {budget}", spec) for name, budget, spec in bang_bang_specs() if name == GOAL_ROW],
+    ]
+    sensitivity = []
+    for label, rule_base in subjects:
+        for knob, values in grid_values.items():
+            for value in values:
+                alpha = value if knob == "alpha" else args.alpha
+                gamma = value if knob == "gamma" else args.gamma
+                epsilon = value if knob == "epsilon" else args.epsilon
+                kwargs = dict(rule_base, learning_rate=alpha, gamma=gamma)
+                result = run_batch(
+                    kwargs, s_starts, s_seeds, epsilon, test_grid(10), test_max_steps=args.test_max_steps
+                )
+                summary = Row(label, 25, kwargs, result, s_trials).summary()
+                sensitivity.append(dict(summary, knob=knob, value=value, epsilon=epsilon))
+                print(
+                    f"sensitivity {label} {knob}={value}: {summary['steps']:.1f} steps, "
+                    f"{summary['completed']:.1f} % reached, {summary['positive']:.1f} % reward > 0",
+                    flush=True,
+                )
+    return sensitivity
+
+
+def make_figures(args, starts, seeds, sections, out, suffix) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -355,7 +443,7 @@ def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[s
 
     names = {"input_names": ["position", "velocity"]}
     written = []
-    by_key = {(row.name, row.rules_budget): row for row in rows}
+    by_key = {(row.name, row.rules_budget): row for row in sections["paper"]}
     # Fig. 4: value surfaces of QL and FQL with 25 rules (run 0 of trial 0).
     for key in [("QL", 25), ("FQL", 25)]:
         path = out / f"fig4_value_{key[0].lower()}{key[1]}{suffix}.png"
@@ -367,7 +455,7 @@ def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[s
         plot_partition(by_key[key].result.model(0), path=path, **names)
         written.append(path.name)
     # ... and the partition the bang-bang HQL row grew.
-    for row in beyond:
+    for row in sections["beyond"]:
         if row.name == GOAL_ROW:
             path = out / f"fig6_partition_hql25_bang_bang{suffix}.png"
             plot_partition(row.result.model(0), path=path, **names)
@@ -390,7 +478,7 @@ def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[s
         axes[0].plot(episodes, np.nanmean(result.curve_steps, axis=0), label=f"{key[0]} {key[1]}")
         axes[1].plot(episodes, 100 * np.nanmean(result.curve_completed, axis=0), label=f"{key[0]} {key[1]}")
     axes[0].set(xlabel="episode", ylabel="steps to the goal (completed test points)", title="Fig. 5: steps")
-    axes[1].set(xlabel="episode", ylabel="% of test points completed", title="Fig. 5: completion")
+    axes[1].set(xlabel="episode", ylabel="% of test points reaching the goal", title="Fig. 5: completion")
     for ax in axes:
         ax.legend()
         ax.grid(alpha=0.3)
@@ -403,11 +491,63 @@ def make_figures(args, base, starts, seeds, rows, beyond, out, suffix) -> list[s
     return written
 
 
-def write_report(args, rows, beyond, sensitivity, figures, out, suffix, timing: dict) -> None:
+# --- the report -------------------------------------------------------------------------------------
+
+RESULT_HEADER = "| Steps | % reached | % reward > 0 | Rules (mean) | M env steps/s |"
+
+
+def result_cells(s: dict) -> str:
+    return (
+        f"{fmt(s['steps'], s['steps_ci'])} | {fmt(s['completed'], s['completed_ci'])} | "
+        f"{fmt(s['positive'], s['positive_ci'])} | {s['rules']:.1f} | {s['env_steps_per_second'] / 1e6:.1f} |"
+    )
+
+
+def growth_cells(g: dict | None) -> str:
+    if not g:
+        return "- | - | - | - | - |"
+    filled = f"{100 * g['filled_share']:.0f} % @ {fmt(g['filled_episode_median'], digits=0)}"
+    return (
+        f"{filled} | {g['last_split_median']:.0f} | {g['splits']:.1f} | {g['distinct_rules']:.1f} | "
+        f"{100 * g['wall_share']:.0f} / {100 * g['goal_share']:.0f} |"
+    )
+
+
+GROWTH_HEADER = (
+    "| Budget filled (% of runs @ median episode) | Last split (median episode) | Splits | Distinct rules | "
+    "Split rules touching wall / goal region (%) |"
+)
+
+
+def claim_lines(paper_rows: list[Row]) -> list[str]:
+    """The paper's claim, row by row: hierarchical >= uniform in both completions, steps <= 5 % worse."""
+    by_key = {(row.name, row.rules_budget): row.summary() for row in paper_rows}
+    lines = []
+    for grown_key, uniform_key in CLAIMS:
+        g, u = by_key[grown_key], by_key[uniform_key]
+        checks = {
+            "% reached": g["completed"] >= u["completed"],
+            "% reward > 0": g["positive"] >= u["positive"],
+            "steps": g["steps"] <= STEPS_SLACK * u["steps"],
+        }
+        met = all(checks.values())
+        lines.append(
+            f"- {grown_key[0]} {grown_key[1]} against {uniform_key[0]} {uniform_key[1]}: reached "
+            f"{g['completed']:.1f} vs {u['completed']:.1f} %, reward > 0 {g['positive']:.1f} vs "
+            f"{u['positive']:.1f} %, steps {g['steps']:.1f} vs {u['steps']:.1f} (ratio "
+            f"{g['steps'] / u['steps']:.3f}): **{'met' if met else 'not met'}**"
+            + ("" if met else f" ({', '.join(k for k, ok in checks.items() if not ok)} short)")
+        )
+    return lines
+
+
+def write_report(args, sections, sensitivity, figures, out, suffix, timing: dict) -> None:
     """table1.md and table1.json; timing: compile/protocol/engine seconds and training env steps."""
     compile_seconds, protocol_seconds = timing["compile_seconds"], timing["protocol_seconds"]
     engine_seconds, train_steps = timing["engine_seconds"], timing["train_steps"]
     command = "python benchmarks/paper_table1.py" + (" --quick" if args.quick else "")
+    defaults = default_growth()
+    paper_rows = sections["paper"]
     lines = [
         "# Table I of Waldock, Carse & Melhuish (2005), reproduced",
         "",
@@ -417,77 +557,150 @@ def write_report(args, rows, beyond, sensitivity, figures, out, suffix, timing: 
         "",
         "Definitions: test points are the centres of a 10 x 10 grid of cells over position [-1.2, 0.5] x "
         f"velocity [-0.07, 0.07]; each greedy test run is capped at {args.test_max_steps} steps. *Steps* is "
-        "the mean number of steps to the goal over the test points that reach it; *% completed* is the share "
-        "that reach it (a positive reward). Each figure is the mean over all runs of the row; ± is the 95 % "
-        "t interval over the trial means.",
+        "the mean number of steps to the goal over the test points that reach it. *% reached* is the share "
+        "of test points that reach the goal; *% reward > 0* is the paper's \"percentage of test points that "
+        "result in a positive reward signal\" read as the test run's summed reward > 0 (a wall hit costs -1, "
+        "the goal pays 1 - |v|/0.07 < 1, so only runs that reach the goal without touching the wall count; "
+        "at 14 of the 100 test points even a full push right hits the wall). **The paper's column is "
+        "compared with the summed-reward reading.** Each figure is the mean over all runs of the row; ± is "
+        "the 95 % t interval over the trial means.",
+        "",
+        "Hierarchical rows grow with HFQL's default growth: "
+        + ", ".join(f"`{k}={v!r}`" for k, v in defaults.items())
+        + f"; HQL rows start from {START_GRID[('HQL', 25)]} x {START_GRID[('HQL', 25)]} cells, HFQL 25 from a "
+        f"{START_GRID[('HFQL', 25)]} x {START_GRID[('HFQL', 25)]} and HFQL 100 from a "
+        f"{START_GRID[('HFQL', 100)]} x {START_GRID[('HFQL', 100)]} triangular grid.",
         "",
         "## The paper's settings (every q starts at 0)",
         "",
-        "| Algorithm | Rules (budget) | Rules (mean) | Steps (ours) | Steps (paper) | % completed (ours) | % completed (paper) |",
-        "|---|---|---|---|---|---|---|",
+        "| Algorithm | Rules (budget) | Steps (ours) | Steps (paper) | % reached (ours) | % reward > 0 (ours) "
+        "| % completed (paper) | Rules (mean) | M env steps/s |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for row in rows:
+    for row in paper_rows:
         s = row.summary()
         paper_steps, paper_done = PAPER[(row.name, row.rules_budget)]
         lines.append(
-            f"| {row.name} | {row.rules_budget} | {s['rules']:.1f} | {fmt(s['steps'], s['steps_ci'])} | "
-            f"{paper_steps:.2f} | {fmt(s['completed'], s['completed_ci'])} | {paper_done:.1f} |"
+            f"| {row.name} | {row.rules_budget} | {fmt(s['steps'], s['steps_ci'])} | {paper_steps:.2f} | "
+            f"{fmt(s['completed'], s['completed_ci'])} | {fmt(s['positive'], s['positive_ci'])} | "
+            f"{paper_done:.1f} | {s['rules']:.1f} | {s['env_steps_per_second'] / 1e6:.1f} |"
         )
+    rates = {f"{r.name} {r.rules_budget}": r.result.steps_per_second / 1e6 for r in paper_rows}
+    slowest = min(rates, key=rates.get)
     lines += [
         "",
-        f"Wall-clock of these {len(rows)} rows: {protocol_seconds:.0f} s on this machine (2 cores), after "
-        f"{compile_seconds:.0f} s of one-off numba compilation; {train_steps / 1e6:.0f} million training "
+        f"Wall-clock of these {len(paper_rows)} rows: **{protocol_seconds:.0f} s** on this machine (2 cores), "
+        f"after {compile_seconds:.0f} s of one-off numba compilation; {train_steps / 1e6:.0f} million training "
         f"env steps at {train_steps / max(engine_seconds, 1e-9) / 1e6:.1f} million env steps per second "
-        "(training only; the greedy tests come on top).",
+        f"(training only; the greedy tests come on top); the slowest row, {slowest}, at {rates[slowest]:.1f} "
+        "million.",
         "",
-        "## Beyond the paper: optimistic start, other expansion policies, bang-bang candidates",
+        "The paper's claim (hierarchical >= uniform of the same budget in both completions, mean steps at most "
+        "5 % worse):",
         "",
-        "q=1 rows start every q at 1 (the largest reward) with the paper's three candidates. "
-        "*±1 λ* rows also take two candidates (-1, +1: full push either way), start at q=1 and learn "
-        'with FQL(λ), λ = 0.95, replacing traces (`trace_kind="replacing"`). Same alpha, gamma, '
-        "epsilon and protocol as above.",
+        *claim_lines(paper_rows),
         "",
-        "| Row | Rules (budget) | Rules (mean) | Steps | % completed |",
-        "|---|---|---|---|---|",
+        "## What growth did",
+        "",
+        "| Row | " + GROWTH_HEADER[2:],
+        "|---|---|---|---|---|---|",
     ]
-    for row in beyond:
-        s = row.summary()
-        lines.append(
-            f"| {row.name} | {row.rules_budget} | {s['rules']:.1f} | {fmt(s['steps'], s['steps_ci'])} | "
-            f"{fmt(s['completed'], s['completed_ci'])} |"
-        )
-    goal = [r for r in beyond if r.rules_budget == 25 and r.name.startswith("H")]
-    best = max(goal, key=lambda r: (r.summary()["completed"] >= 90, -r.summary()["steps"])) if goal else None
-    if best is not None:
-        s = best.summary()
-        met = s["completed"] >= 90 and s["steps"] <= 65
+    for row in paper_rows:
+        if row.kwargs.get("max_rules"):
+            lines.append(f"| {row.name} {row.rules_budget} | {growth_cells(row.summary()['growth'])}")
+    lines += [
+        "",
+        f"For scale: the wall region x <= {WALL_REGION} and the goal region x >= {GOAL_REGION} are each 12 % of "
+        "the positions, but a rule's support spans many positions, so a coarse rule touches one or both.",
+    ]
+    if "reference" in sections:
         lines += [
             "",
-            f"Goal (hierarchical, 25 rules: >= 90 % completed in <= 65 steps): **{'met' if met else 'not met'}**. "
-            f"Best hierarchical 25-rule row: {best.name}, {s['completed']:.1f} % in {s['steps']:.1f} steps.",
+            "## The uniform grids the hierarchical rows grow from",
+            "",
+            "| Row | Rules " + RESULT_HEADER,
+            "|---|---|---|---|---|---|---|",
         ]
+        lines += [
+            f"| {r.name} | {r.rules_budget} | {result_cells(r.summary())}" for r in sections["reference"]
+        ]
+    if "ablation" in sections:
+        lines += [
+            "",
+            "## Growth options, one at a time (the same protocol)",
+            "",
+            "Each row moves one growth argument off HFQL's default (to its value before issue 10, or where the "
+            "default kept that value, to the alternative); the last row of each block is the growth this table "
+            "used before issue 10.",
+            "",
+            "| Row " + RESULT_HEADER + GROWTH_HEADER[1:],
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r.name} | {result_cells(r.summary())} {growth_cells(r.summary()['growth'])}"
+            for r in sections["ablation"]
+        ]
+    if "fuzzy_goal" in sections:
+        goal_rows = sections["fuzzy_goal"]
+        best = max(
+            goal_rows, key=lambda r: (r.summary()["completed"] >= FUZZY_GOAL[0], -r.summary()["steps"])
+        )
+        b = best.summary()
+        met = b["completed"] >= FUZZY_GOAL[0] and b["steps"] <= FUZZY_GOAL[1]
+        lines += [
+            "",
+            f"## The fuzzy 25-rule goal: >= {FUZZY_GOAL[0]:.0f} % reached in <= {FUZZY_GOAL[1]:.0f} steps",
+            "",
+            "Hierarchical triangular rows, 25 rules; *±1 λ*: candidates -1 and +1, q = 1, FQL(λ) with λ = 0.95 "
+            "and replacing traces, grown from 4 x 4. Ceilings: 49.4 steps (minimum time), 51.8 (push along the "
+            "velocity), 60.9 (the policy that maximises the discounted reward at gamma 0.98).",
+            "",
+            "| Row " + RESULT_HEADER,
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [f"| {r.name} | {result_cells(r.summary())}" for r in goal_rows]
+        lines += [
+            "",
+            f"Goal: **{'met' if met else 'not met'}**; best row: {best.name}, {b['completed']:.1f} % in "
+            f"{b['steps']:.1f} steps.",
+        ]
+    if "beyond" in sections:
+        lines += [
+            "",
+            "## Beyond the paper: optimistic start, other expansion policies, bang-bang candidates",
+            "",
+            "q=1 rows start every q at 1 (the largest reward) with the paper's three candidates. *±1 λ* rows "
+            "also take two candidates (-1, +1: full push either way), start at q=1 and learn with FQL(λ), "
+            'λ = 0.95, replacing traces (`trace_kind="replacing"`). Same alpha, gamma, epsilon, protocol and '
+            "default growth as above.",
+            "",
+            "| Row | Rules (budget) " + RESULT_HEADER,
+            "|---|---|---|---|---|---|---|",
+        ]
+        lines += [f"| {r.name} | {r.rules_budget} | {result_cells(r.summary())}" for r in sections["beyond"]]
     if sensitivity:
         lines += [
             "",
-            "## Sensitivity (3 trials x 10 runs, one knob varied at a time)",
+            f"## Sensitivity (3 trials x 10 runs, start seed {args.seed + 1}, one knob varied at a time)",
             "",
-            "FQL 25 and HQL 25 with the paper's settings (q starts at 0); the bang-bang HQL row with its own.",
+            "FQL 25, HQL 25 and HFQL 25 with the paper's settings (q starts at 0); the bang-bang HQL row with "
+            "its own.",
             "",
-            "| Row | Knob | Value | Steps | % completed |",
-            "|---|---|---|---|---|",
+            "| Row | Knob | Value | Steps | % reached | % reward > 0 |",
+            "|---|---|---|---|---|---|",
         ]
         for s in sensitivity:
             lines.append(
                 f"| {s['row']} | {s['knob']} | {s['value']} | {fmt(s['steps'], s['steps_ci'])} | "
-                f"{fmt(s['completed'], s['completed_ci'])} |"
+                f"{fmt(s['completed'], s['completed_ci'])} | {fmt(s['positive'], s['positive_ci'])} |"
             )
     if figures:
         lines += ["", "## Figures", ""] + [f"![{name}]({name})" for name in figures]
     (out / f"table1{suffix}.md").write_text("\n".join(lines) + "\n")
     raw = {
         "args": {k: str(v) for k, v in vars(args).items()},
-        "paper_rows": [r.summary() for r in rows],
-        "beyond_rows": [r.summary() for r in beyond],
+        "default_growth": {k: v for k, v in defaults.items()},
+        **{f"{name}_rows": [r.summary() for r in rows] for name, rows in sections.items()},
         "sensitivity": sensitivity,
         "protocol_seconds": protocol_seconds,
         "compile_seconds": compile_seconds,

@@ -29,8 +29,23 @@ def test_paper_table1_quick(tmp_path):
     report = (tmp_path / "table1_quick.md").read_text()
     for row in ("| QL | 25 |", "| FQL | 100 |", "| HQL | 25 |", "| HFQL | 100 |", "91.19", "73.6"):
         assert row in report
+    for section in (
+        "% reward > 0",
+        "## What growth did",
+        "## Growth options, one at a time",
+        "The paper's claim",
+    ):
+        assert section in report
     raw = json.loads((tmp_path / "table1_quick.json").read_text())
     assert len(raw["paper_rows"]) == 8 and raw["env_steps_per_second"] > 0
+    for row in raw["paper_rows"]:  # both completion readings, and a summed reward > 0 needs the goal
+        assert 0.0 <= row["positive"] <= row["completed"] <= 100.0
+    grown = [row for row in raw["paper_rows"] if row["kwargs"].get("max_rules")]
+    assert len(grown) == 4 and all(row["growth"]["distinct_rules"] == row["rules"] for row in grown)
+    assert {r["row"] for r in raw["ablation_rows"]} >= {
+        "HFQL 25: default growth",
+        "HFQL 25: old growth (before issue 10)",
+    }
     assert {r["row"] for r in raw["beyond_rows"]} >= {
         "HQL q=1 td_error",
         "HFQL q=1 disagreement",
