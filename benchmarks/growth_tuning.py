@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from paper_table1 import RULE_BASES, Row, fmt, protocol_inputs
+from paper_table1 import OLD_GROWTH, RULE_BASES, Row, fmt, protocol_inputs
 
 from sb3_hfql.batched import run_batch, test_grid
 
@@ -37,17 +37,7 @@ parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "
 
 PAPER = dict(learning_rate=0.1, gamma=0.98, q_init=0.0)
 # The growth of the rows before issue 10: split at every episode start, evidence of 5 samples.
-OLD = dict(
-    expansion_policy="variance",
-    min_samples=5,
-    splits_per_episode=1,
-    split_maturity=False,
-    split_margin=0.0,
-    split_interval=1,
-    split_timing="episode",
-    split_geometry="bspline",
-    raw_score_window=None,
-)
+OLD = dict(OLD_GROWTH, splits_per_episode=1)
 
 
 def hfql(budget: int, grid: int = 3, **growth) -> tuple[int, dict]:

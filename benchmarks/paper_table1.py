@@ -84,41 +84,21 @@ RULE_BASES = {
 CLAIMS = [(("HQL", 25), ("QL", 25)), (("HFQL", 25), ("FQL", 25)), (("HFQL", 100), ("FQL", 100))]
 STEPS_SLACK = 1.05  # "mean steps at most 5 % worse"
 
-# The growth settings of HFQL's constructor, their values before issue 10 (the paper's reading plus
-# our old choices), and the alternative an ablation row tries where the default kept the old value.
-GROWTH_ARGUMENTS = (
-    "expansion_policy",
-    "min_samples",
-    "split_maturity",
-    "split_margin",
-    "split_interval",
-    "split_timing",
-    "split_geometry",
-    "split_dims",
-    "raw_score_window",
-)
-OLD_GROWTH = dict(
-    expansion_policy="variance",
-    min_samples=5,
-    split_maturity=False,
-    split_margin=0.0,
-    split_interval=1,
-    split_timing="episode",
-    split_geometry="bspline",
-    split_dims="auto",
-    raw_score_window=None,
-)
-ALTERNATIVE = dict(
-    expansion_policy="td_error",
-    min_samples=50,
-    split_maturity=True,
-    split_margin=2.0,
-    split_interval=20,
-    split_timing="step",
-    split_geometry="replace",
-    split_dims="action",
-    raw_score_window=200,
-)
+# The growth settings of HFQL's constructor: (value before issue 10, the paper's reading plus our
+# old choices; the alternative an ablation row tries where the default kept the old value).
+GROWTH_OPTIONS = {
+    "expansion_policy": ("variance", "td_error"),
+    "min_samples": (5, 50),
+    "split_maturity": (False, True),
+    "split_margin": (0.0, 2.0),
+    "split_interval": (1, 20),
+    "split_timing": ("episode", "step"),
+    "split_geometry": ("bspline", "replace"),
+    "split_dims": ("auto", "action"),
+    "raw_score_window": (None, 200),
+}
+GROWTH_ARGUMENTS = tuple(GROWTH_OPTIONS)
+OLD_GROWTH = {name: old for name, (old, _) in GROWTH_OPTIONS.items()}
 ABLATED = [("HFQL", 25), ("HFQL", 100), ("HQL", 25)]
 # The "bang-bang" rows: optimistic q, two candidate actions (full push either way; the paper's
 # mountain car is solved by pushing along the velocity, braking near the top) and FQL(lambda)
@@ -143,7 +123,8 @@ def ablation_specs(key: tuple[str, int]) -> list[tuple[str, dict]]:
     defaults = default_growth()
     specs = [("default growth", dict(RULE_BASES[key]))]
     for name in GROWTH_ARGUMENTS:
-        value = OLD_GROWTH[name] if defaults[name] != OLD_GROWTH[name] else ALTERNATIVE[name]
+        old, alternative = GROWTH_OPTIONS[name]
+        value = old if defaults[name] != old else alternative
         if key[0] == "HQL" and name == "split_geometry":
             continue  # crisp cells halve in either geometry
         specs.append((f"{name}={value!r}", dict(RULE_BASES[key], **{name: value})))
