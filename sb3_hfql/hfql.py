@@ -23,6 +23,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.policies import FuzzyQPolicy
+from sb3_hfql.rulebase.geometry import N_RULES
 from sb3_hfql.rulebase.expansion import (
     EXPANSION_POLICIES,
     SPLIT_GEOMETRIES,
@@ -418,6 +419,9 @@ class HFQL(BaseAlgorithm):
         td_sum, td_count = 0.0, 0
         hierarchical = self.max_rules is not None
         grow_each_step = hierarchical and self.split_timing == "step"
+        grow_now = (
+            compiled(specialise_matched, rulebase, learner, self._growth, ws) if grow_each_step else None
+        )
         obs = np.ascontiguousarray(self._last_obs, dtype=np.float64)
         policy.check_observations(obs)
         # Where an episode goes on and the rule base did not change, the next observation's
@@ -485,8 +489,9 @@ class HFQL(BaseAlgorithm):
             # updated, in the episode under way; a split changes the match sets: none is reused.
             if (
                 grow_each_step
+                and rulebase.counts[N_RULES] < self.max_rules
                 and growth_due(self._growth, self._episode_num)
-                and specialise_matched(rulebase, learner, self._growth, ws) > 0
+                and grow_now(rulebase, learner, self._growth, ws) > 0
             ):
                 reuse[:] = False
             n_finished = int(np.count_nonzero(dones)) if any_done else 0

@@ -134,6 +134,13 @@ def growth_due(growth, episode):
     return episode % growth.interval == 0
 
 
+@numba.njit(cache=True, inline="always")
+def below_budget(rulebase, growth):
+    """Whether specialise could split at all; checked inline before calling it in hot loops,
+    where passing the rule base and the workspace to a call costs more than a step."""
+    return growth.n_splits > 0 and rulebase.counts[N_RULES] < growth.max_rules
+
+
 @numba.njit(cache=True)
 def raw_score_sd(raw, i, j):
     """eq. 7: SD = sqrt((sum q^2 - (sum q)^2 / n) / n), clamped at 0 against round-off.
@@ -476,7 +483,7 @@ def specialise_matched(rulebase, learner, growth, ws):
 @numba.njit(cache=True)
 def _specialise(rulebase, learner, growth, ws, matched_only):
     done = 0
-    if growth.n_splits <= 0 or rulebase.counts[N_RULES] >= growth.max_rules:
+    if not below_budget(rulebase, growth):
         return done
     while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
         best = -1
