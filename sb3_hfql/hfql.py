@@ -23,7 +23,6 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.geometry import N_RULES
 from sb3_hfql.rulebase.expansion import (
     EXPANSION_POLICIES,
     SPLIT_GEOMETRIES,
@@ -33,6 +32,7 @@ from sb3_hfql.rulebase.expansion import (
     specialise,
     specialise_matched,
 )
+from sb3_hfql.rulebase.geometry import N_RULES
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 
