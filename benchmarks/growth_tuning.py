@@ -173,6 +173,18 @@ CONFIGS: dict[str, tuple[int, dict]] = {
         if label not in ("replace", "step")
     },
     "QL 100": uniform("QL", 100),
+    # The fuzzy 25-rule goal: coarse in position, refined in velocity where the push flips sign.
+    **{
+        f"HFQL 25 g{grid[0]}{grid[1]} bang {policy} {dims}": hfql(
+            25, grid=grid, **BANG, expansion_policy=policy, split_dims=dims, min_samples=20
+        )
+        for grid in ((2, 4), (2, 6), (3, 4))
+        for policy in ("variance", "td_error", "disagreement")
+        for dims in ("action", "widest")
+    },
+    "FQL 2x4 bang": fql((2, 4), **BANG),
+    "FQL 2x12 bang": fql((2, 12), **BANG),
+    "FQL 3x8 bang": fql((3, 8), **BANG),
     "QL 16": (16, dict(PAPER, membership="crisp", grid=4)),
     **{
         f"HQL 25 g{grid} {label}": hql(25, grid=grid, **options)

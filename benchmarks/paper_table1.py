@@ -235,6 +235,11 @@ class Row:
             "seconds": r.seconds,
             "env_steps_per_second": r.steps_per_second,
             "growth": growth_summary(r) if self.kwargs.get("max_rules") else None,
+            "per_trial": {
+                "steps": steps_t.tolist(),
+                "completed": done_t.tolist(),
+                "positive": positive_t.tolist(),
+            },
             "kwargs": self.kwargs,
         }
 

@@ -22,7 +22,13 @@ from envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
 from sb3_hfql.hfql import HFQL
 from sb3_hfql.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
 from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
-from sb3_hfql.rulebase.expansion import below_budget, growth_due, specialise, specialise_matched, split_cost
+from sb3_hfql.rulebase.expansion import (
+    growth_due,
+    may_split_matched,
+    specialise,
+    specialise_matched,
+    split_cost,
+)
 from sb3_hfql.rulebase.geometry import INDEX_FIELDS, N_CHILD_SLOTS, N_NODES, N_RULES, RuleBase
 
 ENV_ID = "sb3_hfql/PaperMountainCar-v0"
@@ -99,7 +105,7 @@ def run_episode(
         update_one(next_obs, reward, terminated, done, rulebase, learner, ws, 0, alpha, settings, centres)
         split = (
             grow_each_step
-            and below_budget(rulebase, growth)
+            and may_split_matched(rulebase, learner, growth, ws)
             and specialise_matched(rulebase, learner, growth, ws) > 0
         )
         if done:

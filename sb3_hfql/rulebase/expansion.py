@@ -136,9 +136,29 @@ def growth_due(growth, episode):
 
 @numba.njit(cache=True, inline="always")
 def below_budget(rulebase, growth):
-    """Whether specialise could split at all; checked inline before calling it in hot loops,
-    where passing the rule base and the workspace to a call costs more than a step."""
+    """Whether specialise could split at all."""
     return growth.n_splits > 0 and rulebase.counts[N_RULES] < growth.max_rules
+
+
+@numba.njit(cache=True, inline="always")
+def may_split_matched(rulebase, learner, growth, ws):
+    """Whether specialise_matched could split: the budget has room and a rule the update touched
+    has the visits and is not waiting after a refusal. Checked inline in hot loops, where passing
+    the rule base and the workspace to a call costs more than a training step."""
+    if not below_budget(rulebase, growth):
+        return False
+    waiting = rulebase.counts[N_CHILD_SLOTS] + 1
+    stats = learner.rule_stats
+    for env in range(ws.m1_count.shape[0]):
+        for n in range(ws.m1_count[env]):
+            i = ws.m1_rules[env, n]
+            if (
+                rulebase.alive[i] == 1
+                and stats[i, REFUSED_AT] != waiting
+                and stats[i, VISITS] >= growth.min_samples
+            ):
+                return True
+    return False
 
 
 @numba.njit(cache=True)
