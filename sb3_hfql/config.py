@@ -28,11 +28,22 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "HQL": {"membership": "crisp", "hierarchical": True},
     "HFQL": {"membership": "triangular", "hierarchical": True},
 }
-VARIANT_DEFAULT_MAX_RULES = 25  # the paper's smaller budget (Table I)
+# Defaults that scale with the number of inputs d (ours; the paper has two inputs, 25 or 100 rules).
+# max_rules="auto": up to two inputs a uniform grid (or, for variant HQL/HFQL, the paper's smaller
+# budget of 25 rules, Table I); past two inputs a rule base grown to RULES_PER_INPUT * d rules, crisp
+# unless a fuzzy membership is asked for, from 2 sets per input (1 where 2^d would take more than a
+# quarter of the budget), split one input at a time. No default ever builds 7^d rules.
+VARIANT_DEFAULT_MAX_RULES = 25
+RULES_PER_INPUT = 500
+UNIFORM_DEFAULT_GRID = 7  # sets per input of a default uniform grid, up to ...
+UNIFORM_DEFAULT_RULES = 4096  # ... this many rules: past it, fewer sets per input (at least 2)
+AUTO = "auto"
 MEMBERSHIPS: dict[str, int] = {"crisp": 0, "triangular": 1}  # codes of rulebase.geometry
 EXPANSION_POLICIES: dict[str, int] = {"variance": 0, "td_error": 1, "disagreement": 2}
-SPLIT_MODES: dict[str, int] = {"all": 0, "widest": 1}  # codes of rulebase.expansion
+SPLIT_MODES: dict[str, int] = {"all": 0, "widest": 1, "action": 2}  # codes of rulebase.expansion
 SPLIT_DIMS = (*SPLIT_MODES, "auto")
+SPLIT_GEOMETRIES: dict[str, int] = {"bspline": 0, "replace": 1}  # codes of rulebase.expansion
+SPLIT_TIMINGS = ("episode", "step")
 TRACE_KINDS = ("accumulating", "replacing")
 DEVICES = ("cpu", "auto")
 
@@ -101,6 +112,13 @@ def _is_int(value: Any) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
+def check_bool(name: str, value: Any) -> bool:
+    """True or False (numpy's bools too); anything else names the argument."""
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        return bool(value)
+    raise ValueError(f"{name} must be True or False, got {_shown(value)} ({type(value).__name__})")
+
+
 def check_real(
     name: str,
     value: Any,
@@ -108,32 +126,39 @@ def check_real(
     high: float = math.inf,
     low_open: bool = False,
     high_open: bool = False,
+    hint: str = "",
 ) -> float:
-    """A finite real number in the given interval (bounds closed unless ``*_open``)."""
+    """A finite real number in the given interval (bounds closed unless ``*_open``); ``hint``
+    (what the value means, or what turns it off) goes into the error."""
     interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
     where = "" if math.isinf(low) and math.isinf(high) else f" in {interval}"
+    said = f" ({hint})" if hint else ""
     if not _is_real(value):
-        raise ValueError(f"{name} must be a number{where}, got {_shown(value)} ({type(value).__name__})")
+        raise ValueError(
+            f"{name} must be a number{where}{said}, got {_shown(value)} ({type(value).__name__})"
+        )
     number = float(value)
     if not math.isfinite(number):
-        raise ValueError(f"{name} must be a finite number{where}, got {_shown(value)}")
+        raise ValueError(f"{name} must be a finite number{where}{said}, got {_shown(value)}")
     too_low = number <= low if low_open else number < low
     too_high = number >= high if high_open else number > high
     if too_low or too_high:
-        raise ValueError(f"{name} must be in {interval}, got {_shown(value)}")
+        raise ValueError(f"{name} must be in {interval}{said}, got {_shown(value)}")
     return number
 
 
-def check_int(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
-    """A whole number (an int or numpy integer, not a bool or a float) with low <= value (<= high)."""
+def check_int(name: str, value: Any, low: int = 0, high: int | None = None, hint: str = "") -> int:
+    """A whole number (an int or numpy integer, not a bool or a float) with low <= value (<= high);
+    ``hint`` (what the value counts, or what turns it off) goes into the error."""
     bounds = f">= {low}" if high is None else f"in [{low}, {high}]"
+    said = f" ({hint})" if hint else ""
     if not _is_int(value):
         raise ValueError(
-            f"{name} must be a whole number {bounds}, got {_shown(value)} ({type(value).__name__})"
+            f"{name} must be a whole number {bounds}{said}, got {_shown(value)} ({type(value).__name__})"
         )
     number = int(value)
     if number < low or (high is not None and number > high):
-        raise ValueError(f"{name} must be a whole number {bounds}, got {number}")
+        raise ValueError(f"{name} must be a whole number {bounds}{said}, got {number}")
     return number
 
 
@@ -166,11 +191,29 @@ def check_grid(value: Any, membership: str) -> int | tuple[int, ...] | None:
     return tuple(check_int(f"grid[{k}]", count, smallest) for k, count in enumerate(value))
 
 
-def check_max_rules(value: Any) -> int | None:
-    """None (a uniform grid) or a whole number; RuleBaseLayout checks it against the initial grid."""
-    if value is None:
-        return None
-    return check_int("max_rules", value, 0)
+def check_max_rules(value: Any) -> int | str | None:
+    """None (a uniform grid), ``"auto"`` (by the number of inputs: :func:`resolve_rule_base`) or a
+    whole number; RuleBaseLayout checks it against the initial grid."""
+    if value is None or (isinstance(value, str) and value == AUTO):
+        return value
+    if isinstance(value, str):
+        raise ValueError(f"max_rules must be a whole number, None or 'auto', got {_shown(value)}")
+    return check_int("max_rules", value, 0, hint="the rule budget; None keeps a uniform grid")
+
+
+def resolve_rule_base(
+    n_dims: int, membership: str | None, max_rules: Any, hierarchical_variant: bool = False
+) -> tuple[str, int | None]:
+    """(membership, max_rules) for ``n_dims`` inputs, resolving ``membership=None`` and
+    ``max_rules="auto"`` (see :data:`RULES_PER_INPUT`); values given stay as they are."""
+    if isinstance(max_rules, str) and max_rules == AUTO:
+        if n_dims > 2:
+            max_rules = RULES_PER_INPUT * n_dims
+        else:
+            max_rules = VARIANT_DEFAULT_MAX_RULES if hierarchical_variant else None
+    if membership is None:
+        membership = "crisp" if n_dims > 2 and max_rules is not None else "triangular"
+    return membership, max_rules
 
 
 def check_action_centres(value: Any) -> int | tuple | None:
@@ -274,9 +317,21 @@ def hyperparameter_names(algorithm_class: type) -> list[str]:
 
 
 # -- the rule base's settings, as one object -----------------------------------------------------------
-def default_grid(n_dims: int, hierarchical: bool) -> int:
-    """Initial sets per input when ``grid`` is not given: 7 for a uniform grid, 2 to grow from."""
-    return 2 if hierarchical else 7
+def default_grid(n_dims: int, max_rules: int | None, membership: str = "triangular") -> int:
+    """Initial sets per input when ``grid`` is not given.
+
+    Uniform: 7 (``UNIFORM_DEFAULT_GRID``), fewer past ``UNIFORM_DEFAULT_RULES`` rules (at least 2).
+    Hierarchical: 2 to grow from; crisp cells start from 1 (one cell, split one input at a time)
+    where 2^d would take more than a quarter of the budget.
+    """
+    if max_rules is None:
+        grid = UNIFORM_DEFAULT_GRID
+        while grid > 2 and grid**n_dims > UNIFORM_DEFAULT_RULES:
+            grid -= 1
+        return grid
+    if membership == "crisp" and 4 * 2**n_dims > max_rules:
+        return 1
+    return 2
 
 
 @dataclass(frozen=True)
@@ -303,7 +358,10 @@ class RuleBaseConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "membership", check_choice("membership", self.membership, list(MEMBERSHIPS)))
         object.__setattr__(self, "grid", check_grid(self.grid, self.membership))
-        object.__setattr__(self, "max_rules", check_max_rules(self.max_rules))
+        max_rules = check_max_rules(self.max_rules)
+        if isinstance(max_rules, str):
+            raise ValueError("RuleBaseConfig takes a resolved max_rules; resolve_rule_base resolves 'auto'")
+        object.__setattr__(self, "max_rules", max_rules)
         object.__setattr__(self, "action_centres", check_action_centres(self.action_centres))
         bounds = check_observation_bounds(self.observation_bounds)
         if bounds == "auto":
@@ -317,7 +375,10 @@ class RuleBaseConfig:
 
     def grid_for(self, n_dims: int) -> tuple[int, ...]:
         """The initial sets per input for an observation of ``n_dims`` inputs."""
-        grid = default_grid(n_dims, self.hierarchical) if self.grid is None else self.grid
+        if self.grid is None:
+            grid: int | tuple[int, ...] = default_grid(n_dims, self.max_rules, self.membership)
+        else:
+            grid = self.grid
         if isinstance(grid, int):
             return (grid,) * n_dims
         if len(grid) != n_dims:
@@ -335,13 +396,18 @@ __all__ = [
     "MEMBERSHIPS",
     "RULE_BASE_ARGUMENTS",
     "RUN_ARGUMENTS",
+    "AUTO",
+    "RULES_PER_INPUT",
     "RuleBaseConfig",
     "SEED_LIMIT",
     "SPLIT_DIMS",
+    "SPLIT_GEOMETRIES",
     "SPLIT_MODES",
+    "SPLIT_TIMINGS",
     "TRACE_KINDS",
     "VARIANTS",
     "check_action_centres",
+    "check_bool",
     "check_choice",
     "check_grid",
     "check_int",
@@ -353,6 +419,7 @@ __all__ = [
     "check_seed",
     "checked_learning_rate",
     "default_grid",
+    "resolve_rule_base",
     "format_bytes",
     "hyperparameter_names",
     "memory_limit",

@@ -26,19 +26,24 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_hfql import atomic_files, bounded_npz, rule_spec, serialization
 from sb3_hfql.config import (
+    AUTO,
     CLIPPED_CHECK_STEPS,
     CLIPPED_WARNING_SHARE,
     DEVICES,
     EXPANSION_POLICIES,
     SPLIT_DIMS,
+    SPLIT_GEOMETRIES,
     SPLIT_MODES,
+    SPLIT_TIMINGS,
     TRACE_KINDS,
     VARIANT_DEFAULT_MAX_RULES,
     VARIANTS,
     RuleBaseConfig,
+    check_bool,
     check_choice,
     check_int,
     check_learning_rate,
+    check_max_rules,
     check_observation_bounds,
     check_policy_kwargs,
     check_real,
@@ -46,12 +51,13 @@ from sb3_hfql.config import (
     checked_learning_rate,
     format_bytes,
     memory_limit,
+    resolve_rule_base,
 )
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.observation_bounds import measure_bounds, normalised_bounds
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import Expansion, specialise
-from sb3_hfql.rulebase.geometry import check_memory
+from sb3_hfql.rulebase.expansion import Growth, growth_due, make_growth, specialise, specialise_matched
+from sb3_hfql.rulebase.geometry import N_RULES, check_memory
 from sb3_hfql.rules import RuleList, extract_rules
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
@@ -67,6 +73,11 @@ class HFQL(BaseAlgorithm):
     is their centre of sums (Box actions) or the best blended candidate (Discrete actions).
     A hierarchical rule base (``max_rules`` set) starts from ``grid`` and, at the start of
     each episode, splits the rule its expansion policy ranks first, up to ``max_rules``.
+
+    Defaults scale with the number of inputs d (ours, not the paper's): up to two inputs a
+    uniform 7 x 7 fuzzy grid (FQL); past two, a crisp rule base grown from 2 sets per input
+    (1 where 2^d is too many) to 500 * d rules, split one input at a time (HQL). No default
+    builds 7^d rules, and any rule base whose arrays would pass the memory cap is refused.
 
     The paper's four algorithms are settings of this class:
 
@@ -88,18 +99,36 @@ class HFQL(BaseAlgorithm):
     :param env: the environment to learn from (a Gymnasium env, a VecEnv or a registered id)
     :param learning_rate: alpha of eq. 6, a number in (0, 1] or a schedule of the remaining progress
     :param gamma: discount factor, in [0, 1)
-    :param membership: ``"triangular"`` (fuzzy) or ``"crisp"`` (tabular); None: triangular, or
-        the ``variant``'s
+    :param membership: ``"triangular"`` (fuzzy) or ``"crisp"`` (tabular); None: the
+        ``variant``'s, else crisp for a grown rule base past two inputs and triangular otherwise
     :param grid: initial partitions per observation dimension (int, or one per dimension);
-        default 7 for a uniform rule base, 2 for a hierarchical one
-    :param max_rules: rule budget; ``None`` keeps the uniform grid (QL/FQL)
+        default for a uniform rule base 7 (fewer past 4,096 rules, at least 2), for a
+        hierarchical one 2 (crisp past ``max_rules / 4`` roots: 1)
+    :param max_rules: rule budget; ``None`` keeps the uniform grid (QL/FQL); ``"auto"`` (the
+        default): ``None`` up to two inputs (25 for variant HQL/HFQL), ``500 * d`` past two
     :param expansion_policy: which rule to split: ``"variance"`` (the paper: raw-score SD of the
         greedy action's q once converged), ``"td_error"`` (recent ``|TD error|``) or
         ``"disagreement"`` (the rule's greedy action against its neighbours' blend)
     :param splits_per_episode: rules split at the start of each episode
-    :param split_dims: ``"all"`` dimensions of a rule at once, ``"widest"`` one at a time
-        (for more than two inputs), or ``"auto"`` (all up to two inputs, else widest)
+    :param split_dims: ``"all"`` dimensions of a rule at once, one at a time: ``"widest"`` (its
+        coarsest) or ``"action"`` (where the greedy action changes most across the rule), or
+        ``"auto"`` (all up to two inputs, else widest)
     :param min_samples: observations a rule needs before the expansion policy may split it
+        (visits, and raw-score samples of its greedy action for ``"variance"``)
+    :param split_maturity: a rule may split only once its greedy action has converged by eq. 9
+        and gathered ``min_samples`` raw-score samples since the rule was made (any policy)
+    :param split_margin: split only when the best rule's score is at least this many times the
+        median score of the rules with evidence; 0 splits whenever a rule qualifies
+    :param split_interval: split only at the start of (or, with ``split_timing="step"``,
+        during) episodes whose number is a multiple of this; 1 is every episode
+    :param split_timing: ``"episode"`` (the paper: before each episode, the best of all rules)
+        or ``"step"`` (after every update, the best of the rules it updated, as the paper envisaged)
+    :param split_geometry: triangular children of a split: ``"bspline"`` (weights 0.5 at the
+        sides, the value function kept exactly) or ``"replace"`` (unit weights, replacing the
+        parent over its support as in the paper's Figure 2); crisp cells halve either way
+    :param raw_score_window: ``None`` keeps eq. 7's sums over every sample (the paper); an
+        integer W forgets them exponentially, each sample weighing (1 - 1/W) times the next,
+        so the SD follows the recent spread of q instead of its drift while it learns
     :param convergence_tolerance: q[i, j] counts as converged once c[i, j] of eq. 9 reaches
         ``(1 - convergence_tolerance) / (1 - gamma)``
     :param action_centres: Box actions only: candidates per action dimension (a count, default
@@ -120,7 +149,8 @@ class HFQL(BaseAlgorithm):
     :param exploration_initial_eps: epsilon at the start
     :param exploration_final_eps: epsilon at the end
     :param variant: one of ``"QL"``, ``"FQL"``, ``"HQL"``, ``"HFQL"`` to take that row's
-        ``membership`` and growth (``max_rules`` still yours for HQL/HFQL; default 25)
+        ``membership`` and growth (``max_rules`` still yours for HQL/HFQL; ``"auto"``: 25 up to
+        two inputs, ``500 * d`` past two)
     :param policy_kwargs: extra arguments of the policy; the rule base's settings are HFQL's own
         arguments and are refused here
     :param stats_window_size: episodes averaged by the rollout logs
@@ -145,11 +175,17 @@ class HFQL(BaseAlgorithm):
         gamma: float = 0.99,
         membership: str | None = None,
         grid: int | tuple[int, ...] | None = None,
-        max_rules: int | None = None,
+        max_rules: int | str | None = "auto",
         expansion_policy: str = "variance",
         splits_per_episode: int = 1,
         split_dims: str = "auto",
         min_samples: int = 20,
+        split_maturity: bool = False,
+        split_margin: float = 0.0,
+        split_interval: int = 1,
+        split_timing: str = "episode",
+        split_geometry: str = "bspline",
+        raw_score_window: int | None = None,
         convergence_tolerance: float = 0.05,
         action_centres: int | tuple | None = None,
         observation_bounds: tuple | str | None = None,
@@ -196,6 +232,12 @@ class HFQL(BaseAlgorithm):
         self.splits_per_episode = splits_per_episode
         self.split_dims = split_dims
         self.min_samples = min_samples
+        self.split_maturity = split_maturity
+        self.split_margin = split_margin
+        self.split_interval = split_interval
+        self.split_timing = split_timing
+        self.split_geometry = split_geometry
+        self.raw_score_window = raw_score_window
         self.convergence_tolerance = convergence_tolerance
         self.action_centres = action_centres
         self.observation_bounds = observation_bounds
@@ -230,9 +272,11 @@ class HFQL(BaseAlgorithm):
         if self.variant is not None:
             check_choice("variant", self.variant, list(VARIANTS))
             _apply_variant(self.variant, self.membership, self.max_rules)  # consistent after a load?
-        rule_base = self.rule_base_config
-        self.membership, self.grid, self.max_rules = rule_base.membership, rule_base.grid, rule_base.max_rules
-        self.action_centres, self.q_init = rule_base.action_centres, rule_base.q_init
+        if self._n_inputs() is not None:  # else _setup_model checks them, once the space is known
+            rule_base = self.rule_base_config
+            self.membership, self.grid = rule_base.membership, rule_base.grid
+            self.max_rules, self.action_centres = rule_base.max_rules, rule_base.action_centres
+            self.q_init = rule_base.q_init
         self.observation_bounds = check_observation_bounds(self.observation_bounds)
         self.expansion_policy = check_choice(
             "expansion_policy", self.expansion_policy, list(EXPANSION_POLICIES)
@@ -240,6 +284,31 @@ class HFQL(BaseAlgorithm):
         self.splits_per_episode = check_int("splits_per_episode", self.splits_per_episode, 0)
         self.split_dims = check_choice("split_dims", self.split_dims, SPLIT_DIMS)
         self.min_samples = check_int("min_samples", self.min_samples, 0)
+        self.split_maturity = check_bool("split_maturity", self.split_maturity)
+        self.split_margin = check_real(
+            "split_margin",
+            self.split_margin,
+            0.0,
+            hint="a multiple of the median score; 0 turns the margin off",
+        )
+        self.split_interval = check_int(
+            "split_interval", self.split_interval, 1, hint="episodes between splits; 1 splits every episode"
+        )
+        self.split_timing = check_choice("split_timing", self.split_timing, SPLIT_TIMINGS)
+        self.split_geometry = check_choice("split_geometry", self.split_geometry, list(SPLIT_GEOMETRIES))
+        if self.raw_score_window is not None:
+            self.raw_score_window = check_int(
+                "raw_score_window",
+                self.raw_score_window,
+                2,
+                hint="samples; None keeps every sample, as the paper",
+            )
+            if self.min_samples >= self.raw_score_window:
+                raise ValueError(
+                    f"raw_score_window={self.raw_score_window} forgets samples so fast that a rule's "
+                    f"weighted sample count never reaches min_samples={self.min_samples}; raise "
+                    f"raw_score_window above min_samples or lower min_samples"
+                )
         self.convergence_tolerance = check_real(
             "convergence_tolerance", self.convergence_tolerance, 0.0, 1.0, low_open=True, high_open=True
         )
@@ -255,14 +324,31 @@ class HFQL(BaseAlgorithm):
         bounds: Any = self.observation_bounds
         if bounds is None or (isinstance(bounds, str) and bounds == "auto"):
             bounds = self.measured_observation_bounds  # None: the observation space's own bounds
+        n_dims = self._n_inputs()
+        if n_dims is None:
+            raise ValueError("HFQL's rule base needs an observation space: give the model an env")
+        membership, max_rules = resolve_rule_base(
+            n_dims,
+            self.membership,
+            check_max_rules(self.max_rules),
+            hierarchical_variant=self.variant is not None and VARIANTS[self.variant]["hierarchical"],
+        )
         return RuleBaseConfig(
-            membership=self.membership if self.membership is not None else "triangular",
+            membership=membership,
             grid=self.grid,
-            max_rules=self.max_rules,
+            max_rules=max_rules,
             action_centres=self.action_centres,
             observation_bounds=bounds,
             q_init=self.q_init,
         )
+
+    def _n_inputs(self) -> int | None:
+        """The observation's number of inputs (None without an observation space yet)."""
+        space = getattr(self, "observation_space", None)
+        if space is None:
+            return None
+        shape = getattr(space, "shape", None) or (1,)
+        return int(shape[0]) if len(shape) == 1 else int(np.prod(shape))
 
     def _measure_observation_bounds(self) -> None:
         """Resolve ``observation_bounds="auto"`` (or an unbounded space under the default None) once."""
@@ -328,15 +414,28 @@ class HFQL(BaseAlgorithm):
             bool(self.policy.discrete),
             scale,
             self.trace_kind == "replacing",
+            1.0 if self.raw_score_window is None else 1.0 - 1.0 / float(self.raw_score_window),
         )
         n_dims = self.policy.layout.n_dims
         mode = self.split_dims if self.split_dims != "auto" else ("all" if n_dims <= 2 else "widest")
-        self._expansion = Expansion(
-            EXPANSION_POLICIES[self.expansion_policy],
-            SPLIT_MODES[mode],
-            int(self.max_rules or 0),
-            int(self.splits_per_episode),
-            float(self.min_samples),
+        self._split_mode = SPLIT_MODES[mode]
+        self._growth = self.growth_settings()
+
+    def growth_settings(self, n_splits: int | None = None) -> Growth:
+        """The ``Growth`` tuple the kernels' specialise takes (rulebase.expansion), from this
+        model's arguments; ``n_splits`` overrides ``splits_per_episode``."""
+        return make_growth(
+            policy=self.expansion_policy,
+            split_mode=self._split_mode,
+            geometry=self.split_geometry,
+            max_rules=int(self.max_rules or 0),
+            n_splits=int(self.splits_per_episode if n_splits is None else n_splits),
+            min_samples=float(self.min_samples),
+            mature=bool(self.split_maturity),
+            converged_level=float(self._kernel_settings.converged_level),
+            margin=float(self.split_margin),
+            interval=int(self.split_interval),
+            each_step=self.split_timing == "step",
         )
 
     def _excluded_save_params(self) -> list[str]:
@@ -344,7 +443,7 @@ class HFQL(BaseAlgorithm):
             *super()._excluded_save_params(),
             "_workspace",
             "_kernel_settings",
-            "_expansion",
+            "_growth",
             "exploration_schedule",
         ]
 
@@ -354,14 +453,15 @@ class HFQL(BaseAlgorithm):
         return self._kernel_settings
 
     @property
-    def expansion_settings(self) -> Expansion:
-        """What ``specialise`` takes: expansion policy, split mode, budget, splits per call, evidence."""
-        return self._expansion
+    def expansion_settings(self) -> Growth:
+        """What ``specialise`` takes (rulebase.expansion.Growth): expansion policy, split mode and
+        geometry, budget, splits per call, the evidence a rule needs, and the pacing."""
+        return self._growth
 
     @property
     def hierarchical(self) -> bool:
         """True when the rule base grows (``max_rules`` is set: HQL, HFQL)."""
-        return self.max_rules is not None
+        return isinstance(self.max_rules, int)
 
     def _workspace_for(self, n_envs: int):
         ws = self._workspace
@@ -386,13 +486,17 @@ class HFQL(BaseAlgorithm):
         return self.policy.n_rules
 
     def specialise(self, n_splits: int | None = None) -> int:
-        """Split up to ``n_splits`` rules (default ``splits_per_episode``) now; returns how many."""
+        """Split up to ``n_splits`` rules (default ``splits_per_episode``) now; returns how many.
+
+        Ignores ``split_interval`` (learn applies it); the other growth settings hold.
+        """
         if not self.hierarchical:
             return 0
-        expansion = self._expansion
+        growth = self._growth
         if n_splits is not None:
-            expansion = expansion._replace(splits_per_episode=check_int("n_splits", n_splits, 0))
-        return int(specialise(self.policy.rulebase, self.policy.learner, *expansion))
+            growth = self.growth_settings(check_int("n_splits", n_splits, 0))
+        ws = self._workspace if self._workspace is not None else self._workspace_for(1)
+        return int(specialise(self.policy.rulebase, self.policy.learner, growth, ws))
 
     # -- training -----------------------------------------------------------------------------
     def learn(
@@ -472,6 +576,12 @@ class HFQL(BaseAlgorithm):
                 policy.centres_np,
                 np.zeros(1, dtype=np.int64),
             ),
+            # split_timing="step": specialise among the rules each update touched, in the episode
+            grow=(
+                compiled(specialise_matched, *kernel_args[:2], self._growth, workspace)
+                if self.hierarchical and self.split_timing == "step"
+                else None
+            ),
         )
 
     def _current_rates(self) -> tuple[float, float]:
@@ -548,6 +658,15 @@ class HFQL(BaseAlgorithm):
         # Where an episode goes on and the rule base did not change, the next observation's match
         # set (found by the update) is the next action's: act_batch reuses it.
         np.logical_not(step.dones, out=rollout.reuse)
+        # split_timing="step" (the paper's envisaged variant): a split changes the match sets, so
+        # none is reused. The budget is checked here: passing the rule base to a call costs more.
+        if (
+            rollout.grow is not None
+            and policy.rulebase.counts[N_RULES] < self._growth.max_rules
+            and self._episode_num % self._growth.interval == 0
+            and rollout.grow(policy.rulebase, policy.learner, self._growth, rollout.workspace) > 0
+        ):
+            rollout.reuse[:] = False
 
     def _check_clipping(self, rollout: _Rollout) -> None:
         """The share of the window's observations outside the bounds: logged, and warned about once."""
@@ -573,7 +692,12 @@ class HFQL(BaseAlgorithm):
         """Per finished episode: Algorithm 2's specialisation (hierarchical rule bases), then the logs."""
         for _ in range(n_finished):
             self._episode_num += 1
-            if self.hierarchical and self.specialise() > 0:
+            if (
+                self.hierarchical
+                and self.split_timing == "episode"
+                and growth_due(self._growth, self._episode_num)
+                and self.specialise() > 0
+            ):
                 rollout.reuse[:] = False  # the match sets found before the split are stale
             if log_interval is not None and self._episode_num % log_interval == 0:
                 self._td_error = rollout.td_sum / max(rollout.td_count, 1)
@@ -856,6 +980,7 @@ class _Rollout:
     rewards: np.ndarray
     act: Callable  # act_batch's compiled overload for these buffers
     update: Callable  # update_batch's
+    grow: Callable | None = None  # specialise_matched's, for split_timing="step"
     clipped: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))  # update_batch counts
     td_sum: float = 0.0  # since the last log dump
     td_count: int = 0
@@ -897,6 +1022,8 @@ def _apply_variant(variant: Any, membership: Any, max_rules: Any) -> tuple[Any, 
             f"variant={variant!r} is {row['membership']} but membership={membership!r} was also given; "
             f"drop one of them"
         )
+    if not row["hierarchical"] and max_rules == AUTO:
+        max_rules = None
     if not row["hierarchical"] and max_rules is not None:
         grown = "HQL" if row["membership"] == "crisp" else "HFQL"
         raise ValueError(

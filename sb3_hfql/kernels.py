@@ -9,7 +9,9 @@ Per-rule arrays (capacity rows, J candidate actions):
 - ``raw_scores[i, j, :]``: n, sum q_t, sum q_t**2 of eq. 7, gathered once converged;
 - ``convergence[i, j]``: the estimate c[i, j] of eq. 9;
 - ``rule_stats[i, :]``: visits, activation mass, EMA of |TD error|, EMA of policy
-  disagreement (the inputs of the other expansion policies).
+  disagreement (the inputs of the other expansion policies), and the rule base's child-slot
+  count + 1 when a split of the rule was last refused (0: never), so a refused rule is not
+  tried again until some other split changes the rule base.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ import numpy as np
 from sb3_hfql.rulebase.match import match_set, to_lattice
 
 # Columns of rule_stats.
-VISITS, ACTIVATION, TD_ERROR, DISAGREEMENT = 0, 1, 2, 3
-N_RULE_STATS = 4
+VISITS, ACTIVATION, TD_ERROR, DISAGREEMENT, REFUSED_AT = 0, 1, 2, 3, 4
+N_RULE_STATS = 5
 # Columns of raw_scores.
 RAW_N, RAW_SUM, RAW_SUM_SQ = 0, 1, 2
 # Traces below this fraction of an activation are dropped.
@@ -39,11 +41,24 @@ HOT: dict[str, Any] = {"cache": True, "_nrt": False}
 Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats", "rng"])
 
 # Scalars that do not change during a run. discrete: 1 when the action space is Discrete;
-# replacing_traces: replacing rather than accumulating eligibility traces.
+# replacing_traces: replacing rather than accumulating eligibility traces; raw_score_decay:
+# the weight the raw scores of eq. 7 keep per new sample (1: the paper's, no forgetting).
 Settings = namedtuple(
     "Settings",
-    ["gamma", "trace_decay", "converged_level", "discrete", "disagreement_scale", "replacing_traces"],
+    [
+        "gamma",
+        "trace_decay",
+        "converged_level",
+        "discrete",
+        "disagreement_scale",
+        "replacing_traces",
+        "raw_score_decay",
+    ],
 )
+
+# Children a split can make at most when every dimension splits at once (3 per triangular
+# dimension); past this many dimensions only one-dimension-at-a-time splits fit the scratch.
+MAX_SPLIT_ALL_DIMS = 8
 
 # Scratch space for n_envs parallel episodes (leading axis) plus shared search buffers.
 Workspace = namedtuple(
@@ -64,6 +79,18 @@ Workspace = namedtuple(
         "trace",  # (n_envs, capacity, J) eligibility traces (only if trace_decay > 0)
         "trace_rules",  # (n_envs, capacity) rules holding a trace
         "trace_count",  # (n_envs,)
+        # scratch of specialise / split_rule (rulebase.expansion), which allocate nothing:
+        "split_dims",  # (d,) int64 dimensions a split halves
+        "split_centre",  # (children, d) lattice centres of the children
+        "split_width",  # (children, d)
+        "split_factor",  # (children,) rule weights of the children
+        "split_twin",  # (children,) int64 existing rule with the child's support, or -1
+        "split_keep",  # (children,) int64 1 if the child lies inside the lattice
+        "split_scores",  # (capacity,) scores of the rules with evidence (for the median)
+        "probe_point",  # (d,) a lattice point where split_dims="action" reads the greedy actions
+        "probe_rules",  # (capacity,) int64 its match set (m1/m2 stay untouched for act_next)
+        "probe_mu",  # (capacity,)
+        "probe_votes",  # (2, J) share of the activation voting for each candidate, at two probes
     ],
 )
 
@@ -118,8 +145,9 @@ def find_match_set(observation, rulebase, ws, out_rules, out_mu):
     total = 0.0
     for n in range(count):
         total += out_mu[n]
+    scale = 1.0 / total
     for n in range(count):
-        out_mu[n] /= total
+        out_mu[n] *= scale
     return count
 
 
@@ -240,6 +268,20 @@ def greedy_blend(q, rules, mu, count, centres, out):
 
 
 @numba.njit(cache=True, inline="always")
+def _value_and_greedy_blend(q, rules, mu, count, centres, out):
+    """state_value (eq. 5) and greedy_blend of one match set in one pass; returns V."""
+    out[:] = 0.0
+    v = 0.0
+    for n in range(count):
+        i = rules[n]
+        g = greedy_index(q[i])
+        v += mu[n] * q[i, g]
+        for k in range(centres.shape[1]):
+            out[k] += mu[n] * centres[g, k]
+    return v
+
+
+@numba.njit(cache=True, inline="always")
 def update_one(
     next_observation, reward, terminated, done, rulebase, learner, ws, env, alpha, settings, centres
 ):
@@ -262,8 +304,6 @@ def update_one(
         q_sa += mu[n] * q[rules[n], chosen[n]]
     count2 = find_match_set(next_observation, rulebase, ws, rules2, mu2)
     ws.m2_count[env] = count2
-    bootstrap = 0.0 if terminated else state_value(q, rules2, mu2, count2, discrete)
-    delta = reward + settings.gamma * bootstrap - q_sa
 
     # Inputs of the other expansion policies, on the values before this update. Disagreement
     # between neighbours: how far a rule's greedy action is from the greedy action of the
@@ -273,9 +313,12 @@ def update_one(
     if discrete:
         blended_values(q, rules2, mu2, count2, reference[: q.shape[1]])
         best = greedy_index(reference[: q.shape[1]])
+        value = reference[best]  # max_j Q(y, j)
     else:
         best = 0
-        greedy_blend(q, rules2, mu2, count2, centres, reference[: centres.shape[1]])
+        value = _value_and_greedy_blend(q, rules2, mu2, count2, centres, reference[: centres.shape[1]])
+    bootstrap = 0.0 if terminated else value
+    delta = reward + settings.gamma * bootstrap - q_sa
     for n in range(count):
         i = rules[n]
         rate = alpha * mu[n]
@@ -328,13 +371,14 @@ def update_one(
                 break
     if settled:  # eq. 7's raw scores, only once M1 and M2 have converged (Algorithm 2)
         raw = learner.raw_scores
+        keep = settings.raw_score_decay  # 1.0: the paper's plain sums (and bit for bit the same)
         for n in range(count):
             i = rules[n]
             j = chosen[n]
             value = q[i, j]
-            raw[i, j, RAW_N] += 1.0
-            raw[i, j, RAW_SUM] += value
-            raw[i, j, RAW_SUM_SQ] += value * value
+            raw[i, j, RAW_N] = keep * raw[i, j, RAW_N] + 1.0
+            raw[i, j, RAW_SUM] = keep * raw[i, j, RAW_SUM] + value
+            raw[i, j, RAW_SUM_SQ] = keep * raw[i, j, RAW_SUM_SQ] + value * value
     return delta
 
 
@@ -444,6 +488,7 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
     """Allocate the scratch arrays the kernels need for n_envs parallel episodes."""
     trace_envs = n_envs if traces else 1
     trace_capacity = capacity if traces else 1
+    children = 3**n_dims if n_dims <= MAX_SPLIT_ALL_DIMS else 3
     return Workspace(
         np.zeros(n_dims),
         np.zeros(capacity, dtype=np.int64),
@@ -460,4 +505,15 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
         np.zeros((trace_envs, trace_capacity, n_actions)),
         np.zeros((trace_envs, trace_capacity), dtype=np.int64),
         np.zeros(n_envs, dtype=np.int64),
+        np.zeros(n_dims, dtype=np.int64),
+        np.zeros((children, n_dims)),
+        np.zeros((children, n_dims)),
+        np.zeros(children),
+        np.zeros(children, dtype=np.int64),
+        np.zeros(children, dtype=np.int64),
+        np.zeros(capacity),
+        np.zeros(n_dims),
+        np.zeros(capacity, dtype=np.int64),
+        np.zeros(capacity),
+        np.zeros((2, n_actions)),
     )

@@ -26,6 +26,7 @@ from sb3_hfql.rulebase.geometry import (
     make_rulebase,
     validate_grid,
 )
+from sb3_hfql.rulebase.index import rebuild_index
 from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
 from sb3_hfql.spaces_check import action_centres_of, action_width, candidate_count, observation_bounds_of
 
@@ -167,6 +168,7 @@ class FuzzyQPolicy(BasePolicy):
         with th.no_grad():
             for name in TRAINED_BUFFERS:
                 getattr(self, name).copy_(th.as_tensor(arrays[name]))
+        rebuild_index(self.rulebase)  # the cell-to-candidates index follows the new geometry
 
     def numpy_state(self) -> dict[str, np.ndarray]:
         """Every buffer as a numpy view (shared memory)."""

@@ -51,8 +51,18 @@ RuleBase = namedtuple(
         "child_count",  # (capacity,) int64
         "child_index",  # (child_capacity,) int64
         "counts",  # (3,) int64 n_nodes, n_rules, child slots used
+        # The cell-to-candidates index (rulebase.index), derived from the above, never saved:
+        "cell_shape",  # (d,) int64 cells per dimension
+        "cell_strides",  # (d,) int64 C-order strides of the cells
+        "cell_scale",  # (d,) cells per lattice unit
+        "cell_start",  # (n_cells + 1,) int64 first entry of each cell in cell_rules
+        "cell_rules",  # (entries,) int64 candidate rules of each cell, in node order
+        "index_valid",  # (1,) int64 1 once built and complete; 0: match sets descend instead
     ],
 )
+
+
+INDEX_FIELDS = RuleBase._fields[-6:]
 
 
 @dataclass(frozen=True)
@@ -109,11 +119,24 @@ class RuleBaseLayout:
         workspace = nodes + slots + 5 * nodes  # stamps, search stack, two match sets
         training = n_envs * 5 * nodes + (n_envs * nodes * (j + 1) if traces else 0)
         candidates = j * int(action_dim)
-        return 8 * (rule_arrays + learner + 2 * workspace + training + candidates)
+        # the cell-to-candidates index (rulebase.index) of a rule base that grows: at most
+        # max(INDEX_CELLS, roots) cells, ENTRIES_PER_CELL entries each and ENTRIES_PER_NODE per node
+        cells = max(INDEX_CELLS, self.n_roots) if nodes > self.n_roots else 0
+        index = (ENTRIES_PER_CELL + 1) * cells + ENTRIES_PER_NODE * nodes if cells else 0
+        return 8 * (rule_arrays + learner + 2 * workspace + training + candidates + index)
 
     def lattice_high(self) -> np.ndarray:
         grid = np.asarray(self.grid, dtype=np.float64)
         return (grid - 1.0) * UNIT if self.kind == TRIANGULAR else grid * UNIT
+
+
+# Upper bound on the cells of an index, and on the halvings of a root cell per dimension.
+INDEX_CELLS = 1024
+INDEX_LEVELS = 6
+# Entries allocated per cell on average (a mountain-car rule base of 100 grown triangular
+# rules needs about 9), plus a few per node for rules finer than a cell.
+ENTRIES_PER_CELL = 16
+ENTRIES_PER_NODE = 4
 
 
 # Columns of the per-rule statistics counted by array_bytes: an upper bound on kernels.N_RULE_STATS
@@ -205,8 +228,15 @@ def initial_arrays(layout: RuleBaseLayout) -> dict[str, np.ndarray]:
 def make_rulebase(
     kind: int, obs_low: np.ndarray, obs_high: np.ndarray, lattice_high: np.ndarray, arrays: dict
 ) -> RuleBase:
-    """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels."""
-    return RuleBase(
+    """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels.
+
+    The cell-to-candidates index (``rulebase.index``) is allocated and built here from the
+    geometry; it belongs to this bundle alone.
+    """
+    from sb3_hfql.rulebase.index import index_arrays, rebuild_index
+
+    index = index_arrays(kind, arrays["root_shape"], arrays["centre"].shape[0])
+    rulebase = RuleBase(
         int(kind),
         np.ascontiguousarray(obs_low, dtype=np.float64),
         np.ascontiguousarray(obs_high, dtype=np.float64),
@@ -221,4 +251,7 @@ def make_rulebase(
         arrays["child_count"],
         arrays["child_index"],
         arrays["counts"],
+        *(index[name] for name in INDEX_FIELDS),
     )
+    rebuild_index(rulebase)
+    return rulebase

@@ -1,0 +1,120 @@
+"""Defaults that scale with the number of inputs (issue 11): no default builds 7^d rules."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from sb3_hfql import HFQL
+from sb3_hfql.config import RULES_PER_INPUT, default_grid, resolve_rule_base
+
+
+class BoxEnv(gym.Env):
+    """A d-input Box observation in [-1, 1]^d, 3 discrete actions, 20-step episodes."""
+
+    def __init__(self, n_dims: int):
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_dims,), dtype=np.float32)
+        self.action_space = spaces.Discrete(3)
+        self._t = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._t = 0
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        self._t += 1
+        obs = self.observation_space.sample()
+        return obs, float(action == 1), False, self._t >= 20, {}
+
+
+@pytest.mark.parametrize("n_dims", [1, 2])
+def test_up_to_two_inputs_the_default_is_the_uniform_7_grid(n_dims):
+    model = HFQL(BoxEnv(n_dims), seed=0)
+    assert (model.membership, model.max_rules, model.hierarchical) == ("triangular", None, False)
+    assert model.n_rules == 7**n_dims
+
+
+@pytest.mark.parametrize("n_dims", [3, 4, 6, 8, 10, 16])
+def test_past_two_inputs_the_default_grows_a_crisp_rule_base_within_a_budget(n_dims):
+    model = HFQL(BoxEnv(n_dims), seed=0)
+    assert model.membership == "crisp" and model.hierarchical
+    assert model.max_rules == RULES_PER_INPUT * n_dims
+    assert model.n_rules <= model.max_rules
+    # 2 sets per input while 2^d is at most a quarter of the budget, else a single cell
+    assert model.n_rules == (2**n_dims if 4 * 2**n_dims <= model.max_rules else 1)
+    model.learn(300)
+    assert model.n_rules <= model.max_rules
+
+
+def test_a_default_model_grows_one_input_at_a_time_and_learns():
+    model = HFQL(BoxEnv(16), seed=0)  # v0.1 refused 10 inputs already: MemoryError, 21 GiB for 7^10
+    assert model.n_rules == 1
+    model.learn(2_000)
+    assert 1 < model.n_rules <= model.max_rules
+    assert model.expansion_settings.split_mode == 1  # "auto" splits the widest input past two inputs
+
+
+@pytest.mark.parametrize(
+    "variant, n_dims, membership, max_rules",
+    [
+        ("FQL", 4, "triangular", None),
+        ("QL", 5, "crisp", None),
+        ("HFQL", 2, "triangular", 25),  # the paper's smaller budget
+        ("HQL", 2, "crisp", 25),
+        ("HFQL", 4, "triangular", 2000),
+    ],
+)
+def test_variants_resolve_the_auto_budget(variant, n_dims, membership, max_rules):
+    model = HFQL(BoxEnv(n_dims), variant=variant, seed=0)
+    assert (model.membership, model.max_rules) == (membership, max_rules)
+
+
+@pytest.mark.parametrize("n_dims, grid", [(2, 7), (4, 7), (5, 5), (6, 4), (8, 2), (20, 2)])
+def test_a_uniform_default_grid_stays_near_4096_rules(n_dims, grid):
+    assert default_grid(n_dims, None) == grid
+
+
+def test_uniform_fql_past_two_inputs_is_capped_not_7_to_the_d():
+    model = HFQL(BoxEnv(6), variant="FQL", seed=0)
+    assert model.n_rules == 4**6
+
+
+def test_given_settings_are_kept():
+    model = HFQL(BoxEnv(4), membership="triangular", grid=3, max_rules=200, seed=0)
+    assert (model.membership, model.grid, model.max_rules, model.n_rules) == ("triangular", 3, 200, 81)
+    assert resolve_rule_base(4, "triangular", None) == ("triangular", None)
+    assert resolve_rule_base(4, None, None) == ("triangular", None)
+
+
+def test_the_resolved_defaults_survive_save_and_load(tmp_path):
+    model = HFQL(BoxEnv(5), seed=0)
+    model.learn(200)
+    model.save(tmp_path / "m.zip")
+    loaded = HFQL.load(tmp_path / "m.zip", env=BoxEnv(5))
+    assert (loaded.membership, loaded.max_rules, loaded.n_rules) == ("crisp", 2500, model.n_rules)
+
+
+@pytest.mark.parametrize(
+    "value, match",
+    [
+        ("many", r"max_rules must be a whole number, None or 'auto', got 'many'"),
+        (-3, r"max_rules must be a whole number >= 0 \(the rule budget; None keeps a uniform grid\), got -3"),
+        (2.5, r"max_rules must be a whole number >= 0 .*got 2.5"),
+    ],
+)
+def test_bad_max_rules_names_the_choices(value, match):
+    with pytest.raises(ValueError, match=match):
+        HFQL(BoxEnv(3), max_rules=value)
+
+
+def test_a_rule_base_past_the_memory_cap_is_refused_before_allocating(monkeypatch):
+    monkeypatch.setenv("SB3_HFQL_MEMORY_LIMIT", str(50 * 1024**2))
+    with pytest.raises(
+        ValueError, match=r"the rule base would need .* above the limit of 50\.0 MiB; lower grid or"
+    ):
+        HFQL(BoxEnv(8), variant="FQL", grid=7, seed=0)  # 7^8 = 5.8 M rules
+    with pytest.raises(ValueError, match=r"max_rules=10,000,000.*above the limit"):
+        HFQL(BoxEnv(8), max_rules=10**7, seed=0)
