@@ -169,6 +169,14 @@ def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     return dict(result, config=config)
 
 
+def has_tuned_settings(name: str) -> bool:
+    try:
+        tuned_hyperparameters(TARGETS[name].env_id)
+    except KeyError:
+        return False
+    return True
+
+
 def random_score(name: str, quick: bool) -> float:
     """The mean return of uniformly random actions on the final evaluation episodes."""
     task, _, _ = task_for(name, quick)
@@ -223,6 +231,15 @@ def goals(summary: dict, randoms: dict[str, float]) -> list[dict[str, Any]]:
     out = []
     for name, target in TARGETS.items():
         cells = summary.get(name, {})
+        if "tuned" not in cells and "default" in cells and not has_tuned_settings(name):
+            out.append(
+                dict(
+                    goal=f"{target.env_id}: tuned HFQL >= {target.goal:g}, in less wall-clock than "
+                    f"{target.baseline.upper()}",
+                    met=False,
+                    numbers="no tuned settings in sb3_hfql/hyperparams/hfql.yml: not measured",
+                )
+            )
         if "tuned" in cells:
             tuned, base = cells["tuned"], cells.get("baseline")
             reached = tuned["final_mean"] >= target.goal
@@ -341,7 +358,16 @@ def main(argv: list[str] | None = None) -> dict:
     names = select(args.envs, list(TARGETS), "task(s)")
     configs = select(args.configs, CONFIGS, "configuration(s)")
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
-    jobs = [(name, config, seed, args.quick) for name in names for config in configs for seed in seeds]
+    untuned = [name for name in names if "tuned" in configs and not has_tuned_settings(name)]
+    if untuned:  # reported as "not measured" among the goals
+        print(f"no tuned settings in hfql.yml for {untuned}: their tuned runs are skipped", file=sys.stderr)
+    jobs = [
+        (name, config, seed, args.quick)
+        for name in names
+        for config in configs
+        for seed in seeds
+        if not (config == "tuned" and name in untuned)
+    ]
     jobs.sort(key=lambda job: (job[1] != "baseline", job[0]))  # the slow baselines first
     randoms = {name: random_score(name, args.quick) for name in names}
     print(f"{len(jobs)} runs on {args.workers} worker(s)", file=sys.stderr)

@@ -10,6 +10,8 @@ Run (the committed tables):
     .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 2 --only 0,8,10,12,14,20 --budget 200000
     .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 5 --only 16 --budget 300000
     .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 5 --only 21,22,23 --budget 200000
+    .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 5 --only 23,24 --budget 200000
+    .venv/bin/python benchmarks/robot_nav_tuning.py --seeds 5 --only 23,24 --budget 200000 --seed-offset 5   # held out
     .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 2
     .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 5 --only 5
     .venv/bin/python benchmarks/robot_nav_tuning.py --task LaneKeeping --seeds 5 --only 5,10,11,12   # evaluations every 500 steps
@@ -18,7 +20,8 @@ Findings on RobotNav: the failures are collisions; lambda 0.9 makes the greedy p
 between 20 % and 95 % success over training; a hierarchical rule base over the full sensor
 range stays near 70 %; clipping the ranges at 1.2 m (where obstacles matter) reaches about
 90 % on some seeds, and gamma 0.95 with a slightly optimistic q_init makes it hold on all five
-(row 23, the setting of vs_baselines.py).
+tuning seeds (row 23); on seeds 5-9, which tuning never saw, row 23 falls to about 89 %. Crisp
+cells on the same partition (row 24, the setting of hfql.yml and vs_baselines.py) hold there.
 """
 
 from __future__ import annotations
@@ -72,6 +75,9 @@ ROBOT_NAV = [
     dict(_FOCUSED, gamma=0.95),
     dict(_FOCUSED, q_init=1.0),
     dict(_FOCUSED, gamma=0.95, q_init=1.0),
+    # Crisp cells (HQL) on the same partition: a range cell either is near an obstacle or not,
+    # and the greedy action stops swinging; replacing traces, as crisp cells with lambda need.
+    dict(_FOCUSED, gamma=0.95, q_init=1.0, membership="crisp", trace_kind="replacing"),
 ]
 
 # LaneKeeping: 4 inputs (lateral error, heading error, their rates), 1-D steering.

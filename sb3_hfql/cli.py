@@ -16,7 +16,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_hfql.config import EXPANSION_POLICIES, MEMBERSHIPS, SPLIT_DIMS, TRACE_KINDS, VARIANTS
+from sb3_hfql.config import (
+    EXPANSION_POLICIES,
+    MEMBERSHIPS,
+    SPLIT_DIMS,
+    SPLIT_GEOMETRIES,
+    SPLIT_TIMINGS,
+    TRACE_KINDS,
+    VARIANTS,
+)
 from sb3_hfql.hyperparams import ZOO_KEYS
 
 PROG = "sb3-hfql"
@@ -61,13 +69,27 @@ def _int_list(text: str) -> int | tuple[int, ...]:
     return values[0] if len(values) == 1 else values
 
 
-def _optional_int(text: str) -> int | None:
+def _optional_int(text: str) -> int | str | None:
     if text.lower() in ("none", "uniform"):
         return None
+    if text.lower() == "auto":
+        return "auto"
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer or 'none', got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected an integer, 'none' or 'auto', got {text!r}") from None
+
+
+def _yes_no(text: str) -> bool:
+    if text.lower() in ("yes", "true", "1", "on"):
+        return True
+    if text.lower() in ("no", "false", "0", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected yes or no, got {text!r}")
+
+
+def _optional_window(text: str) -> int | None:
+    return None if text.lower() == "none" else _whole_number(text)
 
 
 def _whole_number(text: str) -> int:
@@ -155,7 +177,8 @@ _HYPER_OPTIONS: dict[str, dict[str, Any]] = {
     "max_rules": dict(
         type=_optional_int,
         metavar="N",
-        help="rule budget of a growing (hierarchical) rule base; 'none' keeps the grid",
+        help="rule budget of a growing (hierarchical) rule base; 'none' keeps the grid; 'auto' "
+        "(HFQL's default) grows past two inputs",
     ),
     "learning_rate": dict(type=_finite_float, metavar="ALPHA"),
     "gamma": dict(type=_finite_float, help="discount factor"),
@@ -172,6 +195,18 @@ _HYPER_OPTIONS: dict[str, dict[str, Any]] = {
     "splits_per_episode": dict(type=_whole_number, metavar="N"),
     "split_dims": dict(choices=list(SPLIT_DIMS)),
     "min_samples": dict(type=_whole_number, metavar="N"),
+    "split_maturity": dict(
+        type=_yes_no, metavar="yes|no", help="split a rule only once its greedy action converged (eq. 9)"
+    ),
+    "split_margin": dict(
+        type=_finite_float, metavar="M", help="split only when the best score is M x the median; 0: off"
+    ),
+    "split_interval": dict(type=_whole_number, metavar="K", help="split only every K-th episode"),
+    "split_timing": dict(choices=list(SPLIT_TIMINGS), help="split before each episode, or after each update"),
+    "split_geometry": dict(choices=list(SPLIT_GEOMETRIES), help="how triangular children are made"),
+    "raw_score_window": dict(
+        type=_optional_window, metavar="W", help="forget raw scores over about W samples; 'none': keep all"
+    ),
     "convergence_tolerance": dict(type=_finite_float, metavar="EPS"),
     "action_centres": dict(
         type=_int_list, metavar="N[,N...]", help="Box actions: candidate values per action dimension"

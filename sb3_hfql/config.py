@@ -38,6 +38,25 @@ RULES_PER_INPUT = 500
 UNIFORM_DEFAULT_GRID = 7  # sets per input of a default uniform grid, up to ...
 UNIFORM_DEFAULT_RULES = 4096  # ... this many rules: past it, fewer sets per input (at least 2)
 AUTO = "auto"
+# Learning settings whose default (None) also follows the input count: (up to two inputs, past two).
+# Past two inputs the default rule base is a crisp table grown from a coarse grid, and a table learns
+# faster with Q(lambda)-style replacing traces and splits where the TD error is (benchmarks/
+# defaults_sweep.py); up to two inputs the defaults stay the paper's FQL and variance policy.
+SCALED_DEFAULTS: dict[str, tuple[Any, Any]] = {
+    "expansion_policy": ("variance", "td_error"),
+    "trace_lambda": (0.0, 0.9),
+    "trace_kind": ("accumulating", "replacing"),
+}
+
+
+def scaled_default(name: str, value: Any, n_dims: int) -> Any:
+    """``value``, or when it is None the default of ``name`` for ``n_dims`` inputs (SCALED_DEFAULTS)."""
+    if value is not None:
+        return value
+    low, high = SCALED_DEFAULTS[name]
+    return low if n_dims <= 2 else high
+
+
 MEMBERSHIPS: dict[str, int] = {"crisp": 0, "triangular": 1}  # codes of rulebase.geometry
 EXPANSION_POLICIES: dict[str, int] = {"variance": 0, "td_error": 1, "disagreement": 2}
 SPLIT_MODES: dict[str, int] = {"all": 0, "widest": 1, "action": 2}  # codes of rulebase.expansion
@@ -399,6 +418,7 @@ __all__ = [
     "AUTO",
     "RULES_PER_INPUT",
     "RuleBaseConfig",
+    "SCALED_DEFAULTS",
     "SEED_LIMIT",
     "SPLIT_DIMS",
     "SPLIT_GEOMETRIES",
@@ -420,6 +440,7 @@ __all__ = [
     "checked_learning_rate",
     "default_grid",
     "resolve_rule_base",
+    "scaled_default",
     "format_bytes",
     "hyperparameter_names",
     "memory_limit",

@@ -31,6 +31,7 @@ from sb3_hfql.config import (
     CLIPPED_WARNING_SHARE,
     DEVICES,
     EXPANSION_POLICIES,
+    SCALED_DEFAULTS,
     SPLIT_DIMS,
     SPLIT_GEOMETRIES,
     SPLIT_MODES,
@@ -52,6 +53,7 @@ from sb3_hfql.config import (
     format_bytes,
     memory_limit,
     resolve_rule_base,
+    scaled_default,
 )
 from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.observation_bounds import measure_bounds, normalised_bounds
@@ -75,9 +77,11 @@ class HFQL(BaseAlgorithm):
     each episode, splits the rule its expansion policy ranks first, up to ``max_rules``.
 
     Defaults scale with the number of inputs d (ours, not the paper's): up to two inputs a
-    uniform 7 x 7 fuzzy grid (FQL); past two, a crisp rule base grown from 2 sets per input
-    (1 where 2^d is too many) to 500 * d rules, split one input at a time (HQL). No default
-    builds 7^d rules, and any rule base whose arrays would pass the memory cap is refused.
+    uniform 7 x 7 fuzzy grid (FQL) with the paper's update; past two, a crisp rule base grown
+    from 2 sets per input (1 where 2^d is too many) to 500 * d rules, split one input at a
+    time where the TD error is largest, learning with replacing traces, lambda 0.9 (HQL). No
+    default builds 7^d rules, and any rule base whose arrays would pass the memory cap is
+    refused before it is allocated.
 
     The paper's four algorithms are settings of this class:
 
@@ -108,7 +112,8 @@ class HFQL(BaseAlgorithm):
         default): ``None`` up to two inputs (25 for variant HQL/HFQL), ``500 * d`` past two
     :param expansion_policy: which rule to split: ``"variance"`` (the paper: raw-score SD of the
         greedy action's q once converged), ``"td_error"`` (recent ``|TD error|``) or
-        ``"disagreement"`` (the rule's greedy action against its neighbours' blend)
+        ``"disagreement"`` (the rule's greedy action against its neighbours' blend); None:
+        variance up to two inputs, td_error past two
     :param splits_per_episode: rules split at the start of each episode
     :param split_dims: ``"all"`` dimensions of a rule at once, one at a time: ``"widest"`` (its
         coarsest) or ``"action"`` (where the greedy action changes most across the rule), or
@@ -141,9 +146,11 @@ class HFQL(BaseAlgorithm):
         says when it persists
     :param q_init: initial q of every rule and action; optimistic values make the agent try
         what it has not tried (MountainCarContinuous needs it)
-    :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the paper's FQL
+    :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the
+        paper's FQL; None: 0 up to two inputs, 0.9 past two
     :param trace_kind: ``"accumulating"`` (Glorennec & Jouffe's FQL(lambda)) or ``"replacing"``
-        traces (Singh & Sutton); crisp rule bases with lambda near 1 want replacing ones
+        traces (Singh & Sutton); crisp rule bases with lambda near 1 want replacing ones; None:
+        accumulating up to two inputs, replacing past two
     :param exploration_fraction: fraction of training over which epsilon falls linearly (0: the
         final epsilon from the start)
     :param exploration_initial_eps: epsilon at the start
@@ -176,7 +183,7 @@ class HFQL(BaseAlgorithm):
         membership: str | None = None,
         grid: int | tuple[int, ...] | None = None,
         max_rules: int | str | None = "auto",
-        expansion_policy: str = "variance",
+        expansion_policy: str | None = None,
         splits_per_episode: int = 1,
         split_dims: str = "auto",
         min_samples: int = 20,
@@ -190,8 +197,8 @@ class HFQL(BaseAlgorithm):
         action_centres: int | tuple | None = None,
         observation_bounds: tuple | str | None = None,
         q_init: float = 100.0,
-        trace_lambda: float = 0.0,
-        trace_kind: str = "accumulating",
+        trace_lambda: float | None = None,
+        trace_kind: str | None = None,
         exploration_fraction: float = 0.1,
         exploration_initial_eps: float = 0.1,
         exploration_final_eps: float = 0.0,
@@ -278,9 +285,14 @@ class HFQL(BaseAlgorithm):
             self.max_rules, self.action_centres = rule_base.max_rules, rule_base.action_centres
             self.q_init = rule_base.q_init
         self.observation_bounds = check_observation_bounds(self.observation_bounds)
-        self.expansion_policy = check_choice(
-            "expansion_policy", self.expansion_policy, list(EXPANSION_POLICIES)
-        )
+        n_dims = self._n_inputs()
+        if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
+            for name in SCALED_DEFAULTS:
+                setattr(self, name, scaled_default(name, getattr(self, name), n_dims))
+        if self.expansion_policy is not None:
+            self.expansion_policy = check_choice(
+                "expansion_policy", self.expansion_policy, list(EXPANSION_POLICIES)
+            )
         self.splits_per_episode = check_int("splits_per_episode", self.splits_per_episode, 0)
         self.split_dims = check_choice("split_dims", self.split_dims, SPLIT_DIMS)
         self.min_samples = check_int("min_samples", self.min_samples, 0)
@@ -312,8 +324,10 @@ class HFQL(BaseAlgorithm):
         self.convergence_tolerance = check_real(
             "convergence_tolerance", self.convergence_tolerance, 0.0, 1.0, low_open=True, high_open=True
         )
-        self.trace_lambda = check_real("trace_lambda", self.trace_lambda, 0.0, 1.0)
-        self.trace_kind = check_choice("trace_kind", self.trace_kind, TRACE_KINDS)
+        if self.trace_lambda is not None:
+            self.trace_lambda = check_real("trace_lambda", self.trace_lambda, 0.0, 1.0)
+        if self.trace_kind is not None:
+            self.trace_kind = check_choice("trace_kind", self.trace_kind, TRACE_KINDS)
         self.exploration_fraction = check_real("exploration_fraction", self.exploration_fraction, 0.0, 1.0)
         for name in ("exploration_initial_eps", "exploration_final_eps"):
             setattr(self, name, check_real(name, getattr(self, name), 0.0, 1.0))

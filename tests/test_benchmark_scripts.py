@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -98,7 +99,16 @@ def test_kernel_costs_quick(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "script", ["paper_table1.py", "sb3_quality.py", "soak.py", "reference_policies.py", "kernel_costs.py"]
+    "script",
+    [
+        "paper_table1.py",
+        "sb3_quality.py",
+        "soak.py",
+        "reference_policies.py",
+        "kernel_costs.py",
+        "classic_control.py",
+        "defaults_sweep.py",
+    ],
 )
 def test_scripts_explain_themselves(script):
     result = run_script(script, "--help", timeout=120)
@@ -109,3 +119,45 @@ def test_zoo_tuning_quick():
     result = run_script("zoo_tuning.py", "--env", "MountainCarContinuous-v0", "--quick")
     assert result.returncode == 0, result.stderr[-3000:]
     assert "| trial | value | HFQL arguments |" in result.stderr
+
+
+def test_classic_control_quick(tmp_path):
+    """Every task and configuration of classic_control.py at tiny budgets (the CI smoke of issue 11)."""
+    result = run_script(
+        "classic_control.py",
+        "--quick",
+        "--workers",
+        "1",
+        "--seeds",
+        "1",
+        "--out-dir",
+        str(tmp_path),
+        timeout=900,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = (tmp_path / "classic_control_quick.md").read_text()
+    for env_id in ("CartPole-v1", "Acrobot-v1", "MountainCar-v0", "Pendulum-v1", "LunarLander-v3"):
+        assert env_id in report
+    runs = json.loads((tmp_path / "classic_control_quick.json").read_text())["runs"]
+    assert {run["config"] for run in runs} >= {"default", "baseline"}
+    assert all(np.isfinite(run["final_return"]) for run in runs)
+
+
+def test_defaults_sweep_quick(tmp_path):
+    result = run_script(
+        "defaults_sweep.py",
+        "--quick",
+        "--workers",
+        "1",
+        "--seeds",
+        "1",
+        "--envs",
+        "CartPole,Pendulum",
+        "--candidates",
+        "current,uniform",
+        "--out-dir",
+        str(tmp_path),
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = (tmp_path / "defaults_sweep_quick.md").read_text()
+    assert "| current |" in report and "| uniform |" in report

@@ -177,7 +177,15 @@ def test_every_hyperparameter_flag_reaches_hfql(tmp_path, capsys):
 
 def test_flag_choices_are_the_librarys():
     from sb3_hfql.cli import _HYPER_OPTIONS
-    from sb3_hfql.config import EXPANSION_POLICIES, MEMBERSHIPS, SPLIT_MODES, TRACE_KINDS, VARIANTS
+    from sb3_hfql.config import (
+        EXPANSION_POLICIES,
+        MEMBERSHIPS,
+        SPLIT_GEOMETRIES,
+        SPLIT_MODES,
+        SPLIT_TIMINGS,
+        TRACE_KINDS,
+        VARIANTS,
+    )
 
     library = {
         "variant": set(VARIANTS),
@@ -185,6 +193,8 @@ def test_flag_choices_are_the_librarys():
         "trace_kind": set(TRACE_KINDS),
         "expansion_policy": set(EXPANSION_POLICIES),
         "split_dims": {*SPLIT_MODES, "auto"},
+        "split_timing": set(SPLIT_TIMINGS),
+        "split_geometry": set(SPLIT_GEOMETRIES),
     }
     assert {dest for dest, options in _HYPER_OPTIONS.items() if "choices" in options} == set(library)
     for dest, values in library.items():
@@ -372,3 +382,59 @@ def test_rules_into_a_closed_pipe_is_quiet(tmp_path):
     command = f"{sys.executable} -m sb3_hfql.cli rules {tmp_path / 'big.zip'} | head -n 1"
     result = subprocess.run(command, shell=True, capture_output=True, text=True, timeout=120)
     assert result.stdout.count("\n") == 1 and "Traceback" not in result.stderr, result.stderr
+
+
+def test_growth_flags_reach_the_model(tmp_path, capsys):
+    code, _, err = run(
+        capsys,
+        "train",
+        "MountainCarContinuous-v0",
+        "--variant",
+        "HFQL",
+        "--max-rules",
+        "auto",
+        "--split-maturity",
+        "yes",
+        "--split-margin",
+        "1.5",
+        "--split-interval",
+        "3",
+        "--split-timing",
+        "step",
+        "--split-geometry",
+        "replace",
+        "--raw-score-window",
+        "100",
+        "--steps",
+        "300",
+        "--output",
+        str(tmp_path / "m"),
+    )
+    assert code == 0, err
+    model = HFQL.load(tmp_path / "m")
+    assert model.max_rules == 25 and model.split_maturity is True and model.split_margin == 1.5
+    assert (model.split_interval, model.split_timing, model.split_geometry) == (3, "step", "replace")
+    assert model.raw_score_window == 100
+
+
+@pytest.mark.parametrize(
+    "flag, value, message",
+    [
+        ("--split-maturity", "maybe", "expected yes or no, got 'maybe'"),
+        ("--max-rules", "lots", "expected an integer, 'none' or 'auto', got 'lots'"),
+        ("--split-interval", "0", "split_interval must be a whole number >= 1"),
+    ],
+)
+def test_bad_growth_flags_are_one_line_errors(flag, value, message, tmp_path, capsys):
+    code, _, err = run(
+        capsys,
+        "train",
+        "MountainCarContinuous-v0",
+        flag,
+        value,
+        "--steps",
+        "10",
+        "--output",
+        str(tmp_path / "m"),
+    )
+    assert code == 2 and message in err and "Traceback" not in err

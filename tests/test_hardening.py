@@ -391,7 +391,7 @@ CASES = [
         "max-rules-not-whole",
         lambda k: HFQL(Point2DEnv(), grid=2, max_rules=4.5),
         ValueError,
-        r"max_rules must be a whole number >= 0, got 4.5 \(float\)",
+        r"max_rules must be a whole number >= 0 \(the rule budget; None keeps a uniform grid\), got 4.5 \(float\)",
     ),
     # rule budget
     (
@@ -473,17 +473,17 @@ CASES = [
             (
                 "max-rules-inf",
                 {"max_rules": float("inf")},
-                "max_rules must be a whole number >= 0, got inf (float)",
+                "max_rules must be a whole number >= 0 (the rule budget; None keeps a uniform grid), got inf (float)",
             ),
             (
                 "max-rules-nan",
                 {"max_rules": float("nan")},
-                "max_rules must be a whole number >= 0, got nan (float)",
+                "max_rules must be a whole number >= 0 (the rule budget; None keeps a uniform grid), got nan (float)",
             ),
             (
                 "max-rules-1e12",
                 {"max_rules": 10**12},
-                "the rule base would need 2.7 PiB for its arrays (grid=2 over 2 inputs: 4 initial rules, "
+                "the rule base would need 2.8 PiB for its arrays (grid=2 over 2 inputs: 4 initial rules, "
                 "max_rules=1,000,000,000,000, 9 candidate actions), above the limit of 2.0 GiB; lower grid or "
                 "max_rules (a hierarchical rule base grows from a coarse grid), use fewer action_centres, or "
                 "raise the limit with the environment variable SB3_HFQL_MEMORY_LIMIT (bytes)",
@@ -794,7 +794,7 @@ BELOW_A_FILE = "is a file, not a folder, so nothing can be written below it; cho
 CLI_CASES = [
     (
         ["train", MCC, "--max-rules", "1000000000000"],
-        "sb3-hfql: error: the rule base would need 1.8 PiB for its arrays (grid=2 over 2 inputs: 4 initial "
+        "sb3-hfql: error: the rule base would need 2.0 PiB for its arrays (grid=2 over 2 inputs: 4 initial "
         "rules, max_rules=1,000,000,000,000, 3 candidate actions), above the limit of 2.0 GiB; lower grid or "
         "max_rules (a hierarchical rule base grows from a coarse grid), use fewer action_centres, or raise the "
         "limit with the environment variable SB3_HFQL_MEMORY_LIMIT (bytes)",
@@ -867,11 +867,11 @@ CLI_CASES = [
     ),
     (
         ["train", MCC, "--set", "max_rules=.inf"],
-        "sb3-hfql: error: max_rules must be a whole number >= 0, got inf (float)",
+        "sb3-hfql: error: max_rules must be a whole number >= 0 (the rule budget; None keeps a uniform grid), got inf (float)",
     ),
     (
         ["train", MCC, "--set", "max_rules=.nan"],
-        "sb3-hfql: error: max_rules must be a whole number >= 0, got nan (float)",
+        "sb3-hfql: error: max_rules must be a whole number >= 0 (the rule budget; None keeps a uniform grid), got nan (float)",
     ),
     (
         ["train", MCC, "--seed", "-1"],

@@ -42,6 +42,7 @@ def paper_car(max_episode_steps: int = 100) -> gym.Env:
 
 def cartpole_model(**kwargs) -> HFQL:
     kwargs.setdefault("grid", 3)
+    kwargs.setdefault("max_rules", None)  # a uniform fuzzy grid (the default past two inputs grows)
     return HFQL("FuzzyPolicy", "CartPole-v1", observation_bounds=CARTPOLE_BOUNDS, **kwargs)
 
 

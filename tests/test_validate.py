@@ -249,7 +249,7 @@ CRAFTED = [
     ("range-int64-overflow", _on_internal("child_start", 2**63 - 1), r"child ranges inside the used slots"),
     ("issue-a-whole-range", every_node_points_at_every_slot, r"child ranges pairwise disjoint"),
     ("slot-without-owner", _shrink_a_range, r"'child_count' breaks 'every used slot belongs"),
-    ("child-out-of-range", _set("child_index", 0, 35), r"'child_index' breaks 'children are used nodes'"),
+    ("child-out-of-range", _set("child_index", 0, 10_000), r"'child_index' breaks 'children are used nodes'"),
     ("child-negative", _set("child_index", 0, -1), r"'child_index' breaks 'children are used nodes'"),
     (
         "issue-b-roots-again",

@@ -1,0 +1,126 @@
+"""How HFQL's defaults were chosen: candidate rules for the default rule base, on six tasks.
+
+Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now builds):
+
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2
+
+Each candidate maps an observation's number of inputs to HFQL arguments (no per-env settings).
+It trains on the tuning seeds 0 and 1 at the RL Zoo's budget for each task and is scored on 50
+held-out episodes (env seeds 1000+) as the share of the way from a random policy to the zoo's
+published score; ``benchmarks/classic_control.py`` then reports the chosen defaults on training
+seeds 100-104, which this sweep never used. ``--candidates a,b`` runs some; ``--quick`` is a smoke.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from classic_control import TARGETS, random_score, task_for
+from harness import interval95, run, run_jobs, write_report
+
+OUT_DIR = Path(__file__).resolve().parent / "results"
+TRACES = dict(trace_lambda=0.9, trace_kind="replacing")
+
+
+def candidate(name: str, n_dims: int) -> dict[str, Any]:
+    """HFQL arguments of candidate ``name`` for ``n_dims`` inputs (the same for every task)."""
+    candidates: dict[str, dict[str, Any]] = {
+        "current": {},  # what HFQL(env_id) builds now (sb3_hfql.config: max_rules="auto")
+        "v0.1": dict(max_rules=None, grid=7),  # the old default: a uniform 7^d triangular grid
+        "td_error": dict(expansion_policy="td_error"),
+        "td_error traces": dict(expansion_policy="td_error", **TRACES),
+        "fuzzy td_error": dict(expansion_policy="td_error", membership="triangular"),
+        "uniform": dict(max_rules=None),  # the scaled uniform default grid (7, fewer past 4,096 rules)
+        "td_error traces q0": dict(expansion_policy="td_error", q_init=0.0, **TRACES),
+        "td_error traces 1000d": dict(expansion_policy="td_error", max_rules=1000 * n_dims, **TRACES),
+    }
+    if name not in candidates:
+        raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
+    return candidates[name]
+
+
+CANDIDATES = ("current", "td_error", "td_error traces", "fuzzy td_error", "uniform")
+
+
+def run_job(job: tuple[str, str, int, bool]) -> dict:
+    import time as clock
+
+    name, label, seed, quick = job
+    task, budgets, _ = task_for(name, quick)
+    n_dims = gym.make(task.env_id).observation_space.shape[0]
+    params = candidate(label, n_dims)
+    try:
+        result = run(
+            task, "hfql", seed, hyperparams=params, budget=budgets["default"], clock=clock.process_time
+        )
+    except ValueError as error:  # e.g. the v0.1 default's 7^8 grid on LunarLander: refused by the memory cap
+        return dict(task=name, config=label, seed=seed, final_return=float("nan"), error=str(error)[:200])
+    return dict(result, config=label, settings=repr(params))
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--candidates", default=",".join(CANDIDATES))
+    parser.add_argument("--envs", default=",".join(TARGETS))
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
+    args = parser.parse_args(argv)
+    labels = [c.strip() for c in args.candidates.split(",")]
+    names = [n.strip() for n in args.envs.split(",")]
+    started = time.perf_counter()
+    jobs = [
+        (name, label, seed, args.quick) for label in labels for name in names for seed in range(args.seeds)
+    ]
+    results = run_jobs(
+        run_job,
+        jobs,
+        args.workers,
+        describe=lambda r: f"{r['config']:>22} {r['task']:>22} {r['final_return']:.1f}",
+    )
+    randoms = {name: random_score(name, args.quick) for name in names}
+    lines = [
+        "# Choosing HFQL's defaults",
+        "",
+        f"Command: `python benchmarks/defaults_sweep.py {' '.join(sys.argv[1:] if argv is None else argv)}` "
+        f"({(time.perf_counter() - started) / 60:.1f} min). Tuning seeds 0-{args.seeds - 1}, the zoo's budget per "
+        "task, final return on held-out env seeds; *share*: of the way from random to the zoo's score "
+        "(the issue's default goals: 90 % on CartPole, MountainCar-v0 and MountainCarContinuous-v0, 50 % on "
+        "the rest).",
+        "",
+        "| candidate | " + " | ".join(TARGETS[n].env_id for n in names) + " | goals met |",
+        "|---|" + "---|" * (len(names) + 1),
+    ]
+    rows = []
+    for label in labels:
+        cells, met = [], 0
+        for name in names:
+            finals = [r["final_return"] for r in results if r["config"] == label and r["task"] == name]
+            mean, _ = interval95(finals)
+            target = TARGETS[name]
+            share = (mean - randoms[name]) / (target.zoo_score - randoms[name])
+            met += bool(share >= target.default_share)
+            cells.append(f"{mean:.1f} ({100 * share:.0f} %)" if np.isfinite(mean) else "refused (memory cap)")
+            rows.append(dict(candidate=label, task=name, finals=finals, share=share))
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {met} / {len(names)} |")
+    lines += [
+        "",
+        "Settings per candidate (on top of what `HFQL(env_id)` resolves for the task's inputs):",
+        "",
+    ]
+    lines += [f"- {label}: `{candidate(label, 4)}`" for label in labels]
+    write_report(args.out_dir, "defaults_sweep_quick" if args.quick else "defaults_sweep", lines, args, rows)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
