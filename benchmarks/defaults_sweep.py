@@ -1,14 +1,14 @@
-"""How HFQL's defaults were chosen: candidate rules for the default rule base, on six tasks.
+"""How HFQL's defaults past two inputs were chosen: candidates on the four tasks with more than two.
 
 Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now builds):
 
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2
 
-Each candidate maps an observation's number of inputs to HFQL arguments (no per-env settings).
-It trains on the tuning seeds 0 and 1 at the RL Zoo's budget for each task and is scored on 50
+Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
+two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 at the RL Zoo's budget for each task and is scored on 50
 held-out episodes (env seeds 1000+) as the share of the way from a random policy to the zoo's
 published score; ``benchmarks/classic_control.py`` then reports the chosen defaults on training
-seeds 100-104, which this sweep never used. ``--candidates a,b`` runs some; ``--quick`` is a smoke.
+seeds 100-104, which this sweep never used. ``--candidates 'a;b'`` runs some; ``--quick`` is a smoke.
 """
 
 from __future__ import annotations
@@ -25,27 +25,30 @@ from classic_control import TARGETS, random_score, task_for
 from harness import interval95, run, run_jobs, write_report
 
 OUT_DIR = Path(__file__).resolve().parent / "results"
-TRACES = dict(trace_lambda=0.9, trace_kind="replacing")
+NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating")
 
 
 def candidate(name: str, n_dims: int) -> dict[str, Any]:
     """HFQL arguments of candidate ``name`` for ``n_dims`` inputs (the same for every task)."""
     candidates: dict[str, dict[str, Any]] = {
-        "current": {},  # what HFQL(env_id) builds now (sb3_hfql.config: max_rules="auto")
-        "v0.1": dict(max_rules=None, grid=7),  # the old default: a uniform 7^d triangular grid
-        "td_error": dict(expansion_policy="td_error"),
-        "td_error traces": dict(expansion_policy="td_error", **TRACES),
-        "fuzzy td_error": dict(expansion_policy="td_error", membership="triangular"),
+        # what HFQL(env_id) builds now: past two inputs crisp, grown to 500*d rules, td_error,
+        # replacing traces with lambda 0.9 (sb3_hfql.config: max_rules="auto", SCALED_DEFAULTS)
+        "current": {},
+        # the same rule base with the paper's variance policy and no traces (the first candidate)
+        "variance, no traces": dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating"),
+        "td_error, no traces": dict(trace_lambda=0.0, trace_kind="accumulating"),
+        "fuzzy": dict(membership="triangular"),
+        "q0": dict(q_init=0.0),
+        "1000d": dict(max_rules=1000 * n_dims),
         "uniform": dict(max_rules=None),  # the scaled uniform default grid (7, fewer past 4,096 rules)
-        "td_error traces q0": dict(expansion_policy="td_error", q_init=0.0, **TRACES),
-        "td_error traces 1000d": dict(expansion_policy="td_error", max_rules=1000 * n_dims, **TRACES),
+        "v0.1": dict(max_rules=None, grid=7, **NO_TRACES),  # the old default: a uniform 7^d triangular grid
     }
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
     return candidates[name]
 
 
-CANDIDATES = ("current", "td_error", "td_error traces", "fuzzy td_error", "uniform")
+CANDIDATES = ("current", "variance, no traces", "td_error, no traces", "fuzzy", "q0", "1000d", "uniform")
 
 
 def run_job(job: tuple[str, str, int, bool]) -> dict:
@@ -68,14 +71,16 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--candidates", default=",".join(CANDIDATES))
-    parser.add_argument("--envs", default=",".join(TARGETS))
+    parser.add_argument("--candidates", default=";".join(CANDIDATES), help="';'-separated names")
+    parser.add_argument(
+        "--envs", default="CartPole,Acrobot,Pendulum,LunarLander", help="the tasks past two inputs"
+    )
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
-    labels = [c.strip() for c in args.candidates.split(",")]
+    labels = [c.strip() for c in args.candidates.split(";")]
     names = [n.strip() for n in args.envs.split(",")]
     started = time.perf_counter()
     jobs = [

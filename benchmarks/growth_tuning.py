@@ -188,7 +188,7 @@ CONFIGS: dict[str, tuple[int, dict]] = {
     "QL 16": (16, dict(PAPER, membership="crisp", grid=4)),
     **{
         f"HQL 25 g{grid} {label}": hql(25, grid=grid, **options)
-        for grid in (2, 4)
+        for grid in (2, 3, 4)
         for label, options in dict(old={}, **COMBINATIONS).items()
         if not (grid == 2 and label == "old")
     },

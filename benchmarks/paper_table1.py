@@ -37,6 +37,7 @@ from harness import interval95
 
 from sb3_hfql import HFQL
 from sb3_hfql.batched import BatchResult, random_starts, run_batch, test_grid
+from sb3_hfql.config import SCALED_DEFAULTS, scaled_default
 
 # --- arguments (CleanRL style: all the knobs at the top) ------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -114,7 +115,12 @@ FUZZY_GOAL = (95.0, 62.0)
 def default_growth() -> dict:
     """HFQL's defaults for the growth arguments (what a hierarchical rule base grows with)."""
     signature = inspect.signature(HFQL.__init__)
-    return {name: signature.parameters[name].default for name in GROWTH_ARGUMENTS}
+    defaults = {name: signature.parameters[name].default for name in GROWTH_ARGUMENTS}
+    # None: the default for the car's two inputs (sb3_hfql.config.SCALED_DEFAULTS)
+    return {
+        name: scaled_default(name, value, 2) if name in SCALED_DEFAULTS else value
+        for name, value in defaults.items()
+    }
 
 
 def ablation_specs(key: tuple[str, int]) -> list[tuple[str, dict]]:

@@ -40,8 +40,12 @@ UNIFORM_DEFAULT_RULES = 4096  # ... this many rules: past it, fewer sets per inp
 AUTO = "auto"
 # Learning settings whose default (None) also follows the input count: (up to two inputs, past two).
 # Past two inputs the default rule base is a crisp table grown from a coarse grid, and a table learns
-# faster with Q(lambda)-style replacing traces and splits where the TD error is (benchmarks/
-# defaults_sweep.py); up to two inputs the defaults stay the paper's FQL and variance policy.
+# faster with Q(lambda)-style replacing traces and splits where the TD error is (chosen on CartPole,
+# Acrobot, Pendulum and LunarLander with seeds 0 and 1 by benchmarks/defaults_sweep.py); up to two
+# inputs the defaults stay the paper's FQL update and variance policy. The growth pacing options
+# (split_maturity, split_margin, split_interval, ...) stay off at every input count: on the paper's
+# car none moved completion beyond the trial-to-trial noise on the tuning seeds 1 and 2
+# (benchmarks/growth_tuning.py); the grid a rule base grows from did.
 SCALED_DEFAULTS: dict[str, tuple[Any, Any]] = {
     "expansion_policy": ("variance", "td_error"),
     "trace_lambda": (0.0, 0.9),

@@ -66,7 +66,11 @@ SETTINGS = {
 
 @pytest.mark.parametrize("name", sorted(SETTINGS))
 def test_engine_matches_hfql_learn_step_for_step(name):
-    kwargs = dict(SETTINGS[name], learning_rate=0.2, gamma=0.95, q_init=0.5, convergence_tolerance=0.5)
+    # growth without the default pacing unless a setting asks for it, so 25 rules fill in the test
+    eager = dict(split_maturity=False, split_margin=0.0)
+    kwargs = dict(
+        eager, **SETTINGS[name], learning_rate=0.2, gamma=0.95, q_init=0.5, convergence_tolerance=0.5
+    )
     epsilon, seed, n_episodes = 0.2, 7, 12
     starts = random_starts(np.random.default_rng(3), n_episodes + 1)
     result = run_batch(

@@ -154,7 +154,7 @@ def test_defaults_sweep_quick(tmp_path):
         "--envs",
         "CartPole,Pendulum",
         "--candidates",
-        "current,uniform",
+        "current;uniform",
         "--out-dir",
         str(tmp_path),
     )

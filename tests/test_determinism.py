@@ -40,18 +40,19 @@ SCRIPT = textwrap.dedent(
         arrays[f"{tag}/n_rules"] = np.array(model.n_rules)
 
     hierarchical = dict(variant="HFQL", max_rules=40, min_samples=3, split_dims="widest")
+    eager = dict(split_maturity=False, split_margin=0.0)  # grow within the short runs
     for n_envs in (1, 4):
         sb3_run(f"robotnav_n{n_envs}", "sb3_hfql/RobotNav-v0", n_envs, 0, 2400,
                 expansion_policy="td_error", **hierarchical)
         sb3_run(f"car_n{n_envs}", "sb3_hfql/PaperMountainCar-v0", n_envs, 0, 2400,
-                variant="HQL", max_rules=16, min_samples=3, trace_lambda=0.5,
+                variant="HQL", max_rules=16, min_samples=3, trace_lambda=0.5, **eager,
                 env_kwargs={"max_episode_steps": 150})
     sb3_run("robotnav_n4_seed1", "sb3_hfql/RobotNav-v0", 4, 1, 2400,
             expansion_policy="td_error", **hierarchical)
 
     starts = np.stack([random_starts(np.random.default_rng(lane // 2), 6) for lane in range(4)])
     result = run_batch(
-        dict(membership="triangular", grid=2, max_rules=16, min_samples=3, learning_rate=0.2),
+        dict(membership="triangular", grid=2, max_rules=16, min_samples=3, learning_rate=0.2, **eager),
         starts, np.array([3, 3, 5, 5]), 0.1, test_grid(3), test_every=3, max_episode_steps=400,
     )
     for name in LEARNER_BUFFERS:
