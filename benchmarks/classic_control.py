@@ -1,8 +1,13 @@
 """HFQL with its defaults and with tuned settings against SB3's DQN / SAC on six classic control tasks.
 
-Run (the committed results; about an hour on 2 cores):
+Run (the committed results; the baselines take about two hours of CPU, HFQL minutes):
 
     .venv/bin/python benchmarks/classic_control.py --workers 2
+
+The committed file was made in parts (each part's command is in the JSON's meta): the baselines
+one task at a time with ``--configs baseline --merge``, HFQL with ``--configs default,tuned``,
+and the parts joined with ``--combine <other run's classic_control.json>``. Training times are
+CPU seconds of one process, so parts run at different loads compare.
 
 CI smoke (tiny budgets, one seed; writes ``classic_control_quick*``, never the committed files):
 
@@ -93,6 +98,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--quick", action="store_true", help="CI smoke: tiny budgets, one seed")
     parser.add_argument("--merge", action="store_true", help="rerun these cells, keep the others of the JSON")
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
+    parser.add_argument(
+        "--combine",
+        type=Path,
+        default=None,
+        metavar="JSON",
+        help="run nothing: merge the cells of another run's classic_control.json into --out-dir's",
+    )
     args = parser.parse_args(argv)
     if args.quick and args.seeds == 5:
         args.seeds = 1
@@ -351,10 +363,27 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
     return dict(summary=summary, goals=goal_list)
 
 
+def combine(args: argparse.Namespace, stem: str) -> dict:
+    """The runs of ``args.combine`` (another invocation's JSON, e.g. the baselines run apart) over the
+    stored file's cells: each (task, configuration) cell comes whole from one of the two runs."""
+    other = json.loads(args.combine.read_text())
+    stored_path = args.out_dir / f"{stem}.json"
+    stored = json.loads(stored_path.read_text()) if stored_path.exists() else None
+    if stored is None:
+        return write_reports(args.out_dir, stem, other["runs"], other["randoms"], other["meta"])
+    fresh = {(r["task"], r["config"]) for r in other["runs"]}
+    runs = [r for r in stored["runs"] if (r["task"], r["config"]) not in fresh] + other["runs"]
+    part = dict(other["meta"], cells=sorted(f"{t} {c}" for t, c in fresh))
+    meta = dict(stored["meta"], reruns=[*stored["meta"].get("reruns", []), part])
+    return write_reports(args.out_dir, stem, runs, {**stored["randoms"], **other["randoms"]}, meta)
+
+
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     started = time.perf_counter()
     stem = "classic_control_quick" if args.quick else "classic_control"
+    if args.combine is not None:
+        return combine(args, stem)
     names = select(args.envs, list(TARGETS), "task(s)")
     configs = select(args.configs, CONFIGS, "configuration(s)")
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))

@@ -42,6 +42,11 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "1000d": dict(max_rules=1000 * n_dims),
         "uniform": dict(max_rules=None),  # the scaled uniform default grid (7, fewer past 4,096 rules)
         "v0.1": dict(max_rules=None, grid=7, **NO_TRACES),  # the old default: a uniform 7^d triangular grid
+        # up to two inputs (run with --envs MountainCar,MountainCarContinuous): traces on the 7 x 7 grid
+        "lambda 0.9": dict(trace_lambda=0.9, trace_kind="accumulating"),
+        "lambda 0.9 replacing": dict(trace_lambda=0.9, trace_kind="replacing"),
+        "lambda 0.5": dict(trace_lambda=0.5, trace_kind="accumulating"),
+        "grid 12 lambda 0.9": dict(grid=12, trace_lambda=0.9, trace_kind="accumulating"),
     }
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")

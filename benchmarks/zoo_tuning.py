@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 import time
@@ -28,6 +29,9 @@ import yaml
 from sb3_hfql import zoo
 
 RESULTS = Path(__file__).resolve().parent / "results" / "tuning"
+
+# Tasks whose many inputs make large uniform grids impossible: the sampler tries grown rule bases only.
+GROWN_ONLY = {"Acrobot-v1", "LunarLander-v3"}
 
 # The zoo-format section each trial starts from; the sampler's values override it.
 BASE: dict[str, dict] = {
@@ -79,6 +83,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         "--storage", str(storage), "--study-name", study_name,
         "-f", str(args.out_dir / "logs"), "--no-optim-plots", "--verbose", "0",
     ]  # fmt: skip
+    if args.env in GROWN_ONLY:  # a uniform trial the memory cap refuses would end the zoo's study
+        os.environ[zoo.RULE_BASES_VARIABLE] = "grown"
     started = time.perf_counter()
     zoo.main(command)
     minutes = (time.perf_counter() - started) / 60

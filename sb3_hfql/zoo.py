@@ -20,6 +20,7 @@ where the zoo writes it: ``<log-folder>/hfql/<env>_<run>/<env>.zip`` (a "/" in t
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -31,6 +32,23 @@ ALGO = "hfql"
 
 # The rule-base budgets the sampler chooses from when it grows a rule base.
 SAMPLED_BUDGETS = (100, 300, 1000, 3000)
+# Which kinds of rule base the sampler tries: "uniform,grown" (the default) or one of them. The zoo
+# builds each trial's model outside the guard that prunes failed trials, so a uniform grid that the
+# memory cap refuses (12 sets on each of 8 inputs: 12^8 rules) ends the study; on many inputs,
+# set SB3_HFQL_ZOO_RULE_BASES=grown.
+RULE_BASES_VARIABLE = "SB3_HFQL_ZOO_RULE_BASES"
+RULE_BASE_KINDS = ("uniform", "grown")
+
+
+def sampled_rule_bases() -> list[str]:
+    """The rule-base kinds ``sample_hfql_params`` chooses from (``SB3_HFQL_ZOO_RULE_BASES``)."""
+    text = os.environ.get(RULE_BASES_VARIABLE, ",".join(RULE_BASE_KINDS))
+    kinds = [kind.strip() for kind in text.split(",") if kind.strip()]
+    if not kinds or any(kind not in RULE_BASE_KINDS for kind in kinds):
+        raise ValueError(
+            f"{RULE_BASES_VARIABLE} must name some of {list(RULE_BASE_KINDS)}, comma-separated; got {text!r}"
+        )
+    return kinds
 
 
 def default_config() -> Path:
@@ -49,7 +67,7 @@ def sample_hfql_params(trial: Any, n_actions: int, n_envs: int, additional_args:
         "q_init": trial.suggest_categorical("q_init", [0.0, 1.0, 10.0, 100.0]),
         "exploration_initial_eps": trial.suggest_float("exploration_initial_eps", 0.0, 0.3),
         "exploration_fraction": trial.suggest_float("exploration_fraction", 0.0, 0.5),
-        "rule_base": trial.suggest_categorical("rule_base", ["uniform", "grown"]),
+        "rule_base": trial.suggest_categorical("rule_base", sampled_rule_bases()),
     }
     if params["rule_base"] == "uniform":
         params["grid"] = trial.suggest_int("grid", 3, 12)

@@ -438,3 +438,17 @@ def test_bad_growth_flags_are_one_line_errors(flag, value, message, tmp_path, ca
         str(tmp_path / "m"),
     )
     assert code == 2 and message in err and "Traceback" not in err
+
+
+def test_zoo_sampler_rule_base_kinds_follow_the_variable(monkeypatch):
+    optuna = pytest.importorskip("optuna")
+    from sb3_hfql import zoo
+
+    monkeypatch.setenv(zoo.RULE_BASES_VARIABLE, "grown")
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(8):
+        params = zoo.sample_hfql_params(study.ask(), 3, 1, {})
+        assert params["max_rules"] in zoo.SAMPLED_BUDGETS and "grid" not in params
+    monkeypatch.setenv(zoo.RULE_BASES_VARIABLE, "uniform,tiles")
+    with pytest.raises(ValueError, match=r"SB3_HFQL_ZOO_RULE_BASES must name some of \['uniform', 'grown'\]"):
+        zoo.sample_hfql_params(study.ask(), 3, 1, {})
