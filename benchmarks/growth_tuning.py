@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from paper_table1 import OLD_GROWTH, RULE_BASES, Row, fmt, protocol_inputs
+from paper_table1 import BANG_BANG, OLD_GROWTH, RULE_BASES, Row, fmt, protocol_inputs
 
 from sb3_hfql.batched import run_batch, test_grid
 
@@ -59,7 +59,7 @@ def fql(grid, **settings) -> tuple[int, dict]:
 
 
 # The bang-bang settings of paper_table1.py: candidates -1/+1, q = 1, FQL(lambda) 0.95 replacing.
-BANG = dict(q_init=1.0, action_centres=[[-1.0, 1.0]], trace_lambda=0.95, trace_kind="replacing")
+BANG = BANG_BANG  # the bang-bang settings of paper_table1.py
 
 
 # One growth option at a time, from the rows' old growth (OLD).

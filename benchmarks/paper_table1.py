@@ -150,6 +150,13 @@ def fuzzy_goal_specs() -> list[tuple[str, int, dict]]:
             25,
             dict(base, grid=4, **BANG_BANG, expansion_policy="disagreement", split_dims="action"),
         ),
+        # the best fuzzy 25-rule row of the seed-1 screen (growth_tuning.py, "HFQL 25 g26 bang td_error
+        # action"): 2 x 6 sets, coarse in position, split where the greedy push changes
+        (
+            "HFQL 25 ±1 λ td_error, action, from 2 x 6",
+            25,
+            dict(base, grid=(2, 6), **BANG_BANG, expansion_policy="td_error", split_dims="action"),
+        ),
     ]
 
 
