@@ -84,7 +84,7 @@ def convert_hfql_params(sampled: dict[str, Any]) -> dict[str, Any]:
         params["gamma"] = 1.0 - params.pop("one_minus_gamma")
     rule_base = params.pop("rule_base", None)
     if rule_base == "uniform":
-        params.pop("max_rules", None)
+        params["max_rules"] = None  # a uniform grid at every input count (the default grows past two)
         params.pop("expansion_policy", None)
     elif rule_base == "grown":
         params.pop("grid", None)

@@ -452,3 +452,12 @@ def test_zoo_sampler_rule_base_kinds_follow_the_variable(monkeypatch):
     monkeypatch.setenv(zoo.RULE_BASES_VARIABLE, "uniform,tiles")
     with pytest.raises(ValueError, match=r"SB3_HFQL_ZOO_RULE_BASES must name some of \['uniform', 'grown'\]"):
         zoo.sample_hfql_params(study.ask(), 3, 1, {})
+
+
+def test_zoo_uniform_trials_stay_uniform_past_two_inputs():
+    from sb3_hfql import zoo
+
+    params = zoo.convert_hfql_params({"rule_base": "uniform", "grid": 5, "one_minus_gamma": 0.01})
+    assert params["max_rules"] is None and params["grid"] == 5
+    model = HFQL("CartPole-v1", **params, observation_bounds=([-4.8, -5, -0.42, -5], [4.8, 5, 0.42, 5]))
+    assert model.n_rules == 5**4 and not model.hierarchical
