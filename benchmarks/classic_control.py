@@ -173,10 +173,13 @@ def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     if config not in settings:
         raise SystemExit(f"{TARGETS[name].env_id} has no tuned settings in sb3_hfql/hyperparams/hfql.yml")
     algo = "hfql" if config in ("default", "tuned") else TARGETS[name].baseline
+    params = dict(settings[config])
+    if "env_wrapper" in params:  # the tuned section's observation wrapper (e.g. Pendulum's angle)
+        task = replace(task, env_wrapper=params.pop("env_wrapper"))
     # CPU seconds of this one-thread process: its wall-clock on a dedicated core, whatever else the
     # shared machine runs, so runs made at different times compare fairly.
     result = run(
-        task, algo, seed, hyperparams=settings[config], budget=budgets[config], clock=time.process_time
+        task, algo, seed, hyperparams=params, budget=budgets[config], clock=time.process_time
     )
     return dict(result, config=config)
 

@@ -3,6 +3,8 @@
 Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now builds):
 
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous \
+        --candidates "current;lambda 0.9;lambda 0.9 replacing;lambda 0.5;grid 12 lambda 0.9" --stem defaults_sweep_2d
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 at the RL Zoo's budget for each task and is scored on 50
@@ -83,6 +85,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--stem", default="defaults_sweep", help="name of the report files")
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
     labels = [c.strip() for c in args.candidates.split(";")]
@@ -128,7 +131,7 @@ def main(argv: list[str] | None = None) -> None:
         "",
     ]
     lines += [f"- {label}: `{candidate(label, 4)}`" for label in labels]
-    write_report(args.out_dir, "defaults_sweep_quick" if args.quick else "defaults_sweep", lines, args, rows)
+    write_report(args.out_dir, f"{args.stem}_quick" if args.quick else args.stem, lines, args, rows)
     print("\n".join(lines))
 
 

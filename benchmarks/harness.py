@@ -105,6 +105,8 @@ class Task:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     reports_success: bool = True
     """the env sets info["is_success"] (Gymnasium's mountain cars do not)"""
+    env_wrapper: str | None = None
+    """a Gymnasium wrapper class by dotted path (the zoo's ``env_wrapper``), around every env of the task"""
 
     def settings(self, algo: str) -> dict[str, Any]:
         """The hyperparameters ``algo`` trains with on this task (a fresh copy)."""
@@ -141,6 +143,11 @@ def make_env(task: Task, algo: str, evaluation: bool = False) -> gym.Env:
     if evaluation and task.eval_max_steps is not None:
         kwargs["max_episode_steps"] = task.eval_max_steps
     env = gym.make(task.env_id, **kwargs)
+    if task.env_wrapper is not None:
+        import importlib
+
+        module, _, name = task.env_wrapper.rpartition(".")
+        env = getattr(importlib.import_module(module), name)(env)
     if algo == "dqn" and isinstance(env.action_space, gym.spaces.Box):
         env = DiscretisedAction(env, task.dqn_bins)
     return env

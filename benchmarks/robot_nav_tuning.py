@@ -40,7 +40,11 @@ RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 
 # Hierarchical rule bases only on RobotNav (the issue: at most 2,000 rules). The uniform
 # [3, 3, 3, 3, 5] grid (405 rules), v0.1's RobotNav setting, is the reference first row.
-_UNIFORM = dict(grid=[3, 3, 3, 3, 5], trace_lambda=0.9, q_init=0.0)
+# The candidates were written for v0.1's defaults (a uniform triangular grid, the variance policy,
+# accumulating traces); past two inputs today's defaults differ (sb3_hfql.config.SCALED_DEFAULTS),
+# so every candidate starts from V01 and each row means what it meant when it was measured.
+V01 = dict(membership="triangular", max_rules=None, expansion_policy="variance", trace_kind="accumulating")
+_UNIFORM = dict(V01, grid=[3, 3, 3, 3, 5], trace_lambda=0.9, q_init=0.0)
 _HIERARCHICAL = dict(_UNIFORM, trace_lambda=0.5, max_rules=2000, split_dims="widest", splits_per_episode=2)
 _RANGE_BOUNDS = ([0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416])
 _FOCUSED = dict(
@@ -82,7 +86,7 @@ ROBOT_NAV = [
 
 # LaneKeeping: 4 inputs (lateral error, heading error, their rates), 1-D steering.
 _NARROW_HEADING = ([-5.0, -0.5, -5.0, -2.0], [5.0, 0.5, 5.0, 2.0])
-LANE_KEEPING = [
+LANE_KEEPING_ROWS = [
     dict(),  # the defaults: grid 7 (2,401 rules), q_init 100, 3 action centres
     dict(trace_lambda=0.5, q_init=0.0),
     dict(grid=[7, 7, 3, 3], trace_lambda=0.5, q_init=0.0),
@@ -106,6 +110,7 @@ LANE_KEEPING = [
     dict(grid=[5, 5, 3, 3], q_init=100.0, learning_rate=0.3),
 ]
 
+LANE_KEEPING = [dict(V01, **row) for row in LANE_KEEPING_ROWS]
 CANDIDATES = {"RobotNav": ROBOT_NAV, "LaneKeeping": LANE_KEEPING}
 
 

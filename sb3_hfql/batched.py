@@ -390,7 +390,7 @@ def run_batch(
         int(max_episode_steps),
         template.hierarchical,
         growth,
-        template.trace_lambda > 0,
+        template.resolved("trace_lambda") > 0,
         test_points,
         int(test_every),
         int(test_max_steps),

@@ -356,6 +356,14 @@ class HFQL(BaseAlgorithm):
             q_init=self.q_init,
         )
 
+    def resolved(self, name: str) -> Any:
+        """A setting whose default (None) follows the input count (``config.SCALED_DEFAULTS``), as
+        this model resolved it; a ValueError before the model has an observation space."""
+        value = getattr(self, name)
+        if value is None:
+            raise ValueError(f"{name} is chosen from the observation's inputs: give the model an env first")
+        return value
+
     def _n_inputs(self) -> int | None:
         """The observation's number of inputs (None without an observation space yet)."""
         space = getattr(self, "observation_space", None)
@@ -423,7 +431,7 @@ class HFQL(BaseAlgorithm):
         scale = float((centres.max(axis=0) - centres.min(axis=0)).sum()) or 1.0
         self._kernel_settings = Settings(
             float(self.gamma),
-            float(self.gamma * self.trace_lambda),
+            float(self.gamma * self.resolved("trace_lambda")),
             float((1.0 - self.convergence_tolerance) / (1.0 - self.gamma)),
             bool(self.policy.discrete),
             scale,
@@ -439,7 +447,7 @@ class HFQL(BaseAlgorithm):
         """The ``Growth`` tuple the kernels' specialise takes (rulebase.expansion), from this
         model's arguments; ``n_splits`` overrides ``splits_per_episode``."""
         return make_growth(
-            policy=self.expansion_policy,
+            policy=self.resolved("expansion_policy"),
             split_mode=self._split_mode,
             geometry=self.split_geometry,
             max_rules=int(self.max_rules or 0),
@@ -481,7 +489,7 @@ class HFQL(BaseAlgorithm):
         ws = self._workspace
         if ws is None or ws.m1_count.shape[0] != n_envs:
             layout = self.policy.layout
-            traces = self.trace_lambda > 0
+            traces = self.resolved("trace_lambda") > 0
             check_memory(layout, self.policy.n_actions, self.policy.centres_np.shape[1], n_envs, traces)
             ws = make_workspace(
                 n_envs,

@@ -43,6 +43,7 @@ sb3_hfql/PaperMountainCar-v0:
 sb3_hfql/RobotNav-v0:
   n_timesteps: !!float 2e5
   policy: FuzzyPolicy
+  membership: triangular  # pinned: past two inputs the default membership is crisp
   grid: [3, 3, 3, 2, 5]
   max_rules: 2000
   split_dims: widest
@@ -50,6 +51,7 @@ sb3_hfql/RobotNav-v0:
   expansion_policy: td_error
   observation_bounds: [[0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416]]
   trace_lambda: 0.5
+  trace_kind: accumulating
   gamma: 0.95
   q_init: 1.0
 
@@ -60,7 +62,10 @@ sb3_hfql/RobotNav-v0:
 sb3_hfql/LaneKeeping-v0:
   n_timesteps: !!float 3e4
   policy: FuzzyPolicy
+  membership: triangular  # pinned: past two inputs the defaults grow a crisp rule base
+  max_rules: null
   grid: [5, 5, 2, 2]
   q_init: 100.0
   learning_rate: 0.3
   trace_lambda: 0.5
+  trace_kind: accumulating

@@ -1,0 +1,3 @@
+Acrobot-v1:
+  n_timesteps: 100000
+  policy: FuzzyPolicy
