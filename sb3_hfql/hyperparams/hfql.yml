@@ -36,14 +36,16 @@ sb3_hfql/PaperMountainCar-v0:
   trace_lambda: 0.9
   q_init: 1.0
 
-# Five inputs (left/front/right range, goal distance, heading error), grown one input at a time
-# to the 2,000-rule budget; the range inputs are clipped at 1.2 m (0.4 of the sensor range).
-# measured: 92.3 % success on 200 held-out layouts, 5 seeds, 200k steps
-# (python benchmarks/robot_nav_tuning.py --task RobotNav --seeds 5 --only 23).
+# Five inputs (left/front/right range, goal distance, heading error): crisp cells grown one input
+# at a time to the 2,000-rule budget; the range inputs are clipped at 1.2 m (0.4 of the sensor
+# range). Chosen on training seeds 0-4 (98.8 % success on 200 held-out layouts, row 24 of
+# python benchmarks/robot_nav_tuning.py --task RobotNav --seeds 5 --only 24); measured on training
+# seeds 5-9, which the choice never saw: 98.8 % (99.5, 100, 98, 99, 97.5), 200k steps
+# (python benchmarks/robot_nav_tuning.py --task RobotNav --seeds 5 --only 23,24 --seed-offset 5).
 sb3_hfql/RobotNav-v0:
   n_timesteps: !!float 2e5
   policy: FuzzyPolicy
-  membership: triangular  # pinned: past two inputs the default membership is crisp
+  membership: crisp
   grid: [3, 3, 3, 2, 5]
   max_rules: 2000
   split_dims: widest
@@ -51,7 +53,7 @@ sb3_hfql/RobotNav-v0:
   expansion_policy: td_error
   observation_bounds: [[0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416]]
   trace_lambda: 0.5
-  trace_kind: accumulating
+  trace_kind: replacing
   gamma: 0.95
   q_init: 1.0
 
