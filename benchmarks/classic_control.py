@@ -178,9 +178,7 @@ def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
         task = replace(task, env_wrapper=params.pop("env_wrapper"))
     # CPU seconds of this one-thread process: its wall-clock on a dedicated core, whatever else the
     # shared machine runs, so runs made at different times compare fairly.
-    result = run(
-        task, algo, seed, hyperparams=params, budget=budgets[config], clock=time.process_time
-    )
+    result = run(task, algo, seed, hyperparams=params, budget=budgets[config], clock=time.process_time)
     return dict(result, config=config)
 
 

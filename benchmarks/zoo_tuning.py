@@ -22,6 +22,7 @@ import os
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import yaml
@@ -58,11 +59,68 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--quick", action="store_true", help="2 trials of 1,000 steps into a temporary folder"
     )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--recheck",
+        type=int,
+        default=0,
+        metavar="K",
+        help="run no search: retrain the study's K best trials on tuning seeds 0-4 and rank them",
+    )
     return parser.parse_args(argv)
+
+
+def recheck(args: argparse.Namespace) -> list[dict]:
+    """The K best trials of the stored study, each retrained on the tuning seeds 0-4 (never the
+    reporting seeds 100+ of classic_control.py) at the base budget and scored on 50 held-out
+    episodes: one unseeded zoo evaluation of 10 episodes is a noisy pick."""
+    from classic_control import TARGETS, task_for
+    from harness import interval95, run
+
+    name = args.env.replace("/", "-")
+    stored = json.loads((args.out_dir / f"zoo_{name}.json").read_text())
+    target = next(key for key, t in TARGETS.items() if t.env_id == args.env)
+    task, _, _ = task_for(target, quick=False)
+    wrapper = stored["section"].get("env_wrapper")
+    if wrapper is not None:
+        task = replace(task, env_wrapper=wrapper)
+    budget = int(float(stored["section"]["n_timesteps"]))
+    rows = []
+    for trial in stored["trials"][: args.recheck]:
+        finals = [
+            run(task, "hfql", seed, hyperparams=dict(trial["hfql"]), budget=budget, clock=time.process_time)[
+                "final_return"
+            ]
+            for seed in range(5)
+        ]
+        mean, half = interval95(finals)
+        rows.append(dict(trial=trial["trial"], zoo_value=trial["value"], finals=finals, mean=mean, ci=half))
+        print(f"trial {trial['trial']}: {mean:.1f} ± {half:.1f} {finals}", file=sys.stderr)
+    rows.sort(key=lambda r: -r["mean"])
+    lines = [
+        f"# The best zoo trials on {args.env}, retrained on tuning seeds 0-4",
+        "",
+        f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --recheck {args.recheck}`. Each trial of "
+        f"`zoo_{name}.md` retrained with seeds 0-4 at {budget:,} steps, final return on 50 held-out episodes "
+        "(env seeds 1000+), ± the 95 % t interval over seeds. The first row goes into hfql.yml.",
+        "",
+        "| trial | zoo value | mean final return (seeds 0-4) | per seed |",
+        "|---|---|---|---|",
+        *[
+            f"| {r['trial']} | {r['zoo_value']:.1f} | {r['mean']:.1f} ± {r['ci']:.1f} | "
+            + ", ".join(f"{v:.1f}" for v in r["finals"])
+            + " |"
+            for r in rows
+        ],
+    ]
+    (args.out_dir / f"zoo_{name}_recheck.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines), file=sys.stderr)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
     args = parse_args(argv)
+    if args.recheck:
+        return recheck(args)
     if args.quick:
         args.trials, args.jobs, args.n_timesteps, args.eval_episodes, args.n_evaluations = 2, 1, 1_000, 2, 1
         args.out_dir = Path(tempfile.mkdtemp(prefix="zoo_tuning_"))

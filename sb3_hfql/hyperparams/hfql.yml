@@ -71,3 +71,40 @@ sb3_hfql/LaneKeeping-v0:
   learning_rate: 0.3
   trace_lambda: 0.5
   trace_kind: accumulating
+
+# Pendulum through sb3_hfql.wrappers.AngleObservation (angle and velocity: two inputs, so the grown
+# rule base is fuzzy). From python benchmarks/zoo_tuning.py --env Pendulum-v1 --trials 100 (the
+# zoo's Optuna search, unseeded trials), then --recheck 6 (the six best retrained on seeds 0-4):
+# trial 65, -359 on seeds 0-4. The zoo entry point applies the wrapper; from Python, wrap the env
+# yourself: HFQL(AngleObservation(gym.make("Pendulum-v1")), ...). Measured on training seeds
+# 100-104 by benchmarks/classic_control.py (see its results).
+Pendulum-v1:
+  n_timesteps: !!float 2e4
+  policy: FuzzyPolicy
+  env_wrapper: sb3_hfql.wrappers.AngleObservation
+  max_rules: 3000
+  expansion_policy: variance
+  learning_rate: 0.487063513279626
+  gamma: 0.9852091161347973
+  trace_lambda: 0.9
+  trace_kind: replacing
+  q_init: 10.0
+  exploration_initial_eps: 0.19656472846284465
+  exploration_fraction: 0.23817620630131067
+
+# CartPole: 4 inputs, the velocities' range measured by the default warm-up. From python
+# benchmarks/zoo_tuning.py --env CartPole-v1 --trials 100 (the zoo's Optuna search, unseeded
+# trials), then --recheck 5 (the five best retrained on seeds 0-4): trial 70, 413.5 on seeds 0-4.
+# Measured on training seeds 100-104 by benchmarks/classic_control.py (see its results).
+CartPole-v1:
+  n_timesteps: !!float 5e4
+  policy: FuzzyPolicy
+  learning_rate: 0.10222419100603536
+  trace_lambda: 0.9
+  trace_kind: accumulating
+  q_init: 1.0
+  exploration_initial_eps: 0.23096698643317656
+  exploration_fraction: 0.19398641354855317
+  max_rules: 300
+  expansion_policy: variance
+  gamma: 0.984665194946523
