@@ -42,9 +42,10 @@ RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 # [3, 3, 3, 3, 5] grid (405 rules), v0.1's RobotNav setting, is the reference first row.
 # The candidates were written for v0.1's defaults (a uniform triangular grid, the variance policy,
 # accumulating traces); past two inputs today's defaults differ (sb3_hfql.config.SCALED_DEFAULTS),
-# so every candidate starts from V01 and each row means what it meant when it was measured.
+# so each run adds V01's value of every setting a candidate leaves out (pinned()), and each row
+# means what it meant when it was measured. Rows are labelled by the candidate as written.
 V01 = dict(membership="triangular", max_rules=None, expansion_policy="variance", trace_kind="accumulating")
-_UNIFORM = dict(V01, grid=[3, 3, 3, 3, 5], trace_lambda=0.9, q_init=0.0)
+_UNIFORM = dict(grid=[3, 3, 3, 3, 5], trace_lambda=0.9, q_init=0.0)
 _HIERARCHICAL = dict(_UNIFORM, trace_lambda=0.5, max_rules=2000, split_dims="widest", splits_per_episode=2)
 _RANGE_BOUNDS = ([0.0, 0.0, 0.0, 0.0, -3.1416], [0.4, 0.4, 0.4, 1.0, 3.1416])
 _FOCUSED = dict(
@@ -110,8 +111,13 @@ LANE_KEEPING_ROWS = [
     dict(grid=[5, 5, 3, 3], q_init=100.0, learning_rate=0.3),
 ]
 
-LANE_KEEPING = [dict(V01, **row) for row in LANE_KEEPING_ROWS]
+LANE_KEEPING = LANE_KEEPING_ROWS
 CANDIDATES = {"RobotNav": ROBOT_NAV, "LaneKeeping": LANE_KEEPING}
+
+
+def pinned(params: dict) -> dict:
+    """The candidate with V01's value of every setting it leaves out."""
+    return {**params, **{key: value for key, value in V01.items() if key not in params}}
 
 
 def describe(params: dict) -> str:
@@ -133,7 +139,9 @@ def main() -> None:
     parser.add_argument(
         "--budget", type=int, default=None, help="env steps (default: the task's HFQL budget)"
     )
-    parser.add_argument("--only", default=None, help="comma-separated candidate indices (default: all)")
+    parser.add_argument(
+        "--only", default=None, help="comma-separated candidate indices (default: all; '' rewrites the table)"
+    )
     args = parser.parse_args()
 
     import torch
@@ -141,7 +149,7 @@ def main() -> None:
     torch.set_num_threads(1)
     task = TASKS[args.task]
     candidates = CANDIDATES[args.task]
-    indices = range(len(candidates)) if args.only is None else [int(i) for i in args.only.split(",")]
+    indices = range(len(candidates)) if args.only is None else [int(i) for i in args.only.split(",") if i]
     budget = args.budget or task.budgets["hfql"]
     key = "final_success" if task.metric == "success" else "final_return"
     # Rows (one per candidate and budget) accumulate in the JSON over partial sweeps (--only);
@@ -156,7 +164,7 @@ def main() -> None:
         params = candidates[index]
         started = time.perf_counter()
         seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
-        runs = [run(task, "hfql", seed, hyperparams=params, budget=budget) for seed in seeds]
+        runs = [run(task, "hfql", seed, hyperparams=pinned(params), budget=budget) for seed in seeds]
         row = f"{index}@{budget}" + (f"@seeds{seeds[0]}" if args.seed_offset else "")
         stored[row] = dict(
             settings=describe(params),

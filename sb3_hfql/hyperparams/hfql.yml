@@ -38,7 +38,7 @@ sb3_hfql/PaperMountainCar-v0:
 
 # Five inputs (left/front/right range, goal distance, heading error): crisp cells grown one input
 # at a time to the 2,000-rule budget; the range inputs are clipped at 1.2 m (0.4 of the sensor
-# range). Chosen on training seeds 0-4 (98.8 % success on 200 held-out layouts, row 24 of
+# range). Chosen on training seeds 0-4 (98.6 % success on 200 held-out layouts, row 24 of
 # python benchmarks/robot_nav_tuning.py --task RobotNav --seeds 5 --only 24); measured on training
 # seeds 5-9, which the choice never saw: 98.8 % (99.5, 100, 98, 99, 97.5), 200k steps
 # (python benchmarks/robot_nav_tuning.py --task RobotNav --seeds 5 --only 23,24 --seed-offset 5).
