@@ -108,3 +108,21 @@ CartPole-v1:
   max_rules: 300
   expansion_policy: variance
   gamma: 0.984665194946523
+
+# Acrobot: 6 inputs (cos/sin of two angles, two velocities), a crisp rule base grown one input at
+# a time. From python benchmarks/zoo_tuning.py --env Acrobot-v1 --trials 60 (the zoo's Optuna
+# search, grown rule bases only, unseeded trials), then --recheck 5 (the five best retrained on
+# seeds 0-4): trial 12, -129.2 on seeds 0-4. Measured on training seeds 100-104 by
+# benchmarks/classic_control.py (see its results).
+Acrobot-v1:
+  n_timesteps: !!float 1e5
+  policy: FuzzyPolicy
+  learning_rate: 0.017078388736969524
+  trace_lambda: 0.95
+  trace_kind: accumulating
+  q_init: 1.0
+  exploration_initial_eps: 0.14497002226228617
+  exploration_fraction: 0.11215682714911018
+  max_rules: 1000
+  expansion_policy: variance
+  gamma: 0.9988703252688627
