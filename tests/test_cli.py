@@ -461,3 +461,32 @@ def test_zoo_uniform_trials_stay_uniform_past_two_inputs():
     assert params["max_rules"] is None and params["grid"] == 5
     model = HFQL("CartPole-v1", **params, observation_bounds=([-4.8, -5, -0.42, -5], [4.8, 5, 0.42, 5]))
     assert model.n_rules == 5**4 and not model.hierarchical
+
+
+def _packaged_ids() -> list[str]:
+    from sb3_hfql.hyperparams import tuned_env_ids
+
+    return [env_id for env_id in tuned_env_ids() if "LaneKeeping" not in env_id and "Racetrack" not in env_id]
+
+
+@pytest.mark.parametrize("env_id", _packaged_ids())
+def test_every_packaged_section_trains_on_its_env(env_id):
+    """Each tuned section of hfql.yml builds and trains a model on its env (with its wrapper)."""
+    import gymnasium as gym
+
+    from sb3_hfql.hyperparams import tuned_hyperparameters
+
+    section = tuned_hyperparameters(env_id, with_run_keys=True)
+    env = gym.make(env_id)
+    if "env_wrapper" in section:
+        module, _, name = section["env_wrapper"].rpartition(".")
+        env = getattr(__import__(module, fromlist=[name]), name)(env)
+    model = HFQL(env, seed=0, **tuned_hyperparameters(env_id)).learn(300)
+    assert model.n_rules <= (model.max_rules or model.n_rules)
+
+
+def test_a_section_with_a_wrapper_is_refused_by_train_with_the_fix(tmp_path, capsys):
+    code, _, err = run(
+        capsys, "train", "Pendulum-v1", "--tuned", "--steps", "10", "--output", str(tmp_path / "m")
+    )
+    assert code == 2 and "['env_wrapper'] are RL Zoo settings" in err and "sb3-hfql-zoo" in err
