@@ -374,8 +374,11 @@ def combine(args: argparse.Namespace, stem: str) -> dict:
         return write_reports(args.out_dir, stem, other["runs"], other["randoms"], other["meta"])
     fresh = {(r["task"], r["config"]) for r in other["runs"]}
     runs = [r for r in stored["runs"] if (r["task"], r["config"]) not in fresh] + other["runs"]
-    part = dict(other["meta"], cells=sorted(f"{t} {c}" for t, c in fresh))
-    meta = dict(stored["meta"], reruns=[*stored["meta"].get("reruns", []), part])
+    part = {key: value for key, value in other["meta"].items() if key != "reruns"}
+    part["cells"] = sorted(f"{t} {c}" for t, c in {(r["task"], r["config"]) for r in other["runs"]})
+    # the other run's own reruns follow it, so every command that made a cell is listed
+    reruns = [*stored["meta"].get("reruns", []), part, *other["meta"].get("reruns", [])]
+    meta = dict(stored["meta"], reruns=reruns)
     return write_reports(args.out_dir, stem, runs, {**stored["randoms"], **other["randoms"]}, meta)
 
 
