@@ -37,7 +37,7 @@ from harness import interval95
 
 from sb3_hfql import HFQL
 from sb3_hfql.batched import BatchResult, random_starts, run_batch, test_grid
-from sb3_hfql.config import SCALED_DEFAULTS, scaled_default
+from sb3_hfql.config import EXPANSION_POLICIES, SCALED_DEFAULTS, scaled_default
 
 # --- arguments (CleanRL style: all the knobs at the top) ------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -138,6 +138,10 @@ def ablation_specs(key: tuple[str, int]) -> list[tuple[str, dict]]:
     return specs
 
 
+# One row per expansion policy: its HFQL arguments (variance is the default at two inputs).
+POLICY_ROWS = {name: {} if name == "variance" else dict(expansion_policy=name) for name in EXPANSION_POLICIES}
+
+
 def fuzzy_goal_specs() -> list[tuple[str, int, dict]]:
     """Hierarchical triangular 25-rule candidates for the fuzzy goal (settings in the names)."""
     base = dict(membership="triangular", max_rules=25)
@@ -162,11 +166,6 @@ def fuzzy_goal_specs() -> list[tuple[str, int, dict]]:
 
 def bang_bang_specs() -> list[tuple[str, int, dict]]:
     """The rows with BANG_BANG settings: (name, budget, HFQL arguments)."""
-    policies = {
-        "variance": {},
-        "td_error": dict(expansion_policy="td_error"),
-        "disagreement": dict(expansion_policy="disagreement"),
-    }
     specs = [
         ("QL ±1 λ", 25, dict(RULE_BASES[("QL", 25)], **BANG_BANG)),
         ("FQL ±1 λ", 25, dict(RULE_BASES[("FQL", 25)], **BANG_BANG)),
@@ -174,18 +173,13 @@ def bang_bang_specs() -> list[tuple[str, int, dict]]:
     ]
     specs += [
         (f"HQL ±1 λ {name}", 25, dict(RULE_BASES[("HQL", 25)], **BANG_BANG, **policy))
-        for name, policy in policies.items()
+        for name, policy in POLICY_ROWS.items()
     ]
     return specs
 
 
 def beyond_specs() -> list[tuple[str, int, dict]]:
     """Optimistic q (=1, the largest reward) with the paper's candidates, each expansion policy."""
-    policies = {
-        "variance": {},
-        "td_error": dict(expansion_policy="td_error"),
-        "disagreement": dict(expansion_policy="disagreement"),
-    }
     specs = [
         ("QL q=1", 25, dict(RULE_BASES[("QL", 25)], q_init=1.0)),
         ("FQL q=1", 25, dict(RULE_BASES[("FQL", 25)], q_init=1.0)),
@@ -193,7 +187,7 @@ def beyond_specs() -> list[tuple[str, int, dict]]:
     for algorithm in ("HQL", "HFQL"):
         specs += [
             (f"{algorithm} q=1 {name}", 25, dict(RULE_BASES[(algorithm, 25)], q_init=1.0, **policy))
-            for name, policy in policies.items()
+            for name, policy in POLICY_ROWS.items()
         ]
     specs += [
         ("FQL q=1", 100, dict(RULE_BASES[("FQL", 100)], q_init=1.0)),

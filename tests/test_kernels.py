@@ -58,6 +58,7 @@ from sb3_hfql.rulebase.geometry import (
     make_rulebase,
 )
 from sb3_hfql.rulebase.match import memberships_reference
+from tests.growing import split_picked_rule
 
 FAST = settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])
 
@@ -205,15 +206,7 @@ def policies(draw, max_splits=4):
             max_size=max_splits,
         )
     ):
-        rules = np.flatnonzero(policy.rulebase.alive == 1)
-        growth = make_growth(split_mode=mode, max_rules=max_rules)
-        split_rule(
-            policy.rulebase,
-            policy.learner,
-            int(rules[pick % rules.shape[0]]),
-            growth,
-            policy.predict_workspace,
-        )
+        split_picked_rule(policy, pick, mode, max_rules)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     policy.learner.q[:] = rng.normal(0.0, 2.0, policy.learner.q.shape)
     return policy, rng

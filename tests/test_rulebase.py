@@ -46,6 +46,7 @@ from sb3_hfql.rulebase.geometry import (
 )
 from sb3_hfql.rulebase.index import index_reference
 from sb3_hfql.rulebase.match import match_set, memberships_reference, to_lattice
+from tests.growing import split_picked_rule
 
 FAST = settings(
     deadline=None,
@@ -750,15 +751,7 @@ def test_blended_action_lies_inside_the_action_space(policy_space, seed, epsilon
             max_size=5,
         )
     ):
-        rules = np.flatnonzero(policy.rulebase.alive == 1)
-        growth = make_growth(split_mode=mode, max_rules=policy.max_rules or 0)
-        split_rule(
-            policy.rulebase,
-            policy.learner,
-            int(rules[pick % rules.shape[0]]),
-            growth,
-            policy.predict_workspace,
-        )
+        split_picked_rule(policy, pick, mode, policy.max_rules or 0)
     q[:] = rng.normal(size=q.shape)
     obs = rng.uniform(-1.5, 1.5, (64, policy.layout.n_dims))
     actions = policy.act(obs, epsilon)
