@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # The CPU build of torch, installed first: an unpinned torch would pull a multi-GB CUDA build.
 TORCH := torch==2.13.0
 
-.PHONY: install test unit-tests docs examples wheel-check demo lint bench clean
+.PHONY: install test unit-tests docs examples wheel-check demo lint fuzz bench clean
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -32,6 +32,11 @@ examples: $(STAMP)
 
 wheel-check: $(STAMP)
 	bash scripts/check_wheel.sh "$(BIN)/python" "$(TORCH)"
+
+# The loaders' fuzz test on fresh random cases (the test command runs a fixed seed).
+FUZZ_EXAMPLES ?= 20
+fuzz: $(STAMP)
+	SB3_HFQL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz_files.py -n 2
 
 demo: $(STAMP)
 	$(BIN)/python -m sb3_hfql.demo

@@ -145,6 +145,10 @@ def find_match_set(observation, rulebase, ws, out_rules, out_mu):
     total = 0.0
     for n in range(count):
         total += out_mu[n]
+    if total <= 0.0:
+        # No rule covers the point. Grown rule bases always cover the space, but validation does
+        # not prove coverage (rulebase.validate): a crafted file acts on an empty match set.
+        return 0
     scale = 1.0 / total
     for n in range(count):
         out_mu[n] *= scale

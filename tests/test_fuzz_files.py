@@ -11,6 +11,7 @@ uncaught exception or a hang of the child fails the test and names the case it w
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import zipfile
@@ -27,7 +28,11 @@ from tests.conftest import Point2DEnv
 from tests.crafting import export_arrays, resign, with_zip_state
 
 CASES_PER_RUN = 100
-EXAMPLES = 2  # hypothesis's first example is its simplest (no-op mutations); the second is random
+# The test command runs 2 examples from a fixed seed (hypothesis's first example is its simplest,
+# the no-op mutations), so that CI is reproducible. `make fuzz` (SB3_HFQL_FUZZ_EXAMPLES=N) explores:
+# N examples of fresh random cases.
+FUZZ_EXAMPLES = os.environ.get("SB3_HFQL_FUZZ_EXAMPLES", "")
+EXAMPLES = int(FUZZ_EXAMPLES) if FUZZ_EXAMPLES else 2
 CHILD_TIMEOUT = 600
 
 CHILD = r"""
@@ -222,6 +227,8 @@ def _verdict(lines: list[str], descriptions: list[str]) -> tuple[list[str], dict
 @pytest.mark.parametrize("kind", ["export", "zip"])
 @settings(
     max_examples=EXAMPLES,
+    derandomize=not FUZZ_EXAMPLES,
+    database=None,
     deadline=None,
     phases=[Phase.explicit, Phase.generate],  # no shrinking: a failure names its case already
     suppress_health_check=list(HealthCheck),

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 import sb3_hfql  # noqa: F401  (registers the envs)
 from sb3_hfql import HFQL, kernels
+from sb3_hfql.plotting import state_values
 from sb3_hfql.rulebase.geometry import LATTICE_LEVELS
 from sb3_hfql.rulebase.validate import (
     RAW_SCORE_COUNT_COLUMNS,
@@ -153,6 +154,44 @@ def test_grown_rule_base_is_valid(grown):
     indegree = np.bincount(state["child_index"][:slots], minlength=n_nodes)
     assert (indegree > 1).any(), "the fixture must hold a merged twin (a node with two parents)"
     _check(grown, state)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: HFQL("MountainCar-v0", variant="HQL", max_rules=20, min_samples=3, seed=0).learn(3000),
+        lambda: HFQL(Point2DEnv(), variant="HFQL", max_rules=40, min_samples=3, seed=1).learn(3000),
+    ],
+    ids=["crisp-discrete", "triangular-box"],
+)
+def test_a_hole_in_the_rule_base_gets_the_empty_match_sets_action(make):
+    """Coverage is not validated (see rulebase.validate): a crafted file whose grown rules shrink to
+    width 1 leaves holes. Found by the fuzz test (a ZeroDivisionError in predict, before the kernels
+    defined the empty match set): predict and learn must go on, with the documented action."""
+    model = make()
+    arrays = _state(model)
+    n_nodes, n_roots = int(arrays["counts"][0]), model.policy.layout.n_roots
+    grown_rules = [i for i in _leaves(arrays) if i >= n_roots]
+    assert grown_rules, "the model must have split"
+    arrays["width"][grown_rules[::2]] = 1.0  # every other one: holes beside covered points
+    arrays["q"][:n_nodes] = 5.0  # a hole reads 0, every covered point 5
+    _check(model, arrays)  # accepted: the geometry is valid, only coverage is lost
+    model.policy.load_state_dict({name: th.from_numpy(a) for name, a in arrays.items()})
+    low, high = model.policy.obs_low.numpy(), model.policy.obs_high.numpy()
+    obs = np.random.default_rng(0).uniform(low, high, size=(500, low.shape[0])).astype(np.float32)
+    for deterministic in (True, False):
+        actions, _ = model.predict(obs, deterministic=deterministic)
+        assert model.action_space.contains(actions[0]) and np.isfinite(actions).all()
+    in_hole = state_values(model, obs) == 0.0
+    assert in_hole.any() and not in_hole.all()
+    actions, _ = model.predict(obs[in_hole], deterministic=True)
+    centres = model.policy.centres_np
+    expected = (
+        np.zeros(1) if hasattr(model.action_space, "n") else np.clip(0.0, centres.min(0), centres.max(0))
+    )
+    got = np.asarray(actions, dtype=np.float64).reshape(len(actions), -1)
+    np.testing.assert_array_equal(got, np.tile(expected, (len(actions), 1)))
+    model.learn(500)  # steps into and out of the holes
 
 
 def test_count_columns_are_the_kernels():

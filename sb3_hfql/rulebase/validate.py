@@ -36,6 +36,12 @@ internal node, and marks popped nodes with a stamp so that a node reached twice 
   equal the policy's own, which its layout and workspaces were built from.
 - ``n_rules <= max_rules`` for a hierarchical rule base (``specialise`` grows only below it).
 
+Not proven: that the rules cover every point. A grown rule base always does (a split's children
+cover their parent's support), but a crafted one may shrink a child and leave a hole. The kernels
+define that case instead (``kernels.find_match_set``): a point no rule covers has an empty match
+set, so its values are 0, a Discrete action is the first candidate, a Box action the point of the
+candidates' range nearest 0; a step from it updates nothing and a step into it bootstraps 0.
+
 Each failure is a ValueError naming the array and the broken property.
 """
 
