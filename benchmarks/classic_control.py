@@ -96,7 +96,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed-offset", type=int, default=100, help="first training seed")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (1: this process)")
     parser.add_argument("--quick", action="store_true", help="CI smoke: tiny budgets, one seed")
-    parser.add_argument("--merge", action="store_true", help="rerun these cells, keep the others of the JSON")
+    parser.add_argument(
+        "--merge",
+        action="store_true",
+        help="rerun these (task, configuration, seed) runs, keep the JSON's others",
+    )
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     parser.add_argument(
         "--combine",
@@ -364,18 +368,36 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
     return dict(summary=summary, goals=goal_list)
 
 
+def run_key(result: dict) -> tuple[str, str, int]:
+    return result["task"], result["config"], int(result["seed"])
+
+
+def with_runs_replaced(stored: list[dict], fresh: list[dict]) -> list[dict]:
+    """``stored`` with each run that ``fresh`` holds too (same task, configuration and seed)
+    replaced by the fresh one: a cell can be rerun whole, or given more seeds."""
+    keys = {run_key(r) for r in fresh}
+    return [r for r in stored if run_key(r) not in keys] + fresh
+
+
+def cells_of(results: list[dict]) -> list[str]:
+    """What a run made, for the report's list of commands: "task config (seeds ...)"."""
+    seeds: dict[tuple[str, str], list[int]] = {}
+    for task, config, seed in sorted(run_key(r) for r in results):
+        seeds.setdefault((task, config), []).append(seed)
+    return [f"{task} {config} (seeds {', '.join(map(str, s))})" for (task, config), s in seeds.items()]
+
+
 def combine(args: argparse.Namespace, stem: str) -> dict:
     """The runs of ``args.combine`` (another invocation's JSON, e.g. the baselines run apart) over the
-    stored file's cells: each (task, configuration) cell comes whole from one of the two runs."""
+    stored file's: each (task, configuration, seed) run comes from the later of the two."""
     other = json.loads(args.combine.read_text())
     stored_path = args.out_dir / f"{stem}.json"
     stored = json.loads(stored_path.read_text()) if stored_path.exists() else None
     if stored is None:
         return write_reports(args.out_dir, stem, other["runs"], other["randoms"], other["meta"])
-    fresh = {(r["task"], r["config"]) for r in other["runs"]}
-    runs = [r for r in stored["runs"] if (r["task"], r["config"]) not in fresh] + other["runs"]
+    runs = with_runs_replaced(stored["runs"], other["runs"])
     part = {key: value for key, value in other["meta"].items() if key != "reruns"}
-    part["cells"] = sorted(f"{t} {c}" for t, c in {(r["task"], r["config"]) for r in other["runs"]})
+    part["cells"] = cells_of(other["runs"])
     # the other run's own reruns follow it, so every command that made a cell is listed
     reruns = [*stored["meta"].get("reruns", []), part, *other["meta"].get("reruns", [])]
     meta = dict(stored["meta"], reruns=reruns)
@@ -416,14 +438,11 @@ def main(argv: list[str] | None = None) -> dict:
     stored_path = args.out_dir / f"{stem}.json"
     if args.merge and stored_path.exists():  # the first --merge of a fresh folder starts the file
         stored = json.loads(stored_path.read_text())
-        fresh = {(r["task"], r["config"]) for r in results}
-        results = [r for r in stored["runs"] if (r["task"], r["config"]) not in fresh] + results
-        randoms = {**stored["randoms"], **randoms}
         rerun = dict(
-            command=meta["command"],
-            wall_clock_minutes=meta["wall_clock_minutes"],
-            cells=sorted(f"{t} {c}" for t, c in fresh),
+            command=meta["command"], wall_clock_minutes=meta["wall_clock_minutes"], cells=cells_of(results)
         )
+        results = with_runs_replaced(stored["runs"], results)
+        randoms = {**stored["randoms"], **randoms}
         meta = dict(stored["meta"], reruns=[*stored["meta"].get("reruns", []), rerun])
     return write_reports(args.out_dir, stem, results, randoms, meta)
 

@@ -159,3 +159,23 @@ def test_merge_reruns_only_the_chosen_cells(tmp_path):
         "Then rerun with `python benchmarks/vs_baselines.py --quick --tasks PaperMountainCar"
         in (tmp_path / "vs_baselines_quick.md").read_text()
     )
+
+
+def test_classic_control_merges_runs_by_task_configuration_and_seed():
+    import classic_control
+
+    def run(task, config, seed, value):
+        return dict(task=task, config=config, seed=seed, final_return=value)
+
+    stored = [run("MountainCar", "baseline", s, 0.0) for s in (100, 101)] + [
+        run("CartPole", "default", 100, 1.0)
+    ]
+    more_seeds = [run("MountainCar", "baseline", s, 2.0) for s in (101, 102)]
+    merged = classic_control.with_runs_replaced(stored, more_seeds)
+    assert sorted((r["task"], r["seed"], r["final_return"]) for r in merged) == [
+        ("CartPole", 100, 1.0),
+        ("MountainCar", 100, 0.0),
+        ("MountainCar", 101, 2.0),  # the rerun replaced it
+        ("MountainCar", 102, 2.0),  # a seed added to the cell
+    ]
+    assert classic_control.cells_of(more_seeds) == ["MountainCar baseline (seeds 101, 102)"]

@@ -126,3 +126,22 @@ Acrobot-v1:
   max_rules: 1000
   expansion_policy: variance
   gamma: 0.9988703252688627
+
+# LunarLander: 8 inputs (6 positions and velocities, two leg contacts), a crisp rule base grown
+# one input at a time, 300k steps (the issue allows up to 1M). From python
+# benchmarks/zoo_tuning.py --env LunarLander-v3 --trials 60 (the zoo's Optuna search, grown rule
+# bases only, unseeded trials), then --recheck 4 (the four best retrained on seeds 0-4): trial 25,
+# -37.7 on seeds 0-4. Measured on training seeds 100-104 by benchmarks/classic_control.py (see its
+# results).
+LunarLander-v3:
+  n_timesteps: !!float 3e5
+  policy: FuzzyPolicy
+  learning_rate: 0.05526456585920459
+  trace_lambda: 0.8
+  trace_kind: replacing
+  q_init: 1.0
+  exploration_initial_eps: 0.038386670334547526
+  exploration_fraction: 0.07848724647573622
+  max_rules: 300
+  expansion_policy: td_error
+  gamma: 0.9694106502553572
