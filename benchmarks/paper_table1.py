@@ -100,7 +100,7 @@ GROWTH_OPTIONS = {
 }
 GROWTH_ARGUMENTS = tuple(GROWTH_OPTIONS)
 OLD_GROWTH = {name: old for name, (old, _) in GROWTH_OPTIONS.items()}
-ABLATED = [("HFQL", 25), ("HQL", 25)]  # HFQL 100 too costs 20 more minutes: see growth_tuning.py
+ABLATED = [("HFQL", 25), ("HQL", 25), ("HFQL", 100)]
 # The "bang-bang" rows: optimistic q, two candidate actions (full push either way; the paper's
 # mountain car is solved by pushing along the velocity, braking near the top) and FQL(lambda)
 # with replacing traces, so a crisp rule the car stays in for many steps does not overshoot.
