@@ -26,7 +26,7 @@ import numpy as np
 from harness import write_report
 
 from sb3_hfql.batched import random_starts, run_batch, run_episode, test_grid
-from sb3_hfql.kernels import HOT, find_match_set
+from sb3_hfql.learning.kernels import HOT, find_match_set
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
 parser.add_argument("--quick", action="store_true", help="fewer points, episodes and repeats")

@@ -20,15 +20,15 @@ import numpy as np
 
 from sb3_hfql.envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
 from sb3_hfql.hfql import HFQL
-from sb3_hfql.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
-from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
-from sb3_hfql.rulebase.expansion import (
+from sb3_hfql.learning.expansion import (
     growth_due,
     may_split_matched,
     specialise,
     specialise_matched,
     split_cost,
 )
+from sb3_hfql.learning.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
+from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
 from sb3_hfql.rulebase.geometry import INDEX_FIELDS, N_CHILD_SLOTS, N_NODES, N_RULES, RuleBase
 
 ENV_ID = "sb3_hfql/PaperMountainCar-v0"

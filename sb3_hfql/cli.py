@@ -150,7 +150,7 @@ def _names(text: str) -> list[str]:
 
 
 def _assignment(text: str) -> tuple[str, Any]:
-    from sb3_hfql.safe_yaml import load_yaml
+    from sb3_hfql.files.safe_yaml import load_yaml
 
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
@@ -272,7 +272,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--rules-spec",
         metavar="FILE",
         default=None,
-        help="start from hand-written rules (YAML/JSON; see sb3_hfql.rule_spec)",
+        help="start from hand-written rules (YAML/JSON; see sb3_hfql.rules.spec)",
     )
     run.add_argument(
         "--steps",
@@ -468,7 +468,7 @@ def load_model(path: str, env=None, key: bytes | None = None, key_required: bool
 def check_outputs(files: Sequence[tuple[Path, str]] = (), folders: Sequence[tuple[Path, str]] = ()) -> None:
     """A one-line CLIError, before any work, for an output that cannot be written: below a regular
     file, in a folder this process cannot write, or an existing folder where a file goes."""
-    from sb3_hfql.atomic_files import check_output_file, check_output_folder
+    from sb3_hfql.files.atomic import check_output_file, check_output_folder
 
     try:
         for path, what in files:
@@ -484,7 +484,7 @@ def _safe_name(env_id: str) -> str:
 
 
 def _read_config(path: str, env_id: str) -> dict[str, Any]:
-    from sb3_hfql.safe_yaml import read_yaml_file
+    from sb3_hfql.files.safe_yaml import read_yaml_file
 
     try:
         data = read_yaml_file(path, what=f"config file {path}") or {}
@@ -636,7 +636,7 @@ def make_env_fn(env_id: str):
 
 
 def _check_spaces(model, env, model_path: str, env_id: str) -> None:
-    from sb3_hfql.serialization import spaces_equal
+    from sb3_hfql.files.export import spaces_equal
 
     if not spaces_equal(model.observation_space, env.observation_space) or not spaces_equal(
         model.action_space, env.action_space
@@ -721,7 +721,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from sb3_hfql.serialization import export_paths
+    from sb3_hfql.files.export import export_paths
 
     check_outputs(files=[(path, "OUT") for path in export_paths(args.out)])
     key = read_key_file(args.key_file)

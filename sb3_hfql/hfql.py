@@ -24,7 +24,6 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_hfql import atomic_files, bounded_npz, rule_spec, serialization
 from sb3_hfql.config import (
     AUTO,
     CLIPPED_CHECK_STEPS,
@@ -55,12 +54,16 @@ from sb3_hfql.config import (
     resolve_rule_base,
     scaled_default,
 )
-from sb3_hfql.kernels import Settings, act_batch, compiled, make_workspace, update_batch
-from sb3_hfql.observation_bounds import measure_bounds, normalised_bounds
+from sb3_hfql.files import atomic as atomic_files
+from sb3_hfql.files import bounded_npz
+from sb3_hfql.files import export as serialization
+from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise, specialise_matched
+from sb3_hfql.learning.kernels import Settings, act_batch, compiled, make_workspace, update_batch
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import Growth, growth_due, make_growth, specialise, specialise_matched
 from sb3_hfql.rulebase.geometry import N_RULES, check_memory
-from sb3_hfql.rules import RuleList, extract_rules
+from sb3_hfql.rules import spec as rule_spec
+from sb3_hfql.rules.extract import RuleList, extract_rules
+from sb3_hfql.spaces import measure_bounds, normalised_bounds
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 
@@ -868,7 +871,7 @@ class HFQL(BaseAlgorithm):
         self, path: str | pathlib.Path, key: bytes | str | None = None
     ) -> tuple[pathlib.Path, pathlib.Path]:
         """Write ``<path>.json`` + ``<path>.npz`` (no pickle), atomically as a pair; with ``key``,
-        signed with HMAC-SHA256. See :mod:`sb3_hfql.serialization`."""
+        signed with HMAC-SHA256. See :mod:`sb3_hfql.files.export`."""
         return serialization.export_model(self, path, key=key)
 
     @classmethod
@@ -885,7 +888,7 @@ class HFQL(BaseAlgorithm):
 
     @classmethod
     def from_rules(cls: type[SelfHFQL], env: GymEnv | str, spec: Any, **kwargs: Any) -> SelfHFQL:
-        """A model whose initial q makes a hand-written rule base greedy; see :mod:`sb3_hfql.rule_spec`."""
+        """A model whose initial q makes a hand-written rule base greedy; see :mod:`sb3_hfql.rules.spec`."""
         return rule_spec.rules_from_spec(spec, env, cls, **kwargs)
 
 

@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from sb3_hfql.kernels import find_match_set, make_workspace, state_value
+from sb3_hfql.learning.kernels import find_match_set, make_workspace, state_value
 from sb3_hfql.rulebase.geometry import CRISP, N_NODES
-from sb3_hfql.rules import candidate_labels, policy_of, resolve_input_names
+from sb3_hfql.rules.extract import candidate_labels, policy_of, resolve_input_names
 
 
 def _figure(width: float = 6.4, height: float = 4.8):

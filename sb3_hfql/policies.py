@@ -16,19 +16,18 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 
 from sb3_hfql.config import SEED_LIMIT, RuleBaseConfig, check_int
-from sb3_hfql.kernels import N_RULE_STATS, Learner, greedy_batch, make_workspace, seed_state
+from sb3_hfql.learning.kernels import N_RULE_STATS, Learner, greedy_batch, make_workspace, seed_state
 from sb3_hfql.rulebase.geometry import (
     N_RULES,
     RuleBase,
     RuleBaseLayout,
     check_memory,
     initial_arrays,
-    make_rulebase,
     validate_grid,
 )
-from sb3_hfql.rulebase.index import rebuild_index
+from sb3_hfql.rulebase.index import make_rulebase, rebuild_index
 from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
-from sb3_hfql.spaces_check import action_centres_of, action_width, candidate_count, observation_bounds_of
+from sb3_hfql.spaces import action_centres_of, action_width, candidate_count, observation_bounds_of
 
 RULEBASE_BUFFERS = (
     "root_shape",

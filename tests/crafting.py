@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import torch as th
 
-from sb3_hfql.serialization import _array_digest, _canonical, _signature
+from sb3_hfql.files.export import _array_digest, _canonical, _signature
 
 
 def export_arrays(npz_path: Path) -> dict[str, np.ndarray]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sb3_hfql.rulebase.expansion import make_growth, split_rule
+from sb3_hfql.learning.expansion import make_growth, split_rule
 
 
 def split_picked_rule(policy, pick: int, mode: int, max_rules: int) -> bool:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from sb3_hfql import HFQL, atomic_files, bounded_npz, serialization
-from sb3_hfql.serialization import MAX_JSON_BYTES, MAX_JSON_DEPTH
+from sb3_hfql.files.export import MAX_JSON_BYTES, MAX_JSON_DEPTH
 from tests.crafting import export_arrays, resign
 
 FORK = multiprocessing.get_context("fork")

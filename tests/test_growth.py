@@ -15,8 +15,7 @@ from envs.mountain_car import mountain_car_step
 from sb3_hfql import HFQL
 from sb3_hfql.batched import greedy_test, random_starts, run_batch
 from sb3_hfql.batched import test_grid as grid_points
-from sb3_hfql.policies import TRAINED_BUFFERS
-from sb3_hfql.rulebase.expansion import (
+from sb3_hfql.learning.expansion import (
     BSPLINE,
     REPLACE,
     SPLIT_WIDEST,
@@ -26,6 +25,7 @@ from sb3_hfql.rulebase.expansion import (
     median_of,
     raw_score_sd,
 )
+from sb3_hfql.policies import TRAINED_BUFFERS
 from sb3_hfql.rulebase.geometry import N_NODES
 from sb3_hfql.rulebase.index import rebuild_index
 from sb3_hfql.rulebase.match import memberships_reference
@@ -319,8 +319,8 @@ def test_engine_logs_what_growth_did():
 def test_action_split_halves_the_dimension_along_which_the_greedy_action_switches(switching_dim):
     from gymnasium import spaces
 
+    from sb3_hfql.learning.expansion import SPLIT_ACTION, split_rule
     from sb3_hfql.policies import FuzzyQPolicy
-    from sb3_hfql.rulebase.expansion import SPLIT_ACTION, split_rule
     from sb3_hfql.rulebase.geometry import UNIT
 
     box = spaces.Box(-1.0, 1.0, (2,), dtype=np.float64)
@@ -344,8 +344,8 @@ def test_action_split_halves_the_dimension_along_which_the_greedy_action_switche
 
 
 def test_step_timing_considers_only_the_rules_the_update_touched():
-    from sb3_hfql.kernels import TD_ERROR, VISITS
-    from sb3_hfql.rulebase.expansion import specialise, specialise_matched
+    from sb3_hfql.learning.expansion import specialise, specialise_matched
+    from sb3_hfql.learning.kernels import TD_ERROR, VISITS
 
     model = HFQL(paper_car(), **dict(GROWN, expansion_policy="td_error", min_samples=0))
     policy = model.policy

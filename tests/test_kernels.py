@@ -13,7 +13,20 @@ from gymnasium import spaces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sb3_hfql.kernels import (
+from sb3_hfql.learning.expansion import (
+    DISAGREEMENT_POLICY,
+    SPLIT_ACTION,
+    SPLIT_ALL,
+    SPLIT_WIDEST,
+    TD_ERROR_POLICY,
+    VARIANCE,
+    expansion_score,
+    make_growth,
+    raw_score_sd,
+    specialise,
+    split_rule,
+)
+from sb3_hfql.learning.kernels import (
     ACTIVATION,
     DISAGREEMENT,
     N_RULE_STATS,
@@ -36,27 +49,14 @@ from sb3_hfql.kernels import (
     update_one,
 )
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import (
-    DISAGREEMENT_POLICY,
-    SPLIT_ACTION,
-    SPLIT_ALL,
-    SPLIT_WIDEST,
-    TD_ERROR_POLICY,
-    VARIANCE,
-    expansion_score,
-    make_growth,
-    raw_score_sd,
-    specialise,
-    split_rule,
-)
 from sb3_hfql.rulebase.geometry import (
     N_CHILD_SLOTS,
     N_NODES,
     N_RULES,
     RuleBaseLayout,
     initial_arrays,
-    make_rulebase,
 )
+from sb3_hfql.rulebase.index import make_rulebase
 from sb3_hfql.rulebase.match import memberships_reference
 from tests.growing import split_picked_rule
 

@@ -15,7 +15,16 @@ from gymnasium import spaces
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sb3_hfql.kernels import (
+from sb3_hfql.learning.expansion import (
+    BSPLINE,
+    REPLACE,
+    SPLIT_ACTION,
+    SPLIT_ALL,
+    SPLIT_WIDEST,
+    make_growth,
+    split_rule,
+)
+from sb3_hfql.learning.kernels import (
     N_RULE_STATS,
     Learner,
     act_one,
@@ -26,15 +35,6 @@ from sb3_hfql.kernels import (
     state_value,
 )
 from sb3_hfql.policies import FuzzyQPolicy
-from sb3_hfql.rulebase.expansion import (
-    BSPLINE,
-    REPLACE,
-    SPLIT_ACTION,
-    SPLIT_ALL,
-    SPLIT_WIDEST,
-    make_growth,
-    split_rule,
-)
 from sb3_hfql.rulebase.geometry import (
     CRISP,
     N_NODES,
@@ -42,9 +42,8 @@ from sb3_hfql.rulebase.geometry import (
     UNIT,
     RuleBaseLayout,
     initial_arrays,
-    make_rulebase,
 )
-from sb3_hfql.rulebase.index import index_reference
+from sb3_hfql.rulebase.index import index_reference, make_rulebase
 from sb3_hfql.rulebase.match import match_set, memberships_reference, to_lattice
 from tests.growing import split_picked_rule
 

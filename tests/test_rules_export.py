@@ -11,8 +11,8 @@ import pytest
 
 import sb3_hfql  # noqa: F401
 from sb3_hfql import HFQL
-from sb3_hfql.rule_spec import load_rule_spec, resolve_rule_spec
 from sb3_hfql.rules import default_words, set_label
+from sb3_hfql.rules.spec import load_rule_spec, resolve_rule_spec
 from tests.crafting import export_arrays, resign, rewrite_npz
 
 PAPER_MC = "sb3_hfql/PaperMountainCar-v0"

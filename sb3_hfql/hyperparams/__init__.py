@@ -18,8 +18,8 @@ ZOO_KEYS = frozenset({"n_timesteps", "policy", "n_envs", "normalize", "env_wrapp
 
 
 def load_hyperparameter_file(path: str | Path = HYPERPARAMS_FILE) -> dict[str, dict[str, Any]]:
-    """Every section of a zoo-format YAML file, read with :func:`sb3_hfql.safe_yaml.read_yaml_file`."""
-    from sb3_hfql.safe_yaml import read_yaml_file
+    """Every section of a zoo-format YAML file, read with :func:`sb3_hfql.files.safe_yaml.read_yaml_file`."""
+    from sb3_hfql.files.safe_yaml import read_yaml_file
 
     file = Path(path)
     data = read_yaml_file(file)

@@ -223,35 +223,3 @@ def initial_arrays(layout: RuleBaseLayout) -> dict[str, np.ndarray]:
         "child_index": np.zeros(max(layout.child_capacity, 1), dtype=np.int64),
         "counts": counts,
     }
-
-
-def make_rulebase(
-    kind: int, obs_low: np.ndarray, obs_high: np.ndarray, lattice_high: np.ndarray, arrays: dict
-) -> RuleBase:
-    """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels.
-
-    The cell-to-candidates index (``rulebase.index``) is allocated and built here from the
-    geometry; it belongs to this bundle alone.
-    """
-    from sb3_hfql.rulebase.index import index_arrays, rebuild_index
-
-    index = index_arrays(kind, arrays["root_shape"], arrays["centre"].shape[0])
-    rulebase = RuleBase(
-        int(kind),
-        np.ascontiguousarray(obs_low, dtype=np.float64),
-        np.ascontiguousarray(obs_high, dtype=np.float64),
-        np.ascontiguousarray(lattice_high, dtype=np.float64),
-        arrays["root_shape"],
-        arrays["root_strides"],
-        arrays["centre"],
-        arrays["width"],
-        arrays["weight"],
-        arrays["alive"],
-        arrays["child_start"],
-        arrays["child_count"],
-        arrays["child_index"],
-        arrays["counts"],
-        *(index[name] for name in INDEX_FIELDS),
-    )
-    rebuild_index(rulebase)
-    return rulebase

@@ -19,9 +19,11 @@ from sb3_hfql.rulebase.geometry import (
     ENTRIES_PER_CELL,
     ENTRIES_PER_NODE,
     INDEX_CELLS,
+    INDEX_FIELDS,
     INDEX_LEVELS,
     N_NODES,
     UNIT,
+    RuleBase,
 )
 
 
@@ -148,3 +150,33 @@ def index_reference(rulebase) -> list[list[int]]:
                 listed.append(node)
         cells.append(listed)
     return cells
+
+
+def make_rulebase(
+    kind: int, obs_low: np.ndarray, obs_high: np.ndarray, lattice_high: np.ndarray, arrays: dict
+) -> RuleBase:
+    """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels.
+
+    The cell-to-candidates index is allocated and built here from the
+    geometry; it belongs to this bundle alone.
+    """
+    index = index_arrays(kind, arrays["root_shape"], arrays["centre"].shape[0])
+    rulebase = RuleBase(
+        int(kind),
+        np.ascontiguousarray(obs_low, dtype=np.float64),
+        np.ascontiguousarray(obs_high, dtype=np.float64),
+        np.ascontiguousarray(lattice_high, dtype=np.float64),
+        arrays["root_shape"],
+        arrays["root_strides"],
+        arrays["centre"],
+        arrays["width"],
+        arrays["weight"],
+        arrays["alive"],
+        arrays["child_start"],
+        arrays["child_count"],
+        arrays["child_index"],
+        arrays["counts"],
+        *(index[name] for name in INDEX_FIELDS),
+    )
+    rebuild_index(rulebase)
+    return rulebase

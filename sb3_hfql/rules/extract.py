@@ -45,9 +45,9 @@ from typing import Any
 
 import numpy as np
 
-from sb3_hfql.kernels import ACTIVATION, DISAGREEMENT, RAW_N, RAW_SUM, RAW_SUM_SQ, TD_ERROR, VISITS
-from sb3_hfql.rule_text import format_consequent, format_rule
+from sb3_hfql.learning.kernels import ACTIVATION, DISAGREEMENT, RAW_N, RAW_SUM, RAW_SUM_SQ, TD_ERROR, VISITS
 from sb3_hfql.rulebase.geometry import CRISP, N_NODES, N_RULES, UNIT
+from sb3_hfql.rules.text import format_consequent, format_rule
 
 _WORDS: dict[int, tuple[str, ...]] = {
     1: ("ANY",),
@@ -166,7 +166,7 @@ class Rule:
         return self.q[self.greedy]
 
     def text(self) -> str:
-        """``IF ... THEN ... (q = ..., visits ...)``: :mod:`sb3_hfql.rule_text`'s form."""
+        """``IF ... THEN ... (q = ..., visits ...)``: :mod:`sb3_hfql.rules.text`'s form."""
         extras = [f"q = {self.value:.2f}", f"visits {self.visits:,}"]
         if self.tied:
             extras.append(f"tied with {len(self.tied)} other action{'s' if len(self.tied) > 1 else ''}")

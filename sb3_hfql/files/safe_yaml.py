@@ -1,0 +1,110 @@
+"""YAML (and JSON, a subset of YAML) read with limits, for files that may come from anyone.
+
+PyYAML's ``safe_load`` constructs no Python objects beyond plain data, but it still follows
+any number of aliases (a few hundred bytes can expand into an exponential amount of work for
+whoever walks the result) and nests as deep as the text asks. :func:`load_yaml` refuses a
+document larger than ``max_bytes``, with more than ``max_aliases`` aliases or nested deeper
+than ``max_depth``, with a ValueError that names the limit, before building the data.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+MAX_YAML_BYTES = 1_000_000
+MAX_YAML_ALIASES = 64
+MAX_YAML_DEPTH = 64
+
+
+class _LimitedSafeLoader(yaml.SafeLoader):
+    """SafeLoader that counts aliases and nesting while it composes the node graph."""
+
+    def __init__(self, stream: str, max_aliases: int, max_depth: int):
+        super().__init__(stream)
+        self.max_aliases, self.max_depth = max_aliases, max_depth
+        self.aliases_seen, self.depth = 0, 0
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            self.aliases_seen += 1
+            if self.aliases_seen > self.max_aliases:
+                raise _LimitExceeded(f"more than {self.max_aliases} aliases (*name)")
+        self.depth += 1
+        try:
+            if self.depth > self.max_depth:
+                raise _LimitExceeded(f"nesting deeper than {self.max_depth} levels")
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+
+class _LimitExceeded(Exception):
+    pass
+
+
+# YAML 1.1 (PyYAML) reads 1e-3 and -1e308 as strings; read them as the numbers they are (YAML 1.2).
+_LimitedSafeLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def load_yaml(
+    text: str,
+    what: str = "the YAML document",
+    max_bytes: int = MAX_YAML_BYTES,
+    max_aliases: int = MAX_YAML_ALIASES,
+    max_depth: int = MAX_YAML_DEPTH,
+) -> Any:
+    """Plain data (dicts, lists, strings, numbers, booleans, None) from YAML or JSON text.
+
+    :raises ValueError: the text is too large, too deep, uses too many aliases, or is not YAML
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"{what} must be text, got {type(text).__name__}")
+    size = len(text.encode("utf-8", errors="surrogatepass"))
+    if size > max_bytes:
+        raise ValueError(f"{what} is {size:,} bytes; the limit is {max_bytes:,} (is it the right file?)")
+    loader = _LimitedSafeLoader(text, max_aliases, max_depth)
+    try:
+        return loader.get_single_data()
+    except _LimitExceeded as error:
+        raise ValueError(f"{what} is refused: {error}; write the values out instead") from None
+    except yaml.YAMLError as error:
+        first = str(error).strip().splitlines()
+        raise ValueError(f"{what} is not valid YAML/JSON: {' '.join(first[:3])}") from None
+    except RecursionError:  # pragma: no cover - the depth limit comes first
+        raise ValueError(f"{what} is refused: nested too deeply") from None
+    finally:
+        loader.dispose()
+
+
+def read_yaml_file(path: str | Path, what: str | None = None, max_bytes: int = MAX_YAML_BYTES) -> Any:
+    """:func:`load_yaml` of a file, of which at most ``max_bytes + 1`` bytes are ever read.
+
+    :raises FileNotFoundError: there is no such file
+    :raises ValueError: it is not a regular file, too large, not UTF-8, or refused by load_yaml
+    """
+    file = Path(path)
+    what = what or str(file)
+    if not file.exists():
+        raise FileNotFoundError(f"{what} does not exist")
+    if not file.is_file():
+        raise ValueError(f"{what} is not a regular file")
+    with open(file, "rb") as stream:
+        raw = stream.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise ValueError(f"{what} is larger than {max_bytes:,} bytes (is it the right file?)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{what} is not text (UTF-8)") from None
+    return load_yaml(text, what=what, max_bytes=max_bytes)
+
+
+__all__ = ["MAX_YAML_ALIASES", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "load_yaml", "read_yaml_file"]

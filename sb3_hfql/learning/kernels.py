@@ -1,0 +1,523 @@
+"""The learning math of (Hierarchical) Fuzzy Q-Learning, once, as numba kernels.
+
+``HFQL.learn`` (through ``act_batch`` / ``update_batch``) and the batched engine both call
+``act_one`` and ``update_one``; specialisation lives in ``rulebase.expansion``. Equation
+numbers refer to Waldock, Carse & Melhuish (2005).
+
+Per-rule arrays (capacity rows, J candidate actions):
+- ``q[i, j]``: the rule-action values;
+- ``raw_scores[i, j, :]``: n, sum q_t, sum q_t**2 of eq. 7, gathered once converged;
+- ``convergence[i, j]``: the estimate c[i, j] of eq. 9;
+- ``rule_stats[i, :]``: visits, activation mass, EMA of |TD error|, EMA of policy
+  disagreement (the inputs of the other expansion policies), and the rule base's child-slot
+  count + 1 when a split of the rule was last refused (0: never), so a refused rule is not
+  tried again until some other split changes the rule base.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+from typing import Any
+
+import numba
+import numpy as np
+
+from sb3_hfql.rulebase.match import match_set, to_lattice
+
+# Columns of rule_stats.
+VISITS, ACTIVATION, TD_ERROR, DISAGREEMENT, REFUSED_AT = 0, 1, 2, 3, 4
+N_RULE_STATS = 5
+# Columns of raw_scores.
+RAW_N, RAW_SUM, RAW_SUM_SQ = 0, 1, 2
+# Traces below this fraction of an activation are dropped.
+TRACE_FLOOR = 1e-4
+
+# Options of the hot entry points. They allocate nothing, and numba's reference counting of
+# the arrays inside the rule-base tuples costs ~5x their arithmetic in the match-set loops
+# (measured: 226 ns against 44 ns per match set), so they are compiled without it; the
+# functions below them are inlined into them.
+HOT: dict[str, Any] = {"cache": True, "_nrt": False}
+
+Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats", "rng"])
+
+# Scalars that do not change during a run. discrete: 1 when the action space is Discrete;
+# replacing_traces: replacing rather than accumulating eligibility traces; raw_score_decay:
+# the weight the raw scores of eq. 7 keep per new sample (1: the paper's, no forgetting).
+Settings = namedtuple(
+    "Settings",
+    [
+        "gamma",
+        "trace_decay",
+        "converged_level",
+        "discrete",
+        "disagreement_scale",
+        "replacing_traces",
+        "raw_score_decay",
+    ],
+)
+
+# Children a split can make at most when every dimension splits at once (3 per triangular
+# dimension); past this many dimensions only one-dimension-at-a-time splits fit the scratch.
+MAX_SPLIT_ALL_DIMS = 8
+
+# Scratch space for n_envs parallel episodes (leading axis) plus shared search buffers.
+Workspace = namedtuple(
+    "Workspace",
+    [
+        "t",  # (d,) lattice point
+        "stamp",  # (capacity,) int64 visit marks of match_set
+        "stamp_value",  # (1,) int64
+        "stack",  # (stack size,) int64
+        "m1_rules",  # (n_envs, capacity) match set of the current observation
+        "m1_mu",  # (n_envs, capacity) normalised activations
+        "m1_action",  # (n_envs, capacity) action chosen by each rule
+        "m1_count",  # (n_envs,)
+        "m2_rules",  # (n_envs, capacity) match set of the next observation
+        "m2_mu",  # (n_envs, capacity)
+        "m2_count",  # (n_envs,)
+        "scratch",  # (max(J, action_dim, 8),) per-call scratch values
+        "trace",  # (n_envs, capacity, J) eligibility traces (only if trace_decay > 0)
+        "trace_rules",  # (n_envs, capacity) rules holding a trace
+        "trace_count",  # (n_envs,)
+        # scratch of specialise / split_rule (rulebase.expansion), which allocate nothing:
+        "split_dims",  # (d,) int64 dimensions a split halves
+        "split_centre",  # (children, d) lattice centres of the children
+        "split_width",  # (children, d)
+        "split_factor",  # (children,) rule weights of the children
+        "split_twin",  # (children,) int64 existing rule with the child's support, or -1
+        "split_keep",  # (children,) int64 1 if the child lies inside the lattice
+        "split_scores",  # (capacity,) scores of the rules with evidence (for the median)
+        "probe_point",  # (d,) a lattice point where split_dims="action" reads the greedy actions
+        "probe_rules",  # (capacity,) int64 its match set (m1/m2 stay untouched for act_next)
+        "probe_mu",  # (capacity,)
+        "probe_votes",  # (2, J) share of the activation voting for each candidate, at two probes
+    ],
+)
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+
+
+@numba.njit(cache=True, inline="always")
+def next_uniform(rng):
+    """splitmix64: a uniform float in [0, 1) from a one-element uint64 state."""
+    z = rng[0] + _GOLDEN
+    rng[0] = z
+    z = (z ^ (z >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    z = z ^ (z >> _S31)
+    return (z >> _S11) * (1.0 / 9007199254740992.0)
+
+
+def compiled(dispatcher, *example_args):
+    """The compiled overload of a kernel for these argument types, callable without dispatch.
+
+    Numba's dispatcher types every array inside the rule-base tuples on each call (~20 us);
+    the overload it resolves to costs ~0.4 us. Callers must pass arguments of exactly these
+    types (dtype, dimensions, layout) on every call.
+    """
+    return dispatcher.compile(tuple(numba.typeof(arg) for arg in example_args))
+
+
+def seed_state(seed: int) -> np.ndarray:
+    """A splitmix64 state for a seed (None is not accepted: callers draw one first)."""
+    mixed = np.random.SeedSequence(int(seed)).generate_state(1, dtype=np.uint64)
+    return mixed.astype(np.uint64)
+
+
+@numba.njit(cache=True, inline="always")
+def greedy_index(row):
+    best = 0
+    for j in range(1, row.shape[0]):
+        if row[j] > row[best]:
+            best = j
+    return best
+
+
+@numba.njit(cache=True, inline="always")
+def find_match_set(observation, rulebase, ws, out_rules, out_mu):
+    """Match set of one observation with normalised activations mu_i / sum mu (eq. 3-6)."""
+    to_lattice(observation, rulebase, ws.t)
+    ws.stamp_value[0] += 1
+    count = match_set(ws.t, rulebase, ws.stamp, ws.stamp_value[0], ws.stack, out_rules, out_mu)
+    total = 0.0
+    for n in range(count):
+        total += out_mu[n]
+    if total <= 0.0:
+        # No rule covers the point. Grown rule bases always cover the space, but validation does
+        # not prove coverage (rulebase.validate): a crafted file acts on an empty match set.
+        return 0
+    scale = 1.0 / total
+    for n in range(count):
+        out_mu[n] *= scale
+    return count
+
+
+@numba.njit(cache=True, inline="always")
+def blended_values(q, rules, mu, count, out):
+    """Q(x, j) = sum_i mu_i q[i, j] / sum_i mu_i for every candidate j."""
+    out[:] = 0.0
+    for n in range(count):
+        for j in range(q.shape[1]):
+            out[j] += mu[n] * q[rules[n], j]
+
+
+@numba.njit(cache=True, inline="always")
+def state_value(q, rules, mu, count, discrete):
+    """V(y): eq. 5 for blended actions; max_j Q(y, j) when the action is one global choice."""
+    if discrete:
+        best = -np.inf
+        for j in range(q.shape[1]):
+            s = 0.0
+            for n in range(count):
+                s += mu[n] * q[rules[n], j]
+            best = max(best, s)
+        return best
+    v = 0.0
+    for n in range(count):
+        i = rules[n]
+        v += mu[n] * q[i, greedy_index(q[i])]
+    return v
+
+
+@numba.njit(cache=True, inline="always")
+def choose_actions(rules, mu, chosen, count, learner, ws, epsilon, centres, discrete, action_out):
+    """The exploration/exploitation policy and the global action for a match set.
+
+    Box actions: each active rule picks its own candidate epsilon-greedily and the global
+    action is their centre of sums (eq. 3). Discrete actions: one global epsilon-greedy
+    choice over the blended values Q(x, j), which every active rule takes.
+    """
+    q = learner.q
+    n_actions = q.shape[1]
+    if discrete:
+        if epsilon > 0.0 and next_uniform(learner.rng) < epsilon:
+            j = min(int(next_uniform(learner.rng) * n_actions), n_actions - 1)
+        else:
+            values = ws.scratch[:n_actions]
+            blended_values(q, rules, mu, count, values)
+            j = greedy_index(values)
+        for n in range(count):
+            chosen[n] = j
+        action_out[0] = j
+        return
+    action_out[:] = 0.0
+    for n in range(count):
+        i = rules[n]
+        if epsilon > 0.0 and next_uniform(learner.rng) < epsilon:
+            j = min(int(next_uniform(learner.rng) * n_actions), n_actions - 1)
+        else:
+            j = greedy_index(q[i])
+        chosen[n] = j
+        for k in range(action_out.shape[0]):
+            action_out[k] += mu[n] * centres[j, k]
+    # The normalised mu can sum to 1 + 1 ulp: keep the blend inside the candidates' range.
+    for k in range(action_out.shape[0]):
+        low, high = centres[0, k], centres[0, k]
+        for j in range(1, n_actions):
+            low = min(low, centres[j, k])
+            high = max(high, centres[j, k])
+        action_out[k] = min(max(action_out[k], low), high)
+
+
+@numba.njit(cache=True, inline="always")
+def _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out):
+    """choose_actions for the match set M1 of env, which holds count rules."""
+    ws.m1_count[env] = count
+    choose_actions(
+        ws.m1_rules[env],
+        ws.m1_mu[env],
+        ws.m1_action[env],
+        count,
+        learner,
+        ws,
+        epsilon,
+        centres,
+        discrete,
+        action_out,
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete, action_out):
+    """Match set of an observation, then choose_actions: the start of one learning step."""
+    count = find_match_set(observation, rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
+    _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out)
+
+
+@numba.njit(cache=True, inline="always")
+def act_next(learner, ws, env, epsilon, centres, discrete, action_out):
+    """act_one for the observation update_one just matched, reusing that match set.
+
+    Gives exactly act_one's result while the rule base is unchanged since the update
+    (no specialisation in between).
+    """
+    count = ws.m2_count[env]
+    for n in range(count):
+        ws.m1_rules[env, n] = ws.m2_rules[env, n]
+        ws.m1_mu[env, n] = ws.m2_mu[env, n]
+    _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out)
+
+
+@numba.njit(cache=True, inline="always")
+def greedy_blend(q, rules, mu, count, centres, out):
+    """The global action if every rule of the match set acted greedily."""
+    out[:] = 0.0
+    for n in range(count):
+        g = greedy_index(q[rules[n]])
+        for k in range(centres.shape[1]):
+            out[k] += mu[n] * centres[g, k]
+
+
+@numba.njit(cache=True, inline="always")
+def _value_and_greedy_blend(q, rules, mu, count, centres, out):
+    """state_value (eq. 5) and greedy_blend of one match set in one pass; returns V."""
+    out[:] = 0.0
+    v = 0.0
+    for n in range(count):
+        i = rules[n]
+        g = greedy_index(q[i])
+        v += mu[n] * q[i, g]
+        for k in range(centres.shape[1]):
+            out[k] += mu[n] * centres[g, k]
+    return v
+
+
+@numba.njit(cache=True, inline="always")
+def update_one(
+    next_observation, reward, terminated, done, rulebase, learner, ws, env, alpha, settings, centres
+):
+    """One Fuzzy Q-Learning step for the transition that act_one started; returns dQ.
+
+    Implements eq. 4-7 and 9 and the statistics gate of Algorithm 2. No bootstrap when the
+    episode terminated; ``next_observation`` must be the true last observation on truncation.
+    """
+    q = learner.q
+    rules = ws.m1_rules[env]
+    mu = ws.m1_mu[env]
+    chosen = ws.m1_action[env]
+    count = ws.m1_count[env]
+    rules2 = ws.m2_rules[env]
+    mu2 = ws.m2_mu[env]
+    discrete = settings.discrete
+
+    q_sa = 0.0  # eq. 4
+    for n in range(count):
+        q_sa += mu[n] * q[rules[n], chosen[n]]
+    count2 = find_match_set(next_observation, rulebase, ws, rules2, mu2)
+    ws.m2_count[env] = count2
+
+    # Inputs of the other expansion policies, on the values before this update. Disagreement
+    # between neighbours: how far a rule's greedy action is from the greedy action of the
+    # match set the system moves into (high along the policy's switching boundaries).
+    stats = learner.rule_stats
+    reference = ws.scratch[: max(q.shape[1], centres.shape[1])]
+    if discrete:
+        blended_values(q, rules2, mu2, count2, reference[: q.shape[1]])
+        best = greedy_index(reference[: q.shape[1]])
+        value = reference[best]  # max_j Q(y, j)
+    else:
+        best = 0
+        value = _value_and_greedy_blend(q, rules2, mu2, count2, centres, reference[: centres.shape[1]])
+    bootstrap = 0.0 if terminated else value
+    delta = reward + settings.gamma * bootstrap - q_sa
+    for n in range(count):
+        i = rules[n]
+        rate = alpha * mu[n]
+        g = greedy_index(q[i])
+        if discrete:
+            disagreement = 0.0 if g == best else 1.0
+        else:
+            disagreement = 0.0
+            for k in range(centres.shape[1]):
+                disagreement += abs(centres[g, k] - reference[k])
+            disagreement /= settings.disagreement_scale
+        stats[i, VISITS] += 1.0
+        stats[i, ACTIVATION] += mu[n]
+        stats[i, TD_ERROR] += rate * (abs(delta) - stats[i, TD_ERROR])
+        stats[i, DISAGREEMENT] += rate * (disagreement - stats[i, DISAGREEMENT])
+
+    if settings.trace_decay > 0.0:
+        _trace_update(
+            q,
+            ws,
+            env,
+            rules,
+            mu,
+            chosen,
+            count,
+            alpha * delta,
+            settings.trace_decay,
+            settings.replacing_traces,
+            done,
+        )
+    else:
+        for n in range(count):  # eq. 6
+            q[rules[n], chosen[n]] += alpha * mu[n] * delta
+
+    # eq. 9, with Qmax = 1 / (1 - gamma); converged once c >= converged_level.
+    q_max = 1.0 / (1.0 - settings.gamma)
+    conv = learner.convergence
+    settled = True
+    for n in range(count):
+        i = rules[n]
+        j = chosen[n]
+        conv[i, j] += alpha * mu[n] * (q_max - conv[i, j])
+        if conv[i, j] < settings.converged_level:
+            settled = False
+    if settled:
+        for n in range(count2):
+            i = rules2[n]
+            if conv[i, greedy_index(q[i])] < settings.converged_level:
+                settled = False
+                break
+    if settled:  # eq. 7's raw scores, only once M1 and M2 have converged (Algorithm 2)
+        raw = learner.raw_scores
+        keep = settings.raw_score_decay  # 1.0: the paper's plain sums (and bit for bit the same)
+        for n in range(count):
+            i = rules[n]
+            j = chosen[n]
+            value = q[i, j]
+            raw[i, j, RAW_N] = keep * raw[i, j, RAW_N] + 1.0
+            raw[i, j, RAW_SUM] = keep * raw[i, j, RAW_SUM] + value
+            raw[i, j, RAW_SUM_SQ] = keep * raw[i, j, RAW_SUM_SQ] + value * value
+    return delta
+
+
+@numba.njit(cache=True, inline="always")
+def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, done):
+    """FQL(lambda) (Glorennec & Jouffe) over a sparse list of rules.
+
+    Accumulating traces add a rule's activation to its chosen action's trace. Replacing traces
+    (Singh & Sutton, 1996) set it to max(trace, activation) and clear the rule's other actions:
+    a crisp rule the system stays in for many steps then keeps a trace of at most 1, where an
+    accumulating one grows towards 1 / (1 - gamma lambda) and overshoots.
+    """
+    trace = ws.trace[env]
+    listed = ws.trace_rules[env]
+    n_listed = ws.trace_count[env]
+    for n in range(count):
+        i = rules[n]
+        fresh = True
+        for j in range(trace.shape[1]):
+            if trace[i, j] != 0.0:
+                fresh = False
+        if fresh:
+            listed[n_listed] = i
+            n_listed += 1
+        if replacing:
+            for j in range(trace.shape[1]):
+                if j != chosen[n]:
+                    trace[i, j] = 0.0
+            trace[i, chosen[n]] = max(trace[i, chosen[n]], mu[n])
+        else:
+            trace[i, chosen[n]] += mu[n]
+    kept = 0
+    for m in range(n_listed):
+        i = listed[m]
+        largest = 0.0
+        for j in range(trace.shape[1]):
+            q[i, j] += step * trace[i, j]
+            trace[i, j] *= decay
+            largest = max(largest, trace[i, j])
+        if done or largest < TRACE_FLOOR:
+            trace[i, :] = 0.0
+        else:
+            listed[kept] = i
+            kept += 1
+    ws.trace_count[env] = kept
+
+
+@numba.njit(**HOT)
+def act_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, reuse, actions):
+    """act_one for every env of a VecEnv, in env order; act_next where reuse[env] is set."""
+    for env in range(observations.shape[0]):
+        if reuse[env]:
+            act_next(learner, ws, env, epsilon, centres, discrete, actions[env])
+        else:
+            act_one(observations[env], rulebase, learner, ws, env, epsilon, centres, discrete, actions[env])
+
+
+@numba.njit(**HOT)
+def update_batch(
+    next_observations, rewards, terminated, dones, rulebase, learner, ws, alpha, settings, centres, clipped
+):
+    """update_one for every env; returns the sum of |dQ|, or -1 (nothing updated) if an input is not finite.
+
+    ``clipped[0]`` counts the next observations with a component outside the rule base's bounds
+    (to_lattice clips them onto the edge rules): HFQL logs the share and warns when it persists.
+    """
+    for env in range(next_observations.shape[0]):
+        if not np.isfinite(rewards[env]):
+            return -1.0
+        outside = False
+        for k in range(next_observations.shape[1]):
+            value = next_observations[env, k]
+            if not np.isfinite(value):
+                return -1.0
+            if value < rulebase.obs_low[k] or value > rulebase.obs_high[k]:
+                outside = True
+        if outside:
+            clipped[0] += 1
+    total = 0.0
+    for env in range(next_observations.shape[0]):
+        delta = update_one(
+            next_observations[env],
+            rewards[env],
+            terminated[env],
+            dones[env],
+            rulebase,
+            learner,
+            ws,
+            env,
+            alpha,
+            settings,
+            centres,
+        )
+        total += abs(delta)
+    return total
+
+
+@numba.njit(**HOT)
+def greedy_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, actions):
+    """Actions for a batch of observations without touching the learner's statistics."""
+    for env in range(observations.shape[0]):
+        act_one(observations[env], rulebase, learner, ws, 0, epsilon, centres, discrete, actions[env])
+
+
+@numba.njit(cache=True)
+def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
+    """Allocate the scratch arrays the kernels need for n_envs parallel episodes."""
+    trace_envs = n_envs if traces else 1
+    trace_capacity = capacity if traces else 1
+    children = 3**n_dims if n_dims <= MAX_SPLIT_ALL_DIMS else 3
+    return Workspace(
+        np.zeros(n_dims),
+        np.zeros(capacity, dtype=np.int64),
+        np.zeros(1, dtype=np.int64),
+        np.zeros(child_capacity + 1, dtype=np.int64),
+        np.zeros((n_envs, capacity), dtype=np.int64),
+        np.zeros((n_envs, capacity)),
+        np.zeros((n_envs, capacity), dtype=np.int64),
+        np.zeros(n_envs, dtype=np.int64),
+        np.zeros((n_envs, capacity), dtype=np.int64),
+        np.zeros((n_envs, capacity)),
+        np.zeros(n_envs, dtype=np.int64),
+        np.zeros(max(n_actions, 8)),
+        np.zeros((trace_envs, trace_capacity, n_actions)),
+        np.zeros((trace_envs, trace_capacity), dtype=np.int64),
+        np.zeros(n_envs, dtype=np.int64),
+        np.zeros(n_dims, dtype=np.int64),
+        np.zeros((children, n_dims)),
+        np.zeros((children, n_dims)),
+        np.zeros(children),
+        np.zeros(children, dtype=np.int64),
+        np.zeros(children, dtype=np.int64),
+        np.zeros(capacity),
+        np.zeros(n_dims),
+        np.zeros(capacity, dtype=np.int64),
+        np.zeros(capacity),
+        np.zeros((2, n_actions)),
+    )

@@ -1,0 +1,40 @@
+"""The rule language: learned rules as readable data, their text, and hand-written rule bases.
+
+- :mod:`~sb3_hfql.rules.extract`: ``model.rules()``: each alive rule as a :class:`Rule` with its
+  fuzzy sets, q row, greedy action and statistics; a :class:`RuleList` prints as text or Markdown;
+- :mod:`~sb3_hfql.rules.text`: one rule as a line of text, and back;
+- :mod:`~sb3_hfql.rules.spec`: the rule-spec language of ``HFQL.from_rules`` (an expert's rules
+  as the starting rule base).
+"""
+
+from sb3_hfql.rules.extract import (
+    SORT_KEYS,
+    FuzzySet,
+    Rule,
+    RuleList,
+    candidate_labels,
+    default_words,
+    extract_rules,
+    format_rules,
+    policy_of,
+    resolve_input_names,
+    resolve_words,
+    root_labels,
+    set_label,
+)
+
+__all__ = [
+    "SORT_KEYS",
+    "FuzzySet",
+    "Rule",
+    "RuleList",
+    "candidate_labels",
+    "default_words",
+    "extract_rules",
+    "format_rules",
+    "policy_of",
+    "resolve_input_names",
+    "resolve_words",
+    "root_labels",
+    "set_label",
+]
