@@ -38,6 +38,14 @@ FUZZ_EXAMPLES ?= 20
 fuzz: $(STAMP)
 	SB3_HFQL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz_files.py -n 2
 
+# The long runs behind the README's figures (hours on two cores; one heavy run at a time).
+bench: $(STAMP)
+	$(BIN)/python benchmarks/paper_table1.py
+	$(BIN)/python benchmarks/kernel_costs.py
+	$(BIN)/python benchmarks/sb3_quality.py
+	$(BIN)/python benchmarks/classic_control.py --workers 1
+	$(BIN)/python benchmarks/vs_baselines.py --workers 1
+
 demo: $(STAMP)
 	$(BIN)/python -m sb3_hfql.demo
 

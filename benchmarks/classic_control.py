@@ -203,7 +203,7 @@ def random_score(name: str, quick: bool) -> float:
             self.space = space
             self.space.seed(0)
 
-        def predict(self, obs, deterministic=True):
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
             return np.array([self.space.sample() for _ in range(len(obs))]), None
 
     envs = [gym.make(task.env_id) for _ in range(task.final_episodes)]

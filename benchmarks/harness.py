@@ -22,7 +22,12 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sb3_hfql.config import ZOO_RUN_KEYS
 
 EVAL_SEED_BASE = 1000  # held-out env seeds: evaluation episode k resets with seed 1000 + k
 ALGOS = ("hfql", "dqn", "sac")
@@ -31,7 +36,6 @@ LABELS = {"hfql": "HFQL", "dqn": "DQN", "sac": "SAC"}
 # ---------------------------------------------------------------------------------------------
 # RL Baselines3 Zoo's tuned hyperparameters (its hyperparams/dqn.yml and sac.yml)
 # ---------------------------------------------------------------------------------------------
-_ZOO_RUN_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "frame_stack", "callback")
 
 
 def zoo_hyperparameters(algo: str, env_id: str) -> tuple[dict[str, Any], int]:
@@ -50,7 +54,7 @@ def zoo_hyperparameters(algo: str, env_id: str) -> tuple[dict[str, Any], int]:
         raise ValueError(
             f"the zoo's {algo} settings for {env_id} use {unsupported or 'n_envs'}: not supported here"
         )
-    params = {key: value for key, value in section.items() if key not in _ZOO_RUN_KEYS}
+    params = {key: value for key, value in section.items() if key not in ZOO_RUN_KEYS}
     kwargs = params.get("policy_kwargs")
     if isinstance(kwargs, str):  # the zoo writes "dict(net_arch=[256, 256])": literals only here
         call = ast.parse(kwargs, mode="eval").body
@@ -153,61 +157,77 @@ def make_env(task: Task, algo: str, evaluation: bool = False) -> gym.Env:
     return env
 
 
+def evaluation_env(envs: list[gym.Env]) -> DummyVecEnv:
+    """The envs as one VecEnv for SB3's ``evaluate_policy``, each in a ``Monitor`` (its episode returns)."""
+    return DummyVecEnv([lambda env=env: Monitor(env) for env in envs])
+
+
 def evaluate(model, envs: list[gym.Env], seed_base: int = EVAL_SEED_BASE) -> tuple[float, float, list]:
-    """Greedy episodes, episode k on env k reset with seed ``seed_base + k``, stepped in lockstep
-    so one batched ``predict`` serves them all. Returns (mean return, success rate, returns)."""
-    n = len(envs)
-    obs = [env.reset(seed=seed_base + k)[0] for k, env in enumerate(envs)]
-    returns = np.zeros(n)
-    success = np.zeros(n, dtype=bool)
-    active = list(range(n))
-    while active:
-        actions, _ = model.predict(np.stack([obs[k] for k in active]), deterministic=True)
-        still = []
-        for action, k in zip(actions, active, strict=True):
-            obs[k], reward, terminated, truncated, info = envs[k].step(action)
-            returns[k] += reward
-            if terminated or truncated:
-                success[k] = bool(info.get("is_success", False))
-            else:
-                still.append(k)
-        active = still
-    return float(returns.mean()), float(success.mean()), returns.tolist()
+    """SB3's ``evaluate_policy``, greedy, one episode on each env, env k reset with seed
+    ``seed_base + k`` (held-out seeds). Returns (mean return, success rate, returns)."""
+    vec_env = evaluation_env(envs)
+    vec_env.seed(seed_base)
+    successes: list[bool] = []
+
+    def record_success(locals_: dict[str, Any], _globals: dict[str, Any]) -> None:
+        if locals_["done"]:
+            successes.append(bool(locals_["info"].get("is_success", False)))
+
+    returns, _ = evaluate_policy(
+        model,
+        vec_env,
+        n_eval_episodes=len(envs),
+        deterministic=True,
+        return_episode_rewards=True,
+        callback=record_success,
+    )
+    return float(np.mean(returns)), float(np.mean(successes)), [float(r) for r in returns]
 
 
 # ---------------------------------------------------------------------------------------------
 # One run
 # ---------------------------------------------------------------------------------------------
-class PeriodicEvaluation(BaseCallback):
-    """Greedy evaluations on held-out env seeds every ``every`` env steps; training time excludes them.
+class PeriodicEvaluation(EvalCallback):
+    """SB3's ``EvalCallback`` on held-out env seeds (the same episodes at every evaluation), every
+    ``every`` env steps, with the training time that excludes the evaluations.
 
     ``curve`` collects one point per evaluation: steps, training seconds, mean return, success rate.
     """
 
-    def __init__(self, eval_envs: list[gym.Env], every: int, clock: Callable[[], float] = time.perf_counter):
-        super().__init__()
-        self.eval_envs, self.every, self.clock = eval_envs, every, clock
+    def __init__(
+        self,
+        eval_envs: list[gym.Env],
+        every: int,
+        clock: Callable[[], float] = time.perf_counter,
+        seed_base: int = EVAL_SEED_BASE,
+    ):
+        super().__init__(
+            evaluation_env(eval_envs), n_eval_episodes=len(eval_envs), eval_freq=every, warn=False
+        )
+        self.every, self.clock, self.seed_base = every, clock, seed_base
         self.curve: list[dict[str, float]] = []
 
     def _on_training_start(self) -> None:
         self.started = self.clock()
         self.eval_seconds = 0.0
-        self.next_eval = self.every
 
     def training_seconds(self) -> float:
         return self.clock() - self.started - self.eval_seconds
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self.next_eval:
-            self.next_eval += self.every
-            seconds = self.training_seconds()
-            tick = self.clock()
-            mean_return, success_rate, _ = evaluate(self.model, self.eval_envs)
-            self.eval_seconds += self.clock() - tick
-            self.curve.append(
-                dict(steps=self.num_timesteps, seconds=seconds, ret=mean_return, success=success_rate)
-            )
-        return True
+        if self.n_calls % self.eval_freq != 0:
+            return True
+        seconds = self.training_seconds()
+        tick = self.clock()
+        assert self.eval_env is not None
+        self.eval_env.seed(self.seed_base)  # the same held-out episodes each time
+        keep_going = super()._on_step()
+        self.eval_seconds += self.clock() - tick
+        success = float(np.mean(self._is_success_buffer)) if self._is_success_buffer else 0.0
+        self.curve.append(
+            dict(steps=self.num_timesteps, seconds=seconds, ret=float(self.last_mean_reward), success=success)
+        )
+        return keep_going
 
 
 def build_model(task: Task, algo: str, seed: int, hyperparams: dict[str, Any] | None = None):

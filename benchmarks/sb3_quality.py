@@ -21,11 +21,10 @@ import argparse
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from harness import DQN_ZOO_MOUNTAIN_CAR
+from harness import DQN_ZOO_MOUNTAIN_CAR, run_jobs
 
 from sb3_hfql.hyperparams import tuned_hyperparameters
 
@@ -159,6 +158,20 @@ def measure_speed(steps: int, repeats: int = 3) -> dict:
     }
 
 
+def run_job(job: tuple) -> dict:
+    """One training run of the report (the harness's run_jobs runs them on spawned workers)."""
+    kind, seed, args = job
+    if kind == "mountaincar_continuous":
+        result = train_hfql("MountainCarContinuous-v0", seed, args.mcc_steps, {}, 0, args.eval_episodes)
+    elif kind == "mountaincar":
+        result = train_hfql(
+            "MountainCar-v0", seed, args.mc_steps, MC_HFQL, args.curve_every, args.eval_episodes
+        )
+    else:
+        result = train_dqn(seed, args.dqn_steps, args.curve_every)
+    return {"kind": kind, **result}
+
+
 def main() -> None:
     args = parser.parse_args()
     if args.quick:
@@ -169,23 +182,17 @@ def main() -> None:
     suffix = "_quick" if args.quick else ""
     wall = time.perf_counter()
     seeds = list(range(args.seeds))
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        mcc_jobs = [
-            pool.submit(train_hfql, "MountainCarContinuous-v0", s, args.mcc_steps, {}, 0, args.eval_episodes)
-            for s in seeds
-        ]
-        mc_jobs = [
-            pool.submit(
-                train_hfql, "MountainCar-v0", s, args.mc_steps, MC_HFQL, args.curve_every, args.eval_episodes
-            )
-            for s in seeds
-        ]
-        dqn_jobs = [
-            pool.submit(train_dqn, s, args.dqn_steps, args.curve_every) for s in range(args.dqn_seeds)
-        ]
-        mcc = [job.result() for job in mcc_jobs]
-        mc = [job.result() for job in mc_jobs]
-        dqn = [job.result() for job in dqn_jobs]
+    jobs = [("mountaincar_continuous", s, args) for s in seeds]
+    jobs += [("mountaincar", s, args) for s in seeds]
+    jobs += [("dqn_mountaincar", s, args) for s in range(args.dqn_seeds)]
+    results = run_jobs(
+        run_job, jobs, args.workers, describe=lambda r: f"{r['kind']} seed {r['seed']}: {r['eval']:.1f}"
+    )
+    by_kind = {
+        kind: sorted((r for r in results if r["kind"] == kind), key=lambda r: r["seed"])
+        for kind, _, _ in jobs
+    }
+    mcc, mc, dqn = by_kind["mountaincar_continuous"], by_kind["mountaincar"], by_kind["dqn_mountaincar"]
     speed = measure_speed(args.speed_steps, repeats=1 if args.quick else 3)
     wall = time.perf_counter() - wall
 

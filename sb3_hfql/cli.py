@@ -16,16 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_hfql.config import (
-    EXPANSION_POLICIES,
-    MEMBERSHIPS,
-    SPLIT_DIMS,
-    SPLIT_GEOMETRIES,
-    SPLIT_TIMINGS,
-    TRACE_KINDS,
-    VARIANTS,
-)
-from sb3_hfql.hyperparams import ZOO_KEYS
+from sb3_hfql.config import SETTINGS, SORT_KEYS, ZOO_RUN_KEYS, Setting
 
 PROG = "sb3-hfql"
 
@@ -162,58 +153,33 @@ def _assignment(text: str) -> tuple[str, Any]:
 
 
 # -- the parser --------------------------------------------------------------------------------
-# `train`'s flags that are HFQL constructor arguments (--learning-rate for learning_rate, ...).
-# The choices come from sb3_hfql.config, which imports neither torch nor numba, so `--help` stays
-# light; HFQL checks every value again and its ValueError becomes the one-line error.
+# `train`'s flags that are HFQL constructor arguments (--learning-rate for learning_rate, ...), made
+# from sb3_hfql.config.SETTINGS, which imports neither torch nor numba, so `--help` stays light; HFQL
+# checks every value again and its ValueError becomes the one-line error.
+_FLAG_TYPES: dict[str, Any] = {
+    "real": _finite_float,
+    "whole": _whole_number,
+    "counts": _int_list,
+    "budget": _optional_int,
+    "yes_no": _yes_no,
+    "window": _optional_window,
+}
+
+
+def _flag_options(setting: Setting) -> dict[str, Any]:
+    options: dict[str, Any] = {"help": setting.help}
+    if setting.flag == "choice":
+        options["choices"] = list(setting.choices)
+    else:
+        assert setting.flag is not None
+        options["type"] = _FLAG_TYPES[setting.flag]
+    if setting.metavar is not None:
+        options["metavar"] = setting.metavar
+    return options
+
+
 _HYPER_OPTIONS: dict[str, dict[str, Any]] = {
-    "variant": dict(
-        choices=list(VARIANTS),
-        help="one of the paper's four algorithms (sets --membership and whether rules grow)",
-    ),
-    "membership": dict(choices=list(MEMBERSHIPS), help="fuzzy triangular sets or crisp cells"),
-    "grid": dict(
-        type=_int_list, metavar="N[,N...]", help="initial sets per input: one count, or one per input"
-    ),
-    "max_rules": dict(
-        type=_optional_int,
-        metavar="N",
-        help="rule budget of a growing (hierarchical) rule base; 'none' keeps the grid; 'auto' "
-        "(HFQL's default) grows past two inputs",
-    ),
-    "learning_rate": dict(type=_finite_float, metavar="ALPHA"),
-    "gamma": dict(type=_finite_float, help="discount factor"),
-    "q_init": dict(
-        type=_finite_float, metavar="Q", help="initial q of every rule (optimistic values drive exploration)"
-    ),
-    "trace_lambda": dict(
-        type=_finite_float,
-        metavar="LAMBDA",
-        help="eligibility-trace decay of FQL(lambda); 0 is the paper's FQL",
-    ),
-    "trace_kind": dict(choices=list(TRACE_KINDS), help="eligibility traces of FQL(lambda)"),
-    "expansion_policy": dict(choices=list(EXPANSION_POLICIES), help="which rule a growing rule base splits"),
-    "splits_per_episode": dict(type=_whole_number, metavar="N"),
-    "split_dims": dict(choices=list(SPLIT_DIMS)),
-    "min_samples": dict(type=_whole_number, metavar="N"),
-    "split_maturity": dict(
-        type=_yes_no, metavar="yes|no", help="split a rule only once its greedy action converged (eq. 9)"
-    ),
-    "split_margin": dict(
-        type=_finite_float, metavar="M", help="split only when the best score is M x the median; 0: off"
-    ),
-    "split_interval": dict(type=_whole_number, metavar="K", help="split only every K-th episode"),
-    "split_timing": dict(choices=list(SPLIT_TIMINGS), help="split before each episode, or after each update"),
-    "split_geometry": dict(choices=list(SPLIT_GEOMETRIES), help="how triangular children are made"),
-    "raw_score_window": dict(
-        type=_optional_window, metavar="W", help="forget raw scores over about W samples; 'none': keep all"
-    ),
-    "convergence_tolerance": dict(type=_finite_float, metavar="EPS"),
-    "action_centres": dict(
-        type=_int_list, metavar="N[,N...]", help="Box actions: candidate values per action dimension"
-    ),
-    "exploration_fraction": dict(type=_finite_float, metavar="F"),
-    "exploration_initial_eps": dict(type=_finite_float, metavar="EPS"),
-    "exploration_final_eps": dict(type=_finite_float, metavar="EPS"),
+    setting.name: _flag_options(setting) for setting in SETTINGS if setting.flag is not None
 }
 
 
@@ -336,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
     rules.add_argument(
         "--sort-by",
         default="index",
-        choices=["index", "visits", "activation", "variance", "q", "td_error", "disagreement", "weight"],
+        choices=list(SORT_KEYS),
     )
     rules.add_argument("--top", type=_positive_int, default=None, metavar="N", help="only the first N rules")
     rules.add_argument("--min-visits", type=int, default=0, metavar="N")
@@ -531,7 +497,7 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
         raise CLIError(
             f"learning_rate must be a number, got {config['learning_rate']!r} (zoo schedules are not read here)"
         )
-    zoo_only = sorted(set(config) & (ZOO_KEYS - _RUN_KEYS))
+    zoo_only = sorted(set(config) & (ZOO_RUN_KEYS - _RUN_KEYS))
     if zoo_only:
         raise CLIError(
             f"{zoo_only} are RL Zoo settings that `train` does not apply; use sb3-hfql-zoo for them"

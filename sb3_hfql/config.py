@@ -70,6 +70,126 @@ SPLIT_TIMINGS = ("episode", "step")
 TRACE_KINDS = ("accumulating", "replacing")
 DEVICES = ("cpu", "auto")
 
+
+# -- the settings table: HFQL's own arguments, their defaults and their command-line flags ----------
+@dataclass(frozen=True)
+class Setting:
+    """One of HFQL's own constructor arguments: its default, and how ``sb3-hfql train`` takes it.
+
+    :param name: the constructor argument (``--name-with-dashes`` on the command line)
+    :param default: its default in ``HFQL.__init__`` (a test checks the signature against this table)
+    :param flag: how the flag parses its text: ``"real"``, ``"whole"``, ``"counts"`` (one integer or
+        a comma-separated list), ``"budget"`` (an integer, ``none`` or ``auto``), ``"yes_no"``,
+        ``"window"`` (an integer or ``none``), ``"choice"``; None: no flag (``--set`` takes it)
+    :param help: the flag's help text
+    :param choices: the accepted names of a ``"choice"`` flag
+    :param metavar: the flag's placeholder in ``--help``
+    """
+
+    name: str
+    default: Any
+    flag: str | None
+    help: str = ""
+    choices: tuple[str, ...] = ()
+    metavar: str | None = None
+
+
+SETTINGS: tuple[Setting, ...] = (
+    Setting("learning_rate", 0.1, "real", "alpha of eq. 6, in (0, 1]", metavar="ALPHA"),
+    Setting("gamma", 0.99, "real", "discount factor"),
+    Setting("membership", None, "choice", "fuzzy triangular sets or crisp cells", tuple(MEMBERSHIPS)),
+    Setting(
+        "grid", None, "counts", "initial sets per input: one count, or one per input", metavar="N[,N...]"
+    ),
+    Setting(
+        "max_rules",
+        AUTO,
+        "budget",
+        "rule budget of a growing (hierarchical) rule base; 'none' keeps the grid; 'auto' (the default) "
+        "grows past two inputs",
+        metavar="N",
+    ),
+    Setting(
+        "expansion_policy", None, "choice", "which rule a growing rule base splits", tuple(EXPANSION_POLICIES)
+    ),
+    Setting("splits_per_episode", 1, "whole", "rules split at the start of each episode", metavar="N"),
+    Setting("split_dims", "auto", "choice", "split all inputs of a rule at once, or one", SPLIT_DIMS),
+    Setting("min_samples", 20, "whole", "visits a rule needs before it may split", metavar="N"),
+    Setting(
+        "split_maturity",
+        False,
+        "yes_no",
+        "split a rule only once its greedy action converged (eq. 9)",
+        metavar="yes|no",
+    ),
+    Setting(
+        "split_margin", 0.0, "real", "split only when the best score is M x the median; 0: off", metavar="M"
+    ),
+    Setting("split_interval", 1, "whole", "split only every K-th episode", metavar="K"),
+    Setting(
+        "split_timing", "episode", "choice", "split before each episode, or after each update", SPLIT_TIMINGS
+    ),
+    Setting(
+        "split_geometry", "bspline", "choice", "how triangular children are made", tuple(SPLIT_GEOMETRIES)
+    ),
+    Setting(
+        "raw_score_window",
+        None,
+        "window",
+        "forget raw scores over about W samples; 'none': keep all (eq. 7)",
+        metavar="W",
+    ),
+    Setting(
+        "convergence_tolerance",
+        0.05,
+        "real",
+        "q converged once c of eq. 9 is within this share",
+        metavar="EPS",
+    ),
+    Setting(
+        "action_centres",
+        None,
+        "counts",
+        "Box actions: candidate values per action dimension",
+        metavar="N[,N...]",
+    ),
+    Setting("observation_bounds", None, None, "the box to partition: (low, high), 'auto' or None"),
+    Setting(
+        "q_init", 100.0, "real", "initial q of every rule (optimistic values drive exploration)", metavar="Q"
+    ),
+    Setting(
+        "trace_lambda",
+        None,
+        "real",
+        "eligibility-trace decay of FQL(lambda); 0 is the paper's FQL",
+        metavar="LAMBDA",
+    ),
+    Setting("trace_kind", None, "choice", "eligibility traces of FQL(lambda)", TRACE_KINDS),
+    Setting(
+        "exploration_fraction", 0.1, "real", "fraction of training over which epsilon falls", metavar="F"
+    ),
+    Setting("exploration_initial_eps", 0.1, "real", "per-rule epsilon at the start", metavar="EPS"),
+    Setting("exploration_final_eps", 0.0, "real", "per-rule epsilon at the end", metavar="EPS"),
+    Setting(
+        "variant",
+        None,
+        "choice",
+        "one of the paper's four algorithms (sets --membership and whether rules grow)",
+        tuple(VARIANTS),
+    ),
+)
+"""HFQL's own arguments in the order of its signature: the one place their defaults are written."""
+
+SETTING_DEFAULTS: dict[str, Any] = {setting.name: setting.default for setting in SETTINGS}
+
+# Keys of an RL Zoo section that describe the run rather than HFQL's constructor arguments.
+ZOO_RUN_KEYS = frozenset(
+    {"n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "frame_stack", "callback"}
+)
+# What ``model.rules(sort_by=...)`` accepts (the command line's --sort-by choices too).
+SORT_KEYS = ("index", "visits", "activation", "variance", "q", "td_error", "disagreement", "weight")
+
+
 # Arguments of HFQL.__init__ that describe the run (where it logs, what it runs on), not the model.
 RUN_ARGUMENTS = frozenset(
     {"self", "policy", "env", "tensorboard_log", "verbose", "device", "_init_setup_model"}
@@ -357,6 +477,110 @@ def default_grid(n_dims: int, max_rules: int | None, membership: str = "triangul
     return 2
 
 
+def check_hyperparameters(model: Any, n_dims: int | None) -> None:
+    """Check every setting of ``model`` (an HFQL, or anything with its attributes) and store its
+    normalised form (tuples for sequences, plain numbers), resolving the defaults that follow the
+    input count once ``n_dims`` is known; a ValueError names the first bad argument."""
+    model.seed = check_seed(model.seed)
+    model.learning_rate = check_learning_rate(model.learning_rate)
+    model.policy_kwargs = check_policy_kwargs(model.policy_kwargs)
+    model.gamma = check_real("gamma", model.gamma, 0.0, 1.0, high_open=True)
+    if model.variant is not None:
+        check_choice("variant", model.variant, list(VARIANTS))
+        apply_variant(model.variant, model.membership, model.max_rules)  # consistent after a load?
+    if n_dims is not None:  # else _setup_model checks them, once the space is known
+        rule_base = model.rule_base_config
+        model.membership, model.grid = rule_base.membership, rule_base.grid
+        model.max_rules, model.action_centres = rule_base.max_rules, rule_base.action_centres
+        model.q_init = rule_base.q_init
+    model.observation_bounds = check_observation_bounds(model.observation_bounds)
+    if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
+        for name in SCALED_DEFAULTS:
+            setattr(model, name, scaled_default(name, getattr(model, name), n_dims))
+    if model.expansion_policy is not None:
+        model.expansion_policy = check_choice(
+            "expansion_policy", model.expansion_policy, list(EXPANSION_POLICIES)
+        )
+    model.splits_per_episode = check_int("splits_per_episode", model.splits_per_episode, 0)
+    model.split_dims = check_choice("split_dims", model.split_dims, SPLIT_DIMS)
+    model.min_samples = check_int("min_samples", model.min_samples, 0)
+    model.split_maturity = check_bool("split_maturity", model.split_maturity)
+    model.split_margin = check_real(
+        "split_margin",
+        model.split_margin,
+        0.0,
+        hint="a multiple of the median score; 0 turns the margin off",
+    )
+    model.split_interval = check_int(
+        "split_interval", model.split_interval, 1, hint="episodes between splits; 1 splits every episode"
+    )
+    model.split_timing = check_choice("split_timing", model.split_timing, SPLIT_TIMINGS)
+    model.split_geometry = check_choice("split_geometry", model.split_geometry, list(SPLIT_GEOMETRIES))
+    if model.raw_score_window is not None:
+        model.raw_score_window = check_int(
+            "raw_score_window",
+            model.raw_score_window,
+            2,
+            hint="samples; None keeps every sample, as the paper",
+        )
+        if model.min_samples >= model.raw_score_window:
+            raise ValueError(
+                f"raw_score_window={model.raw_score_window} forgets samples so fast that a rule's "
+                f"weighted sample count never reaches min_samples={model.min_samples}; raise "
+                f"raw_score_window above min_samples or lower min_samples"
+            )
+    model.convergence_tolerance = check_real(
+        "convergence_tolerance", model.convergence_tolerance, 0.0, 1.0, low_open=True, high_open=True
+    )
+    if model.trace_lambda is not None:
+        model.trace_lambda = check_real("trace_lambda", model.trace_lambda, 0.0, 1.0)
+    if model.trace_kind is not None:
+        model.trace_kind = check_choice("trace_kind", model.trace_kind, TRACE_KINDS)
+    model.exploration_fraction = check_real("exploration_fraction", model.exploration_fraction, 0.0, 1.0)
+    for name in ("exploration_initial_eps", "exploration_final_eps"):
+        setattr(model, name, check_real(name, getattr(model, name), 0.0, 1.0))
+
+
+# -- the call forms and the paper's variants ------------------------------------------------
+def policy_and_env(policy: Any, env: Any, aliases: dict[str, type], base: type) -> tuple[Any, Any]:
+    """SB3's (policy, env), also for the env-first call form ``HFQL(env)``."""
+    if isinstance(policy, str) and policy in aliases:
+        return policy, env
+    if isinstance(policy, type):
+        if not issubclass(policy, base):
+            raise ValueError(f"policy must be {base.__name__} or a subclass of it, got {policy.__name__}")
+        return policy, env
+    if env is not None:
+        raise ValueError(
+            f"policy must be one of {sorted(aliases)} or a {base.__name__} subclass, got {policy!r}"
+        )
+    return "FuzzyPolicy", policy  # HFQL(env) / HFQL("MountainCarContinuous-v0")
+
+
+def apply_variant(variant: Any, membership: Any, max_rules: Any) -> tuple[Any, Any]:
+    """The membership and budget a variant implies, refusing arguments that contradict it."""
+    if variant is None:
+        return membership, max_rules
+    variant = check_choice("variant", variant, list(VARIANTS))
+    row = VARIANTS[variant]
+    if membership is not None and membership != row["membership"]:
+        raise ValueError(
+            f"variant={variant!r} is {row['membership']} but membership={membership!r} was also given; "
+            f"drop one of them"
+        )
+    if not row["hierarchical"] and max_rules == AUTO:
+        max_rules = None
+    if not row["hierarchical"] and max_rules is not None:
+        grown = "HQL" if row["membership"] == "crisp" else "HFQL"
+        raise ValueError(
+            f"variant={variant!r} is a uniform grid, but max_rules={max_rules!r} would make it grow; "
+            f"drop max_rules, or use variant={grown!r}"
+        )
+    if row["hierarchical"] and max_rules is None:
+        max_rules = VARIANT_DEFAULT_MAX_RULES
+    return row["membership"], max_rules
+
+
 @dataclass(frozen=True)
 class RuleBaseConfig:
     """What a :class:`~sb3_hfql.policies.FuzzyQPolicy` builds its arrays from.
@@ -376,7 +600,7 @@ class RuleBaseConfig:
     max_rules: int | None = None
     action_centres: int | tuple | None = None
     observation_bounds: tuple | None = None
-    q_init: float = 0.0
+    q_init: float = SETTING_DEFAULTS["q_init"]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "membership", check_choice("membership", self.membership, list(MEMBERSHIPS)))
@@ -424,16 +648,23 @@ __all__ = [
     "RuleBaseConfig",
     "SCALED_DEFAULTS",
     "SEED_LIMIT",
+    "SETTINGS",
+    "SETTING_DEFAULTS",
+    "SORT_KEYS",
+    "Setting",
+    "ZOO_RUN_KEYS",
     "SPLIT_DIMS",
     "SPLIT_GEOMETRIES",
     "SPLIT_MODES",
     "SPLIT_TIMINGS",
     "TRACE_KINDS",
     "VARIANTS",
+    "apply_variant",
     "check_action_centres",
     "check_bool",
     "check_choice",
     "check_grid",
+    "check_hyperparameters",
     "check_int",
     "check_learning_rate",
     "check_max_rules",
@@ -448,4 +679,5 @@ __all__ = [
     "format_bytes",
     "hyperparameter_names",
     "memory_limit",
+    "policy_and_env",
 ]

@@ -25,34 +25,24 @@ from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, saf
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_hfql.config import (
-    AUTO,
     CLIPPED_CHECK_STEPS,
     CLIPPED_WARNING_SHARE,
     DEVICES,
-    EXPANSION_POLICIES,
-    SCALED_DEFAULTS,
-    SPLIT_DIMS,
-    SPLIT_GEOMETRIES,
     SPLIT_MODES,
-    SPLIT_TIMINGS,
-    TRACE_KINDS,
-    VARIANT_DEFAULT_MAX_RULES,
     VARIANTS,
     RuleBaseConfig,
-    check_bool,
-    check_choice,
+    apply_variant,
+    check_hyperparameters,
     check_int,
     check_learning_rate,
     check_max_rules,
-    check_observation_bounds,
     check_policy_kwargs,
-    check_real,
     check_seed,
     checked_learning_rate,
     format_bytes,
     memory_limit,
+    policy_and_env,
     resolve_rule_base,
-    scaled_default,
 )
 from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.files import bounded_npz
@@ -71,35 +61,12 @@ SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 class HFQL(BaseAlgorithm):
     """
     Hierarchical Fuzzy Q-Learning: Waldock, Carse & Melhuish, "Learning Hierarchical Fuzzy
-    Rule-based Systems for a Mobile Robot Controller", ICMI 2005.
-
-    A rule base over the (bounded, 1-D Box) observation holds one q-value per rule and
-    candidate action. Each active rule picks a candidate epsilon-greedily; the global action
-    is their centre of sums (Box actions) or the best blended candidate (Discrete actions).
-    A hierarchical rule base (``max_rules`` set) starts from ``grid`` and, at the start of
-    each episode, splits the rule its expansion policy ranks first, up to ``max_rules``.
-
-    Defaults scale with the number of inputs d (ours, not the paper's): up to two inputs a
-    uniform 7 x 7 fuzzy grid (FQL) with the paper's update; past two, a crisp rule base grown
-    from 2 sets per input (1 where 2^d is too many) to 500 * d rules, split one input at a
-    time where the TD error is largest, learning with replacing traces, lambda 0.9 (HQL). No
-    default builds 7^d rules, and any rule base whose arrays would pass the memory cap is
-    refused before it is allocated.
-
-    The paper's four algorithms are settings of this class:
-
-    ========  =====================  ==============================
-    paper     ``membership``         ``max_rules``
-    ========  =====================  ==============================
-    QL        ``"crisp"``            ``None`` (uniform grid: a table)
-    FQL       ``"triangular"``       ``None`` (uniform grid)
-    HQL       ``"crisp"``            the rule budget, e.g. 25
-    HFQL      ``"triangular"``       the rule budget, e.g. 25
-    ========  =====================  ==============================
-
-    Call forms: ``HFQL("MountainCarContinuous-v0")`` (env first, the default policy) and
-    SB3's ``HFQL("FuzzyPolicy", env)``. Every argument is checked when the model is built
-    (and again when it is loaded): a bad value raises a ValueError that names the argument.
+    Rule-based Systems for a Mobile Robot Controller", ICMI 2005. The paper's QL, FQL, HQL and
+    HFQL are settings of this class (``variant``); the user guide's "The four variants" page
+    describes the algorithm, which choices are the paper's and which are ours, and the defaults
+    that scale with the number of inputs. Call forms: ``HFQL("MountainCarContinuous-v0")`` and
+    SB3's ``HFQL("FuzzyPolicy", env)``. Every argument is checked when the model is built and
+    again when it is loaded: a bad value raises a ValueError that names the argument.
 
     :param policy: ``"FuzzyPolicy"`` (or the class ``FuzzyQPolicy``); an env or env id here
         is taken as ``env`` with the default policy
@@ -214,15 +181,15 @@ class HFQL(BaseAlgorithm):
         device: th.device | str = "cpu",
         _init_setup_model: bool = True,
     ):
-        policy, env = _policy_and_env(policy, env, self.policy_aliases)
-        membership, max_rules = _apply_variant(variant, membership, max_rules)
+        policy, env = policy_and_env(policy, env, self.policy_aliases, FuzzyQPolicy)
+        membership, max_rules = apply_variant(variant, membership, max_rules)
         if str(device) not in DEVICES:
             raise ValueError(
                 f"HFQL runs its rule base with numba on the CPU; device={device!r} is not supported, use 'cpu'"
             )
         # SB3's own arguments are checked before SB3 stores them (and before the env is made).
         super().__init__(
-            policy,  # type: ignore[arg-type]  # _policy_and_env resolved the env-first call form
+            policy,  # type: ignore[arg-type]  # policy_and_env resolved the env-first call form
             env,
             learning_rate=check_learning_rate(learning_rate),
             policy_kwargs=check_policy_kwargs(policy_kwargs),
@@ -270,70 +237,12 @@ class HFQL(BaseAlgorithm):
             self._setup_model()
 
     def _validate(self) -> None:
-        """Check every setting and store its normalised form (tuples for sequences, plain numbers).
+        """Check every setting and store its normalised form (``config.check_hyperparameters``).
 
         Runs in the constructor and again in ``_setup_model``, so a model loaded from a file is
         checked too.
         """
-        self.seed = check_seed(self.seed)
-        self.learning_rate = check_learning_rate(self.learning_rate)
-        self.policy_kwargs = check_policy_kwargs(self.policy_kwargs)
-        self.gamma = check_real("gamma", self.gamma, 0.0, 1.0, high_open=True)
-        if self.variant is not None:
-            check_choice("variant", self.variant, list(VARIANTS))
-            _apply_variant(self.variant, self.membership, self.max_rules)  # consistent after a load?
-        if self._n_inputs() is not None:  # else _setup_model checks them, once the space is known
-            rule_base = self.rule_base_config
-            self.membership, self.grid = rule_base.membership, rule_base.grid
-            self.max_rules, self.action_centres = rule_base.max_rules, rule_base.action_centres
-            self.q_init = rule_base.q_init
-        self.observation_bounds = check_observation_bounds(self.observation_bounds)
-        n_dims = self._n_inputs()
-        if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
-            for name in SCALED_DEFAULTS:
-                setattr(self, name, scaled_default(name, getattr(self, name), n_dims))
-        if self.expansion_policy is not None:
-            self.expansion_policy = check_choice(
-                "expansion_policy", self.expansion_policy, list(EXPANSION_POLICIES)
-            )
-        self.splits_per_episode = check_int("splits_per_episode", self.splits_per_episode, 0)
-        self.split_dims = check_choice("split_dims", self.split_dims, SPLIT_DIMS)
-        self.min_samples = check_int("min_samples", self.min_samples, 0)
-        self.split_maturity = check_bool("split_maturity", self.split_maturity)
-        self.split_margin = check_real(
-            "split_margin",
-            self.split_margin,
-            0.0,
-            hint="a multiple of the median score; 0 turns the margin off",
-        )
-        self.split_interval = check_int(
-            "split_interval", self.split_interval, 1, hint="episodes between splits; 1 splits every episode"
-        )
-        self.split_timing = check_choice("split_timing", self.split_timing, SPLIT_TIMINGS)
-        self.split_geometry = check_choice("split_geometry", self.split_geometry, list(SPLIT_GEOMETRIES))
-        if self.raw_score_window is not None:
-            self.raw_score_window = check_int(
-                "raw_score_window",
-                self.raw_score_window,
-                2,
-                hint="samples; None keeps every sample, as the paper",
-            )
-            if self.min_samples >= self.raw_score_window:
-                raise ValueError(
-                    f"raw_score_window={self.raw_score_window} forgets samples so fast that a rule's "
-                    f"weighted sample count never reaches min_samples={self.min_samples}; raise "
-                    f"raw_score_window above min_samples or lower min_samples"
-                )
-        self.convergence_tolerance = check_real(
-            "convergence_tolerance", self.convergence_tolerance, 0.0, 1.0, low_open=True, high_open=True
-        )
-        if self.trace_lambda is not None:
-            self.trace_lambda = check_real("trace_lambda", self.trace_lambda, 0.0, 1.0)
-        if self.trace_kind is not None:
-            self.trace_kind = check_choice("trace_kind", self.trace_kind, TRACE_KINDS)
-        self.exploration_fraction = check_real("exploration_fraction", self.exploration_fraction, 0.0, 1.0)
-        for name in ("exploration_initial_eps", "exploration_final_eps"):
-            setattr(self, name, check_real(name, getattr(self, name), 0.0, 1.0))
+        check_hyperparameters(self, self._n_inputs())
 
     @property
     def rule_base_config(self) -> RuleBaseConfig:
@@ -1019,45 +928,6 @@ def exploration_schedule(initial: float, final: float, fraction: float) -> Sched
     if fraction == 0.0:
         return ConstantSchedule(final)
     return LinearSchedule(initial, final, fraction)
-
-
-def _policy_and_env(policy: Any, env: Any, aliases: dict[str, type]) -> tuple[Any, Any]:
-    """SB3's (policy, env), also for the env-first call form ``HFQL(env)``."""
-    if isinstance(policy, str) and policy in aliases:
-        return policy, env
-    if isinstance(policy, type):
-        if not issubclass(policy, FuzzyQPolicy):
-            raise ValueError(f"policy must be FuzzyQPolicy or a subclass of it, got {policy.__name__}")
-        return policy, env
-    if env is not None:
-        raise ValueError(
-            f"policy must be one of {sorted(aliases)} or a FuzzyQPolicy subclass, got {policy!r}"
-        )
-    return "FuzzyPolicy", policy  # HFQL(env) / HFQL("MountainCarContinuous-v0")
-
-
-def _apply_variant(variant: Any, membership: Any, max_rules: Any) -> tuple[Any, Any]:
-    """The membership and budget a variant implies, refusing arguments that contradict it."""
-    if variant is None:
-        return membership, max_rules
-    variant = check_choice("variant", variant, list(VARIANTS))
-    row = VARIANTS[variant]
-    if membership is not None and membership != row["membership"]:
-        raise ValueError(
-            f"variant={variant!r} is {row['membership']} but membership={membership!r} was also given; "
-            f"drop one of them"
-        )
-    if not row["hierarchical"] and max_rules == AUTO:
-        max_rules = None
-    if not row["hierarchical"] and max_rules is not None:
-        grown = "HQL" if row["membership"] == "crisp" else "HFQL"
-        raise ValueError(
-            f"variant={variant!r} is a uniform grid, but max_rules={max_rules!r} would make it grow; "
-            f"drop max_rules, or use variant={grown!r}"
-        )
-    if row["hierarchical"] and max_rules is None:
-        max_rules = VARIANT_DEFAULT_MAX_RULES
-    return row["membership"], max_rules
 
 
 __all__ = ["HFQL", "VARIANTS", "exploration_schedule"]

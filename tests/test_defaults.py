@@ -118,3 +118,26 @@ def test_a_rule_base_past_the_memory_cap_is_refused_before_allocating(monkeypatc
         HFQL(BoxEnv(8), variant="FQL", grid=7, seed=0)  # 7^8 = 5.8 M rules
     with pytest.raises(ValueError, match=r"max_rules=10,000,000.*above the limit"):
         HFQL(BoxEnv(8), max_rules=10**7, seed=0)
+
+
+def test_the_settings_table_is_the_signature():
+    """config.SETTINGS holds HFQL's own arguments in signature order, with the signature's defaults,
+    and the command line makes one --flag from each setting that has a flag."""
+    import inspect
+
+    from sb3_hfql import HFQL, cli
+    from sb3_hfql.config import SETTINGS, RuleBaseConfig
+
+    parameters = inspect.signature(HFQL.__init__).parameters
+    own = [name for name in parameters if name in {setting.name for setting in SETTINGS}]
+    assert own == [setting.name for setting in SETTINGS]
+    for setting in SETTINGS:
+        assert parameters[setting.name].default == setting.default, setting.name
+        assert f":param {setting.name}:" in (HFQL.__doc__ or ""), setting.name
+    assert RuleBaseConfig().q_init == parameters["q_init"].default
+    flags = {setting.name for setting in SETTINGS if setting.flag is not None}
+    assert set(cli._HYPER_OPTIONS) == flags
+    parser = cli.build_parser()
+    train = parser._subparsers._group_actions[0].choices["train"]  # type: ignore[union-attr]
+    options = {option for action in train._actions for option in action.option_strings}
+    assert {"--" + name.replace("_", "-") for name in flags} <= options

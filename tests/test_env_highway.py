@@ -60,25 +60,13 @@ def test_importing_the_module_does_not_import_highway_env():
 # --- checkers and spaces -----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_gymnasium_checker_passes(env_id):
-    needs_highway_env()
-    from gymnasium.utils.env_checker import check_env
-
-    check_env(gym.make(env_id).unwrapped, skip_render_check=False)
-    check_env(gym.make(env_id, render_mode="rgb_array").unwrapped, skip_render_check=False)
-
-
 @pytest.mark.parametrize(
     "make_env",
-    [
-        lambda: gym.make("sb3_hfql/LaneKeeping-v0").unwrapped,
-        lambda: gym.make("sb3_hfql/Racetrack-v0").unwrapped,
-        lambda: RacetrackEnv(lateral_rate=True, lookahead=5.0),
-    ],
-    ids=["lane-keeping", "racetrack", "racetrack-4d"],
+    [lambda: RacetrackEnv(lateral_rate=True, lookahead=5.0)],
+    ids=["racetrack-4d"],
 )
-def test_sb3_checker_passes_without_warnings(make_env):
+def test_sb3_checker_passes_on_the_four_input_racetrack(make_env):
+    # The registered ids are checked in test_env_checkers.py.
     needs_highway_env()
     from stable_baselines3.common.env_checker import check_env
 

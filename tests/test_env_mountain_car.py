@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import math
-import warnings
 
 import gymnasium as gym
 import numba
 import numpy as np
 import pytest
 import sb3_hfql.envs  # noqa: F401  (registers the ids)
-from gymnasium.utils.env_checker import check_env as gym_check_env
 from sb3_hfql.envs.mountain_car import (
     POSITION_HIGH,
     POSITION_LOW,
@@ -20,7 +18,6 @@ from sb3_hfql.envs.mountain_car import (
     mountain_car_step,
 )
 from sb3_hfql.envs.rendering import Canvas, Viewport
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 ENV_IDS = ["sb3_hfql/PaperMountainCar-v0", "sb3_hfql/PaperMountainCarDiscrete-v0"]
 
@@ -32,18 +29,6 @@ def started(state, env_class=PaperMountainCarEnv, **kwargs):
 
 
 # --- checkers and spaces ---------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_gymnasium_checker_passes(env_id):
-    gym_check_env(gym.make(env_id).unwrapped, skip_render_check=False)
-
-
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_sb3_checker_passes_without_warnings(env_id):
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", UserWarning)
-        sb3_check_env(gym.make(env_id).unwrapped, warn=True)
 
 
 def test_spaces():

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import math
 import re
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import sb3_hfql.envs  # noqa: F401  (registers the ids)
-from gymnasium.utils.env_checker import check_env as gym_check_env
 from sb3_hfql.envs.robot_nav import RobotNavEnv, cast_rays, goal_seeking_action
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 ENV_IDS = ["sb3_hfql/RobotNav-v0", "sb3_hfql/RobotNavEmpty-v0"]
 FULL_SPEED, STOP = 1.0, -1.0
@@ -40,24 +37,6 @@ def reference_ray(origin, angle, obstacles, arena_size, max_range, step=1e-3):
 
 
 # ---------------------------------------------------------------------------- API conformance
-
-
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_gymnasium_check_env(env_id):
-    env = gym.make(env_id)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        gym_check_env(env.unwrapped)
-    env.close()
-
-
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_sb3_check_env(env_id):
-    env = gym.make(env_id)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        sb3_check_env(env.unwrapped, warn=True)
-    env.close()
 
 
 def test_spaces_are_exact():

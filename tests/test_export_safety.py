@@ -17,7 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sb3_hfql import HFQL, atomic_files, bounded_npz, serialization
+from sb3_hfql import HFQL
+from sb3_hfql.files import atomic as atomic_files
+from sb3_hfql.files import bounded_npz
+from sb3_hfql.files import export as serialization
 from sb3_hfql.files.export import MAX_JSON_BYTES, MAX_JSON_DEPTH
 from tests.crafting import export_arrays, resign
 

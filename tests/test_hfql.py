@@ -168,6 +168,9 @@ def test_unbounded_inputs_are_measured_by_default(tmp_path):
 def test_measuring_bounds_keeps_runs_reproducible():
     first, second = (HFQL("CartPole-v1", seed=3).learn(1_000) for _ in range(2))
     np.testing.assert_array_equal(first.policy.q.numpy(), second.policy.q.numpy())
+    assert (first.policy.q.numpy() != first.q_init).any()  # learning happened: equal, not untouched
+    other = HFQL("CartPole-v1", seed=4).learn(1_000)
+    assert not np.array_equal(first.policy.q.numpy(), other.policy.q.numpy())
 
 
 def test_auto_bounds_measure_every_input_inside_the_space():
@@ -360,10 +363,17 @@ def test_tensorboard_log(tmp_path):
     assert len(events) == 1 and events[0].stat().st_size > 100
 
 
-def test_progress_bar():
+def test_progress_bar(monkeypatch):
+    from stable_baselines3.common.callbacks import ProgressBarCallback
+
+    steps = []
+    original = ProgressBarCallback._on_step
+    monkeypatch.setattr(ProgressBarCallback, "_on_step", lambda self: steps.append(1) or original(self))
     model = HFQL("MountainCar-v0")
     model.learn(300, progress_bar=True)
-    assert model.num_timesteps == 300
+    assert model.num_timesteps == 300 and len(steps) == 300  # the bar advanced once per step
+    model.learn(50, progress_bar=False)
+    assert len(steps) == 300
 
 
 def test_evaluate_policy():

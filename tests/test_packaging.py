@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import tomllib
+import yaml
 
 import sb3_hfql
 
@@ -54,3 +55,30 @@ def test_readme_links_into_the_repository_name_files_that_exist():
     assert paths
     missing = [path for path in paths if not (ROOT / path).exists()]
     assert missing == [], f"README links to files that are not in the repository: {missing}"
+
+
+def test_citation_names_the_package_version_and_the_paper():
+    citation = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    assert citation["version"] == sb3_hfql.__version__
+    assert citation["preferred-citation"]["title"].startswith(
+        "Learning Hierarchical Fuzzy Rule-based Systems"
+    )
+
+
+def test_moved_modules_import_from_their_old_paths_with_a_warning():
+    import importlib
+    import sys
+    import warnings
+
+    from sb3_hfql.files import export
+    from sb3_hfql.learning import kernels
+
+    for old, new in [("sb3_hfql.serialization", export), ("sb3_hfql.kernels", kernels)]:
+        sys.modules.pop(old, None)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            module = importlib.import_module(old)
+        assert module is new
+        assert any(
+            issubclass(w.category, DeprecationWarning) and new.__name__ in str(w.message) for w in caught
+        )

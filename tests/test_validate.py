@@ -11,7 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import sb3_hfql  # noqa: F401  (registers the envs)
-from sb3_hfql import HFQL, kernels
+from sb3_hfql import HFQL
+from sb3_hfql.learning import kernels
 from sb3_hfql.plotting import state_values
 from sb3_hfql.rulebase.geometry import LATTICE_LEVELS
 from sb3_hfql.rulebase.validate import (

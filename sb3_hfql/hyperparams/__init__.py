@@ -10,10 +10,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from sb3_hfql.config import ZOO_RUN_KEYS
+
 HYPERPARAMS_FILE = Path(__file__).with_name("hfql.yml")
 """The packaged hyperparameter file (RL Baselines3 Zoo format)."""
 
-ZOO_KEYS = frozenset({"n_timesteps", "policy", "n_envs", "normalize", "env_wrapper", "frame_stack"})
+ZOO_KEYS = ZOO_RUN_KEYS
 """Keys of a zoo section that describe the run rather than HFQL's constructor arguments."""
 
 

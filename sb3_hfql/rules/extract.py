@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_hfql.config import SORT_KEYS
 from sb3_hfql.learning.kernels import ACTIVATION, DISAGREEMENT, RAW_N, RAW_SUM, RAW_SUM_SQ, TD_ERROR, VISITS
 from sb3_hfql.rulebase.geometry import CRISP, N_NODES, N_RULES, UNIT
 from sb3_hfql.rules.text import format_consequent, format_rule
@@ -82,8 +83,6 @@ _SIGNED_WORDS: dict[int, tuple[str, ...]] = {
         "POSITIVE-LARGE",
     ),
 }
-
-SORT_KEYS = ("index", "visits", "activation", "variance", "q", "td_error", "disagreement", "weight")
 
 
 def default_words(n_sets: int, low: float, high: float) -> tuple[str, ...] | None:
