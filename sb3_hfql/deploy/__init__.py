@@ -1,0 +1,11 @@
+"""Exports that other engines read: C99, ONNX, fuzzylite FLL and MATLAB FIS (see docs/guide/deploy.rst).
+
+Every exporter starts from :func:`greedy_controller`, the greedy policy of a model as plain data.
+"""
+
+from __future__ import annotations
+
+from sb3_hfql.deploy.c import c_sources, export_c
+from sb3_hfql.deploy.controller import DeployError, GreedyController, greedy_controller
+
+__all__ = ["DeployError", "GreedyController", "c_sources", "export_c", "greedy_controller"]

@@ -1,0 +1,56 @@
+"""Small trained models the deploy tests export (built once per test session, in seconds)."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from sb3_hfql import HFQL
+
+ENVS = {"box": "MountainCarContinuous-v0", "discrete": "sb3_hfql/PaperMountainCarDiscrete-v0"}
+KINDS = ("uniform_fql", "grown_hfql", "crisp_hql")
+
+
+@functools.cache
+def trained(kind: str, action: str) -> HFQL:
+    """A tiny model of ``kind`` (uniform FQL, grown HFQL or crisp HQL) on the ``action`` env."""
+    env = ENVS[action]
+    common: dict = dict(seed=0, q_init=1.0, exploration_initial_eps=0.3, exploration_final_eps=0.1)
+    # grown from 3 x 3 to the budget within the run: split at steps, on the TD-error evidence
+    growth: dict = dict(grid=3, max_rules=60, split_timing="step", min_samples=2, expansion_policy="td_error")
+    settings = {
+        "uniform_fql": dict(membership="triangular", grid=(6, 5), max_rules=None),
+        "grown_hfql": dict(membership="triangular", **growth),
+        "crisp_hql": dict(membership="crisp", **growth),
+    }
+    model = HFQL(env, **settings[kind], **common)
+    model.learn(3000)
+    if model.hierarchical:
+        assert model.policy.layout.n_roots < model.n_rules, f"{kind} on {env} did not grow"
+    return model
+
+
+def random_states(model: HFQL, n: int = 10_000, seed: int = 0, outside: float = 0.0) -> np.ndarray:
+    """n uniform states in the rule base's bounds, widened by ``outside`` of the span on each side."""
+    low = model.policy.obs_low.numpy()
+    high = model.policy.obs_high.numpy()
+    span = high - low
+    rng = np.random.default_rng(seed)
+    return rng.uniform(low - outside * span, high + outside * span, size=(n, low.shape[0]))
+
+
+def reference_actions(model: HFQL, states: np.ndarray) -> np.ndarray:
+    """predict(deterministic=True) before its cast to the Box's dtype: float64 Box actions
+    (clipped to the space as predict clips) or int64 Discrete indices."""
+    actions = model.policy.act(states, 0.0)
+    if model.policy.discrete:
+        return actions
+    space = model.action_space
+    return np.clip(actions, space.low.astype(np.float64), space.high.astype(np.float64))
+
+
+def relative_deviation(actual: np.ndarray, expected: np.ndarray) -> float:
+    """max |actual - expected| / max(|expected|, 1): relative, and absolute near 0."""
+    actual = np.asarray(actual, dtype=np.float64).reshape(expected.shape)
+    return float(np.max(np.abs(actual - expected) / np.maximum(np.abs(expected), 1.0)))
