@@ -13,6 +13,8 @@ $(STAMP): pyproject.toml Makefile
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH)
 	$(BIN)/python -m pip install -q -e ".[dev,bench,ray]"
+	# pyfuzzylite (the deploy tests' FLL/FIS engine) declares numpy<2 but runs on numpy 2
+	$(BIN)/python -m pip install -q --no-deps "pyfuzzylite>=8"
 	touch $(STAMP)
 
 install: $(STAMP)

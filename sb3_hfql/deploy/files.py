@@ -15,16 +15,21 @@ MAX_CONTROLLER_BYTES = 16 * 1024 * 1024
 
 
 def write_texts(files: Mapping[Path, str]) -> None:
-    """Write each text to its path atomically (temporary, fsync, rename), all renames together
+    """``write_bytes`` of UTF-8 texts."""
+    write_bytes({path: text.encode("utf-8") for path, text in files.items()})
+
+
+def write_bytes(files: Mapping[Path, bytes]) -> None:
+    """Write each content to its path atomically (temporary, fsync, rename), all renames together
     under the folder lock, so a reader never sees a half-written file or a mixed pair."""
     temporaries: list[tuple[Path, Path]] = []
     try:
-        for path, text in files.items():
+        for path, content in files.items():
             atomic_files.check_output_file(path, "the deploy file")
             path.parent.mkdir(parents=True, exist_ok=True)
             atomic_files.remove_stale_temporaries(path.parent)
             with atomic_files.written_temporary(path) as (temporary, file):
-                file.write(text.encode("utf-8"))
+                file.write(content)
             temporaries.append((temporary, path))
         folders = {path.parent for _, path in temporaries}
         for folder in folders:
