@@ -40,6 +40,14 @@ def random_states(model: HFQL, n: int = 10_000, seed: int = 0, outside: float = 
     return rng.uniform(low - outside * span, high + outside * span, size=(n, low.shape[0]))
 
 
+def checked_states(model: HFQL, seed: int, outside: bool = True) -> np.ndarray:
+    """10,000 random states in the bounds, then (if ``outside``) 1,000 beyond them that predict clips."""
+    states = random_states(model, 10_000, seed=seed)
+    if not outside:
+        return states
+    return np.concatenate([states, random_states(model, 1_000, seed=seed + 1000, outside=0.2)])
+
+
 def reference_actions(model: HFQL, states: np.ndarray) -> np.ndarray:
     """predict(deterministic=True) before its cast to the Box's dtype: float64 Box actions
     (clipped to the space as predict clips) or int64 Discrete indices."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from deploy_models import KINDS, random_states, reference_actions, relative_deviation, trained
+from deploy_models import KINDS, checked_states, reference_actions, relative_deviation, trained
 
 from sb3_hfql.deploy import DeployError, export_onnx
 
@@ -21,9 +21,7 @@ def onnxruntime():
 @pytest.mark.parametrize("kind", KINDS)
 def test_onnx_export_acts_as_predict(kind, action, tmp_path):
     model = trained(kind, action)
-    states = np.concatenate(
-        [random_states(model, 10_000, seed=3), random_states(model, 1_000, seed=4, outside=0.2)]
-    )
+    states = checked_states(model, seed=3)
     path = export_onnx(model, tmp_path / "controller.onnx")
     session = onnxruntime().InferenceSession(str(path), providers=["CPUExecutionProvider"])
     (actions,) = session.run(None, {"observation": states})
