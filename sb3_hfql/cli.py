@@ -385,14 +385,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     export = commands.add_parser(
         "export",
-        help="write a model as pickle-free JSON + NPZ",
+        help="write a model as pickle-free JSON + NPZ, or its greedy controller as C, ONNX, FLL or FIS",
         description="Write MODEL as OUT.json (spaces, hyperparameters, checksums) and OUT.npz (arrays). "
-        "Load it with HFQL.from_export(OUT) or pass OUT.json as MODEL to the other commands.",
+        "Load it with HFQL.from_export(OUT) or pass OUT.json as MODEL to the other commands. "
+        "When OUT ends in .c (C99, with a .h beside it), .onnx, .fll (fuzzylite) or .fis (MATLAB), "
+        "write the greedy controller in that format instead (see docs/guide/deploy.rst).",
         formatter_class=formatter,
     )
     export.add_argument("model", metavar="MODEL")
     export.add_argument("out", metavar="OUT")
     _add_key_file(export, "sign OUT with the key in this file (and verify MODEL if it is an export)")
+    export.add_argument("--input-names", type=_names, default=None, metavar="A,B,...", help="deploy formats")
+    export.add_argument("--action-names", type=_names, default=None, metavar="A,B,...", help="deploy formats")
     return parser
 
 
@@ -721,8 +725,20 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    from sb3_hfql.deploy import deploy_format, export_deployed
     from sb3_hfql.serialization import export_paths
 
+    suffix = deploy_format(args.out)
+    if suffix is not None:  # the deploy formats are not signed; a key still verifies MODEL
+        out = Path(args.out)
+        check_outputs(
+            files=[(out, "OUT")] + ([(out.with_suffix(".h"), "OUT's header")] if suffix == ".c" else [])
+        )
+        model = load_model(args.model, key=read_key_file(args.key_file), key_required=False)
+        names = {"input_names": args.input_names, "action_names": args.action_names}
+        written = export_deployed(model, args.out, **names)
+        print(f"wrote {' and '.join(map(str, written))} ({model.n_rules} rules, greedy controller)")
+        return 0
     check_outputs(files=[(path, "OUT") for path in export_paths(args.out)])
     key = read_key_file(args.key_file)
     model = load_model(args.model, key=key, key_required=False)

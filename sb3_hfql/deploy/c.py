@@ -88,7 +88,7 @@ int {name}_act(const double observation[{macro}_N_INPUTS], double action[{macro}
 """
     top = controller.lattice_high - (0.5 if crisp else 0.0)
     lines = [
-        f"/* Greedy controller exported by sb3-hfql (see {header_name}). */",
+        f"/* Greedy controller exported by sb3-hfql (see {header_name}). Inputs: {inputs}. */",
         f'#include "{header_name}"',
         "",
         f"#define N_INPUTS {macro}_N_INPUTS",
