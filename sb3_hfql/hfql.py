@@ -888,6 +888,20 @@ class HFQL(BaseAlgorithm):
         """A model whose initial q makes a hand-written rule base greedy; see :mod:`sb3_hfql.rule_spec`."""
         return rule_spec.rules_from_spec(spec, env, cls, **kwargs)
 
+    @classmethod
+    def from_fll(cls: type[SelfHFQL], path: str | pathlib.Path, env: GymEnv | str, **kwargs: Any) -> SelfHFQL:
+        """A model whose greedy policy is a fuzzylite FLL controller; see :mod:`sb3_hfql.deploy.importers`."""
+        from sb3_hfql.deploy import importers
+
+        return importers.from_fll(cls, path, env, **kwargs)
+
+    @classmethod
+    def from_fis(cls: type[SelfHFQL], path: str | pathlib.Path, env: GymEnv | str, **kwargs: Any) -> SelfHFQL:
+        """A model whose greedy policy is a MATLAB FIS controller; see :mod:`sb3_hfql.deploy.importers`."""
+        from sb3_hfql.deploy import importers
+
+        return importers.from_fis(cls, path, env, **kwargs)
+
 
 MAX_SAVE_MEMBERS = 16  # an SB3 save holds data, policy.pth, pytorch_variables.pth and two text files
 

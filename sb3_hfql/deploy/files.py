@@ -43,14 +43,15 @@ def write_bytes(files: Mapping[Path, bytes]) -> None:
             temporary.unlink(missing_ok=True)
 
 
-def read_capped_text(path: str | os.PathLike, what: str, limit: int = MAX_CONTROLLER_BYTES) -> str:
+def read_capped_text(path: str | os.PathLike, what: str, limit: int | None = None) -> str:
     """The text of a regular file of at most ``limit`` bytes (UTF-8), or a DeployError saying why not.
 
     Refuses folders, FIFOs and devices without blocking on them, and reads at most ``limit + 1``
-    bytes, so a huge or endless file is refused before it is parsed.
+    bytes (default :data:`MAX_CONTROLLER_BYTES`), so a huge or endless file is refused before it is parsed.
     """
     from sb3_hfql.serialization import _open_regular
 
+    limit = MAX_CONTROLLER_BYTES if limit is None else limit
     file_path = Path(path)
     try:
         handle = _open_regular(file_path)
