@@ -138,7 +138,7 @@ def parse_fll(text: str, source: str) -> ImportedSystem:
         elif key == "term" and variable is not None:
             _fll_term(variable, value, where)
         elif key == "defuzzifier" and section == "OutputVariable":
-            if value.split()[0] not in ("WeightedAverage", "none"):
+            if (value.split() or [""])[0] != "WeightedAverage":
                 raise DeployError(
                     f"{where}: defuzzifier {value!r}: only WeightedAverage (zero-order Takagi-Sugeno) matches "
                     f"HFQL's centre of sums; a Mamdani controller has no equivalent rule base"
@@ -449,6 +449,12 @@ def model_from_system(system: ImportedSystem, env: Any, cls: type, margin: float
     source = system.source
     if not system.inputs or not system.outputs or not system.rules:
         raise DeployError(f"{source} needs input variables, output variables and rules; it lacks some")
+    for output in system.outputs:
+        if not output.terms:
+            raise DeployError(f"{source}: output {output.name!r} has no terms; give it Constant terms")
+    names = [v.name for v in system.inputs + system.outputs]
+    if len(set(names)) != len(names):
+        raise DeployError(f"{source}: variable names {names} repeat; each variable needs its own name")
     partitions = [_partition(variable, source) for variable in system.inputs]
     memberships = {kind for kind, _ in partitions}
     if len(memberships) > 1:
