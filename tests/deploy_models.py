@@ -4,11 +4,34 @@ from __future__ import annotations
 
 import functools
 
+import gymnasium as gym
 import numpy as np
 
 from sb3_hfql import HFQL
 
-ENVS = {"box": "MountainCarContinuous-v0", "discrete": "sb3_hfql/PaperMountainCarDiscrete-v0"}
+
+class Reach(gym.Env):
+    """3 inputs, a 2-D Box action with unequal bounds: act (s0, s1 * s2 / 2) for a random state s."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (3,), dtype=np.float32)
+    action_space = gym.spaces.Box(np.array([-1.0, -0.5], np.float32), np.array([1.0, 0.5], np.float32))
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.steps = 0
+        self.state = self.np_random.uniform(-1.0, 1.0, 3).astype(np.float32)
+        return self.state, {}
+
+    def step(self, action):
+        target = np.array([self.state[0], self.state[1] * self.state[2] / 2])
+        reward = float(-np.sum((np.asarray(action, dtype=np.float64) - target) ** 2))
+        self.steps += 1
+        self.state = self.np_random.uniform(-1.0, 1.0, 3).astype(np.float32)
+        return self.state, reward, False, self.steps >= 50, {}
+
+
+# action kind -> env: Box (1-D action), Discrete, and Box with 3 inputs and a 2-D action
+ENVS = {"box": "MountainCarContinuous-v0", "discrete": "sb3_hfql/PaperMountainCarDiscrete-v0", "box2": Reach}
 KINDS = ("uniform_fql", "grown_hfql", "crisp_hql")
 
 
@@ -16,11 +39,19 @@ KINDS = ("uniform_fql", "grown_hfql", "crisp_hql")
 def trained(kind: str, action: str) -> HFQL:
     """A tiny model of ``kind`` (uniform FQL, grown HFQL or crisp HQL) on the ``action`` env."""
     env = ENVS[action]
+    if not isinstance(env, str):
+        env = env()
     common: dict = dict(seed=0, q_init=1.0, exploration_initial_eps=0.3, exploration_final_eps=0.1)
     # grown from 3 x 3 to the budget within the run: split at steps, on the TD-error evidence
-    growth: dict = dict(grid=3, max_rules=60, split_timing="step", min_samples=2, expansion_policy="td_error")
+    growth: dict = dict(
+        grid=3,
+        max_rules=60 if action != "box2" else 80,
+        split_timing="step",
+        min_samples=2,
+        expansion_policy="td_error",
+    )
     settings = {
-        "uniform_fql": dict(membership="triangular", grid=(6, 5), max_rules=None),
+        "uniform_fql": dict(membership="triangular", grid=(6, 5) if action != "box2" else 4, max_rules=None),
         "grown_hfql": dict(membership="triangular", **growth),
         "crisp_hql": dict(membership="crisp", **growth),
     }

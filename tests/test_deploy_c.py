@@ -60,7 +60,7 @@ def run_exported(model, states: np.ndarray, folder: Path) -> np.ndarray:
     return np.frombuffer((folder / "actions.bin").read_bytes(), dtype=np.float64).reshape(-1, width)
 
 
-@pytest.mark.parametrize("action", ["box", "discrete"])
+@pytest.mark.parametrize("action", ["box", "discrete", "box2"])
 @pytest.mark.parametrize("kind", KINDS)
 def test_c_export_acts_as_predict(kind, action, tmp_path):
     model = trained(kind, action)

@@ -61,7 +61,7 @@ def check_actions(model, outputs: np.ndarray, states: np.ndarray, what: str) -> 
         assert np.ptp(expected) > 0.1
 
 
-@pytest.mark.parametrize("action", ["box", "discrete"])
+@pytest.mark.parametrize("action", ["box", "discrete", "box2"])
 @pytest.mark.parametrize("kind", KINDS)
 def test_fll_export_acts_as_predict(kind, action, tmp_path):
     model = trained(kind, action)
@@ -70,7 +70,7 @@ def test_fll_export_acts_as_predict(kind, action, tmp_path):
     check_actions(model, engine_outputs(path, states), states, f"FLL {kind} {action}")
 
 
-@pytest.mark.parametrize("action", ["box", "discrete"])
+@pytest.mark.parametrize("action", ["box", "discrete", "box2"])
 @pytest.mark.parametrize("kind", KINDS)
 def test_fis_export_acts_as_predict(kind, action, tmp_path):
     model = trained(kind, action)

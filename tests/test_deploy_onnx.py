@@ -17,7 +17,7 @@ def onnxruntime():
     return onnxruntime
 
 
-@pytest.mark.parametrize("action", ["box", "discrete"])
+@pytest.mark.parametrize("action", ["box", "discrete", "box2"])
 @pytest.mark.parametrize("kind", KINDS)
 def test_onnx_export_acts_as_predict(kind, action, tmp_path):
     model = trained(kind, action)
