@@ -739,6 +739,11 @@ def cmd_export(args: argparse.Namespace) -> int:
         written = export_deployed(model, args.out, **names)
         print(f"wrote {' and '.join(map(str, written))} ({model.n_rules} rules, greedy controller)")
         return 0
+    if args.input_names is not None or args.action_names is not None:
+        raise CLIError(
+            "--input-names and --action-names name a deploy format's variables (OUT ending in .c, "
+            ".onnx, .fll or .fis); a JSON + NPZ export keeps the model itself"
+        )
     check_outputs(files=[(path, "OUT") for path in export_paths(args.out)])
     key = read_key_file(args.key_file)
     model = load_model(args.model, key=key, key_required=False)

@@ -71,3 +71,8 @@ def test_exported_controller_is_the_loaded_models(saved, tmp_path, capsys):
     loaded = greedy_controller(HFQL.load(saved))
     original = greedy_controller(trained("grown_hfql", "box"))
     np.testing.assert_array_equal(loaded.arrays()["consequent"], original.arrays()["consequent"])
+
+
+def test_names_are_refused_for_json_exports(saved, tmp_path, capsys):
+    code, stdout, stderr = run(capsys, "export", saved, tmp_path / "model", "--input-names", "p,v")
+    assert code == 2 and "name a deploy format's variables" in stderr

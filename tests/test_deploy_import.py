@@ -144,3 +144,25 @@ def test_files_are_read_like_exports(tmp_path, monkeypatch):
     binary.write_bytes(b"Engine: x\n\xff\xfe")
     with pytest.raises(DeployError, match="not UTF-8"):
         HFQL.from_fll(binary, MCC)
+
+
+def test_discrete_controller_of_action_indices(tmp_path):
+    text = HAND_WRITTEN.read_text()
+    for old, new in [
+        ("Constant -1.0", "Constant 0"),
+        ("Constant 0.0", "Constant 1"),
+        ("Constant 1.0", "Constant 2"),
+    ]:
+        text = text.replace(old, new)
+    path = tmp_path / "discrete.fll"
+    path.write_text(text)
+    model = HFQL.from_fll(path, "sb3_hfql/PaperMountainCarDiscrete-v0", seed=0)
+    states = checked_states(model, seed=14)
+    actions = model.predict(states, deterministic=True)[0]
+    velocity = states[:, 1]
+    # where one velocity set dominates, its rule's action is the argmax of the blended q
+    np.testing.assert_array_equal(actions[velocity < -0.06], 0)
+    np.testing.assert_array_equal(actions[velocity > 0.06], 2)
+    path.write_text(text.replace("Constant 2", "Constant 7"))
+    with pytest.raises(DeployError, match="not an action index 0..2"):
+        HFQL.from_fll(path, "sb3_hfql/PaperMountainCarDiscrete-v0")

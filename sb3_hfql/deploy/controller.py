@@ -29,7 +29,10 @@ What ``predict(obs, deterministic=True)`` computes, and every exporter reproduce
 ``match`` says how the kernels enumerate the match set, which fixes the order of the sums (and
 so the last bits of a Box action): ``"grid"`` for a uniform rule base without a cell index (the
 2**d corners of the root cell around the point, dimension 0 the fastest-changing bit), ``"list"``
-otherwise (the alive rules in node order).
+otherwise (the alive rules in node order, as the cell index of a grown rule base lists them). A
+grown rule base whose index overflowed (``rulebase.index``) descends the hierarchy instead; its
+sums then run in another order, which can change a Box action's last bits (never more than
+rounding).
 """
 
 from __future__ import annotations

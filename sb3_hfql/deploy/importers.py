@@ -574,12 +574,18 @@ def _consequent(system, rule, mode, centres, n_actions):
 
 
 def from_fll(cls: type, path: str | os.PathLike, env: Any, **kwargs: Any):
-    """``cls`` (HFQL) model whose greedy policy is the FLL controller at ``path`` (see the module docstring)."""
+    """``cls`` (HFQL) model whose greedy policy is the FLL controller at ``path`` (see the module docstring).
+
+    :param kwargs: HFQL arguments (not ``membership``, ``grid``, ``observation_bounds`` or, for Box
+        actions, ``action_centres``: the file gives them), and ``margin`` (default 1): how far a
+        rule's action starts above ``q_init`` in its q row
+    """
     text = read_capped_text(path, "FLL file")
     return model_from_system(parse_fll(text, str(path)), env, cls, **kwargs)
 
 
 def from_fis(cls: type, path: str | os.PathLike, env: Any, **kwargs: Any):
-    """``cls`` (HFQL) model whose greedy policy is the FIS controller at ``path`` (see the module docstring)."""
+    """``cls`` (HFQL) model whose greedy policy is the FIS controller at ``path`` (see the module
+    docstring); ``kwargs`` as for :func:`from_fll`."""
     text = read_capped_text(path, "FIS file")
     return model_from_system(parse_fis(text, str(path)), env, cls, **kwargs)
