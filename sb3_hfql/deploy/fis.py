@@ -3,9 +3,12 @@
 ``export_fis(model, "controller.fis")`` writes a ``sugeno`` system with ``AndMethod='prod'``
 and ``DefuzzMethod='wtaver'``: triangles as ``trimf``, crisp cells as ``trapmf [s s e e]``
 (MATLAB has no rectangle), constant outputs, and each rule's weight in parentheses. What it
-holds, and how Discrete actions are carried, is in :mod:`sb3_hfql.deploy.terms`. MATLAB's
-``evalfis`` clips inputs into their ranges as the kernels do; it ignores the outputs' ranges,
-so a blend that rounds past a candidate's value by a floating-point step is not clipped there.
+holds, and how Discrete actions are carried, is in :mod:`sb3_hfql.deploy.terms`.
+
+FIS has no equivalent of FLL's ``lock-range``: the kernels clip an input outside its range onto
+the range, while FIS engines differ (fuzzylite's FIS importer leaves the ranges unlocked), so
+clip inputs into ``Range`` before evaluating the file, and expect the output ranges not to clip
+the weighted average (it stays within the constants' range up to rounding anyway).
 """
 
 from __future__ import annotations
