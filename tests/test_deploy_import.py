@@ -166,3 +166,25 @@ def test_discrete_controller_of_action_indices(tmp_path):
     path.write_text(text.replace("Constant 2", "Constant 7"))
     with pytest.raises(DeployError, match="not an action index 0..2"):
         HFQL.from_fll(path, "sb3_hfql/PaperMountainCarDiscrete-v0")
+
+
+def test_fis_written_by_fuzzylite_imports_as_the_fll(tmp_path):
+    """fuzzylite's own FIS exporter (don't-care 0 indices, 17-decimal numbers) reads back as the .fll."""
+    import shutil
+    import subprocess
+
+    tool = shutil.which("fuzzylite")
+    if tool is None:
+        pytest.fail("this test needs the fuzzylite command-line tool: apt-get install fuzzylite")
+    fis = tmp_path / "hand.fis"
+    subprocess.run(
+        [tool, "-i", str(HAND_WRITTEN), "-if", "fll", "-of", "fis", "-o", str(fis), "-decimals", "17"],
+        check=True,
+    )
+    assert "0.00000000000000000 1.00000000000000000 ," in fis.read_text()  # position: any
+    from_fis = HFQL.from_fis(fis, MCC, seed=0)
+    from_fll = HFQL.from_fll(HAND_WRITTEN, MCC, seed=0)
+    states = checked_states(from_fll, seed=15)
+    np.testing.assert_array_equal(
+        from_fis.predict(states, deterministic=True)[0], from_fll.predict(states, deterministic=True)[0]
+    )

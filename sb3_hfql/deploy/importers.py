@@ -226,7 +226,7 @@ def parse_fis(text: str, source: str) -> ImportedSystem:
     rule_lines: list[tuple[str, str]] = []
     current = None
     for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("%", 1)[0].strip()
+        line = re.split("[%#]", raw, maxsplit=1)[0].strip()  # MATLAB comments with %, fuzzylite with #
         where = f"{source} line {number}"
         if not line:
             continue
@@ -328,11 +328,12 @@ def _fis_rule(
             raise DeployError(f"{where}: {len(parts)} {what} indices for {len(variables)} {what}s")
         chosen = {}
         for variable, part in zip(variables, parts, strict=True):
-            if not re.fullmatch(r"[0-9]+", part):
+            value = float(part) if re.fullmatch(r"[0-9]+(\.0*)?", part) else -1.0  # 2 or 2.000 (fuzzylite)
+            if value < 0:
                 raise DeployError(
                     f"{where}: {what} index {part!r}: only 1.. (and 0, any) have an equivalent, no NOT"
                 )
-            index = int(part)
+            index = int(value)
             if index > len(variable.terms):
                 raise DeployError(
                     f"{where}: {variable.name} has {len(variable.terms)} MFs, the rule names MF{index}"
