@@ -38,7 +38,7 @@ wheel-check: $(STAMP)
 # The loaders' fuzz test on fresh random cases (the test command runs a fixed seed).
 FUZZ_EXAMPLES ?= 20
 fuzz: $(STAMP)
-	SB3_HFQL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz_files.py -n 2
+	SB3_HFQL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz_files.py tests/test_deploy_fuzz.py -n 2
 
 demo: $(STAMP)
 	$(BIN)/python -m sb3_hfql.demo

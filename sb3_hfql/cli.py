@@ -395,8 +395,20 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("model", metavar="MODEL")
     export.add_argument("out", metavar="OUT")
     _add_key_file(export, "sign OUT with the key in this file (and verify MODEL if it is an export)")
-    export.add_argument("--input-names", type=_names, default=None, metavar="A,B,...", help="deploy formats")
-    export.add_argument("--action-names", type=_names, default=None, metavar="A,B,...", help="deploy formats")
+    export.add_argument(
+        "--input-names",
+        type=_names,
+        default=None,
+        metavar="A,B,...",
+        help="deploy formats: the inputs' names",
+    )
+    export.add_argument(
+        "--action-names",
+        type=_names,
+        default=None,
+        metavar="A,B,...",
+        help="deploy formats: Box action dimensions' names, or Discrete actions' (FLL/FIS q outputs)",
+    )
     return parser
 
 

@@ -110,7 +110,8 @@ def export_onnx(
 ) -> Path:
     """Write the greedy controller of ``model`` to ``path`` (``.onnx``) atomically; returns it.
 
-    Needs the ``onnx`` package for torch's exporter (``pip install sb3-hfql[deploy]``).
+    Needs the ``onnx`` package for torch's exporter (``pip install sb3-hfql[deploy]``). The graph's
+    one input is the whole observation, so ``input_names`` / ``action_names`` are only checked.
     """
     target = Path(path)
     if target.suffix != ".onnx":
