@@ -125,6 +125,8 @@ def test_fuzzy_exports_refuse_what_they_cannot_carry(tmp_path):
         export_fis(model, tmp_path / "controller.fll")
     with pytest.raises(DeployError, match="must differ"):
         export_fll(model, tmp_path / "controller.fll", input_names=["x", "x"])
+    with pytest.raises(DeployError, match="'is' is a word of fuzzylite's rule language"):
+        export_fis(model, tmp_path / "controller.fis", input_names=["position", "is"])
     controller = greedy_controller(model)
     heavy = controller.rules[0].__class__(**{**controller.rules[0].__dict__, "weight": 2.0})
     with pytest.raises(DeployError, match=r"weight of 2.0 is outside \(0, 1\]"):

@@ -88,10 +88,21 @@ def number(value: float) -> str:
     return repr(value)
 
 
+# Words of fuzzylite's rule language (and its hedges): a variable with such a name breaks the rules.
+RESERVED_NAMES = frozenset(
+    {"if", "then", "and", "or", "is", "with", "not", "any", "very", "somewhat", "seldom", "extremely", "none"}
+)
+
+
 def fuzzy_system(controller: GreedyController, name: str = "hfql_controller") -> FuzzySystem:
     """The controller as named input sets, output constants and rules (see the module docstring)."""
     if not (name.isidentifier() and name.isascii()):
         raise DeployError(f"engine name {name!r} must be an identifier (letters, digits, _)")
+    for variable in (*(v.name for v in controller.inputs), *controller.action_names):
+        if variable.lower() in RESERVED_NAMES:
+            raise DeployError(
+                f"variable name {variable!r} is a word of fuzzylite's rule language; choose another name"
+            )
     crisp = controller.membership == "crisp"
     inputs = []
     antecedents: list[list[int]] = [[] for _ in controller.rules]
