@@ -98,10 +98,10 @@ def fuzzy_system(controller: GreedyController, name: str = "hfql_controller") ->
     """The controller as named input sets, output constants and rules (see the module docstring)."""
     if not (name.isidentifier() and name.isascii()):
         raise DeployError(f"engine name {name!r} must be an identifier (letters, digits, _)")
-    for variable in (*(v.name for v in controller.inputs), *controller.action_names):
-        if variable.lower() in RESERVED_NAMES:
+    for label in (*(v.name for v in controller.inputs), *controller.action_names):
+        if label.lower() in RESERVED_NAMES:
             raise DeployError(
-                f"variable name {variable!r} is a word of fuzzylite's rule language; choose another name"
+                f"variable name {label!r} is a word of fuzzylite's rule language; choose another name"
             )
     crisp = controller.membership == "crisp"
     inputs = []
