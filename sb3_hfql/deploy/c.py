@@ -14,7 +14,9 @@ repeats the kernels' arithmetic operation for operation and in the same order (s
 :mod:`sb3_hfql.deploy.controller`), so on the same machine its actions equal
 ``predict(obs, deterministic=True)`` to the last bit before ``predict`` rounds a Box action to
 the space's dtype. Numbers are written as shortest round-trip decimals, which every C99
-compiler reads back exactly.
+compiler reads back exactly. Bit-identical results need IEEE double arithmetic without fused
+multiply-adds: ``-std=c99`` implies ``-ffp-contract=off`` in GCC; with ``-std=gnu99`` and an
+FMA target (``-march=native``), or ``-ffast-math``, actions differ from ``predict`` by rounding.
 """
 
 from __future__ import annotations
