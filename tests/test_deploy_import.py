@@ -188,3 +188,16 @@ def test_fis_written_by_fuzzylite_imports_as_the_fll(tmp_path):
     np.testing.assert_array_equal(
         from_fis.predict(states, deterministic=True)[0], from_fll.predict(states, deterministic=True)[0]
     )
+
+
+def test_imported_model_saves_and_exports_like_any_other(tmp_path):
+    model = HFQL.from_fll(HAND_WRITTEN, MCC, seed=0)
+    states = checked_states(model, seed=16)
+    expected = model.predict(states, deterministic=True)[0]
+    model.save(tmp_path / "imported.zip")
+    np.testing.assert_array_equal(
+        HFQL.load(tmp_path / "imported.zip").predict(states, deterministic=True)[0], expected
+    )
+    model.export(tmp_path / "imported")
+    again = HFQL.from_export(tmp_path / "imported.json")
+    np.testing.assert_array_equal(again.predict(states, deterministic=True)[0], expected)
