@@ -48,7 +48,7 @@ def test_imported_controller_fine_tunes():
 
 
 @pytest.mark.parametrize("suffix", [".fll", ".fis"])
-@pytest.mark.parametrize("action", ["box", "discrete"])
+@pytest.mark.parametrize("action", ["box", "discrete", "box2"])
 def test_uniform_export_round_trips(suffix, action, tmp_path):
     original = trained("uniform_fql", action)
     exporter, importer = (export_fll, HFQL.from_fll) if suffix == ".fll" else (export_fis, HFQL.from_fis)
