@@ -200,9 +200,9 @@ int {name}_act(const double observation[{macro}_N_INPUTS], double action[{macro}
         if controller.discrete
         else ("out", "CONSEQUENT", "k", "N_OUTPUTS")
     )
+    declare = "    int j, best = 0;\n" if controller.discrete else ""
     blend = f"""    double {into}[{count}];
-    int j, best = 0;
-    for ({j_or_k} = 0; {j_or_k} < {count}; ++{j_or_k}) {into}[{j_or_k}] = 0.0;
+{declare}    for ({j_or_k} = 0; {j_or_k} < {count}; ++{j_or_k}) {into}[{j_or_k}] = 0.0;
     if (total > 0.0) {{
         double scale = 1.0 / total;
         for (n = 0; n < N_MATCH; ++n) {{
@@ -220,9 +220,7 @@ int {name}_act(const double observation[{macro}_N_INPUTS], double action[{macro}
     }
     action[0] = (double)best;"""
     else:
-        blend += """    (void)j;
-    (void)best;
-    for (k = 0; k < N_OUTPUTS; ++k) {
+        blend += """    for (k = 0; k < N_OUTPUTS; ++k) {
         double a = out[k];
         a = a > CANDIDATE_LOW[k] ? a : CANDIDATE_LOW[k];
         a = a < CANDIDATE_HIGH[k] ? a : CANDIDATE_HIGH[k];
