@@ -131,3 +131,29 @@ def test_fuzzy_exports_refuse_what_they_cannot_carry(tmp_path):
     heavy = controller.rules[0].__class__(**{**controller.rules[0].__dict__, "weight": 2.0})
     with pytest.raises(DeployError, match=r"weight of 2.0 is outside \(0, 1\]"):
         fuzzy_system(controller.__class__(**{**controller.__dict__, "rules": (heavy, *controller.rules[1:])}))
+
+
+@pytest.mark.parametrize("action", ["box", "discrete"])
+@pytest.mark.parametrize("suffix", [".fll", ".fis"])
+def test_fuzzylite_cpp_engine_runs_the_exports(suffix, action, tmp_path):
+    """fuzzylite 6's C++ engine evaluates both files as well; it compares numbers with a tolerance of
+    1e-6 (fuzzylite::macheps), so it agrees to about that at the terms' vertices and cell edges."""
+    model = trained("grown_hfql", action)
+    states = checked_states(model, seed=8, outside=False)
+    path = (export_fll if suffix == ".fll" else export_fis)(model, tmp_path / f"controller{suffix}")
+    inputs = tmp_path / "states.fld"
+    lines = [" ".join(f"x{k}" for k in range(states.shape[1]))]
+    lines += [" ".join(repr(float(v)) for v in row) for row in states]
+    inputs.write_text("\n".join(lines) + "\n")
+    outputs = tmp_path / "outputs.fld"
+    command = [fuzzylite_tool(), "-i", str(path), "-if", suffix[1:], "-of", "fld", "-d", str(inputs)]
+    command += ["-o", str(outputs), "-decimals", "17", "-dheader", "false", "-dinputs", "false"]
+    run = subprocess.run(command, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    values = np.loadtxt(outputs, ndmin=2)
+    expected = reference_actions(model, states)
+    if model.policy.discrete:
+        assert np.mean(np.argmax(values, axis=1) == expected) >= 0.999
+    else:
+        assert relative_deviation(values, expected) <= 1e-5
+        assert np.mean(np.abs(values - expected) <= 1e-9) >= 0.999
