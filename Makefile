@@ -13,6 +13,8 @@ $(STAMP): pyproject.toml Makefile
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH)
 	$(BIN)/python -m pip install -q -e ".[dev,bench,ray]"
+	# pyfuzzylite (the deploy tests' FLL/FIS engine) declares numpy<2 but runs on numpy 2
+	$(BIN)/python -m pip install -q --no-deps "pyfuzzylite>=8"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -36,7 +38,7 @@ wheel-check: $(STAMP)
 # The loaders' fuzz test on fresh random cases (the test command runs a fixed seed).
 FUZZ_EXAMPLES ?= 20
 fuzz: $(STAMP)
-	SB3_HFQL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz_files.py -n 2
+	SB3_HFQL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest tests/test_fuzz_files.py tests/test_deploy_fuzz.py -n 2
 
 # The long runs behind the README's figures (hours on two cores; one heavy run at a time).
 bench: $(STAMP)
