@@ -6,8 +6,8 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
-from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.deploy.controller import DeployError
+from sb3_hfql.files import atomic as atomic_files
 
 # A hand-written or exported fuzzy controller is text of a few kilobytes per rule: 16 MiB holds
 # tens of thousands of rules, far more than an importer's rule budget.
