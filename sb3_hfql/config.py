@@ -68,7 +68,6 @@ SPLIT_DIMS = (*SPLIT_MODES, "auto")
 SPLIT_GEOMETRIES: dict[str, int] = {"bspline": 0, "replace": 1}  # codes of rulebase.expansion
 SPLIT_TIMINGS = ("episode", "step")
 TRACE_KINDS = ("accumulating", "replacing")
-DEVICES = ("cpu", "auto")
 
 # Arguments of HFQL.__init__ that describe the run (where it logs, what it runs on), not the model.
 RUN_ARGUMENTS = frozenset(
@@ -414,7 +413,6 @@ class RuleBaseConfig:
 
 __all__ = [
     "DEFAULT_MEMORY_LIMIT",
-    "DEVICES",
     "EXPANSION_POLICIES",
     "MEMBERSHIPS",
     "RULE_BASE_ARGUMENTS",

@@ -28,7 +28,6 @@ from sb3_hfql.config import (
     AUTO,
     CLIPPED_CHECK_STEPS,
     CLIPPED_WARNING_SHARE,
-    DEVICES,
     EXPANSION_POLICIES,
     SCALED_DEFAULTS,
     SPLIT_DIMS,
@@ -59,7 +58,7 @@ from sb3_hfql.files import bounded_npz
 from sb3_hfql.files import export as serialization
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise, specialise_matched
 from sb3_hfql.learning.kernels import Settings, act_batch, compiled, make_workspace, update_batch
-from sb3_hfql.policies import FuzzyQPolicy
+from sb3_hfql.policies import FuzzyQPolicy, kernel_device
 from sb3_hfql.rulebase.geometry import N_RULES, check_memory
 from sb3_hfql.rules import spec as rule_spec
 from sb3_hfql.rules.extract import RuleList, extract_rules
@@ -167,7 +166,8 @@ class HFQL(BaseAlgorithm):
     :param tensorboard_log: directory for TensorBoard logs
     :param seed: seed of the environments and of the kernels' random stream, in [0, 2**32)
     :param verbose: 0 silent, 1 training logs
-    :param device: only ``"cpu"`` (or ``"auto"``): the rule base runs in numba on the CPU
+    :param device: the rule base runs in numba on the CPU whatever is asked; where SB3 would
+        pick another device (``"cuda"``, or ``"auto"`` on a CUDA machine) one warning says so
     :param _init_setup_model: build the policy now (``load`` passes False)
     """
 
@@ -216,10 +216,7 @@ class HFQL(BaseAlgorithm):
     ):
         policy, env = _policy_and_env(policy, env, self.policy_aliases)
         membership, max_rules = _apply_variant(variant, membership, max_rules)
-        if str(device) not in DEVICES:
-            raise ValueError(
-                f"HFQL runs its rule base with numba on the CPU; device={device!r} is not supported, use 'cpu'"
-            )
+        kernel_device(device)  # the CPU; a warning where SB3 would have chosen another device
         # SB3's own arguments are checked before SB3 stores them (and before the env is made).
         super().__init__(
             policy,  # type: ignore[arg-type]  # _policy_and_env resolved the env-first call form
@@ -264,6 +261,7 @@ class HFQL(BaseAlgorithm):
         self._checked_alpha = -1.0  # the last learning rate _current_rates checked
         self._clipped_fraction = 0.0  # share of observations outside the bounds in the last window
         self._clipping_warned = False
+        self._n_updates = 0  # transitions the rule base learned from (train/n_updates)
         self._validate()
         self.exploration_rate = self.exploration_initial_eps
         if _init_setup_model:
@@ -428,6 +426,7 @@ class HFQL(BaseAlgorithm):
             **self.policy_kwargs,
         )
         self.policy = self.policy.to(self.device)
+        self.policy.exploration_rate = float(self.exploration_rate)  # a loaded model's too
         self._workspace = None
         centres = self.policy.centres_np
         # Largest L1 distance between two candidates (they form a product grid): scales disagreement.
@@ -546,6 +545,8 @@ class HFQL(BaseAlgorithm):
         )
         callback.on_training_start(locals(), globals())
         rollout = self._start_rollout()
+        # What DQN's collect_rollouts also hands its callbacks (they stay in callback.locals).
+        callback.update_locals({"env": rollout.env, "callback": callback, "log_interval": log_interval})
         while self.num_timesteps < total_timesteps:
             alpha, epsilon = self._current_rates()
             step = self._collect_step(rollout, epsilon)
@@ -554,12 +555,13 @@ class HFQL(BaseAlgorithm):
             self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
             # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them
             # learn's locals: self, total_timesteps, ...); a dict, not locals(), in this hot loop.
-            callback.update_locals(step.callback_locals())
+            callback.update_locals(step.callback_locals(rollout))
             keep_going = callback.on_step()
             if step.n_finished:
                 self._end_episodes(rollout, step.n_finished, log_interval)
             if not keep_going:
                 break
+        self._record_progress()  # as DQN's, the logger holds these even before the first dump
         callback.on_training_end()
         return self
 
@@ -672,6 +674,9 @@ class HFQL(BaseAlgorithm):
         rollout.td_sum += td
         rollout.td_count += rollout.env.num_envs
         rollout.transitions += rollout.env.num_envs
+        rollout.steps += 1
+        rollout.episodes += step.n_finished
+        self._n_updates += rollout.env.num_envs
         if rollout.transitions - rollout.window_start >= CLIPPED_CHECK_STEPS:
             self._check_clipping(rollout)
         if step.n_finished:  # the finished envs' rows of new_obs are reset observations: check them too
@@ -749,15 +754,21 @@ class HFQL(BaseAlgorithm):
             self.logger.record("rollout/ep_len_mean", safe_mean([info["l"] for info in self.ep_info_buffer]))
         if len(self.ep_success_buffer) > 0:
             self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
-        self.logger.record("rollout/exploration_rate", self.exploration_rate)
+        self._record_progress()
         self.logger.record("train/td_error", getattr(self, "_td_error", 0.0))
-        self.logger.record("train/n_rules", self.n_rules)
         self.logger.record("train/clipped_fraction", self._clipped_fraction)
         self.logger.record("train/learning_rate", float(self.lr_schedule(self._current_progress_remaining)))
         self.logger.record("time/fps", fps)
         self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
         self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
         self.logger.dump(step=self.num_timesteps)
+
+    def _record_progress(self) -> None:
+        """The values DQN keeps recorded between dumps (the exploration rate, the update count),
+        and the rule base's size."""
+        self.logger.record("rollout/exploration_rate", self.exploration_rate)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/n_rules", self.n_rules)
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy"], []
@@ -804,18 +815,22 @@ class HFQL(BaseAlgorithm):
     ) -> SelfHFQL:
         """SB3's ``load``, with a clear ValueError when ``path`` is not an HFQL model.
 
+        The model runs on the CPU whatever ``device`` says (one warning where SB3 would have
+        chosen another device, as the constructor).
+
         The settings unpickled from the zip are checked as the constructor checks them
         (``_setup_model`` runs ``_validate`` and the memory cap), and the rule base in
         ``policy.pth`` is proven by :func:`~sb3_hfql.rulebase.validate.validate_rule_base`
         before it is copied into the policy.
         """
+        kernel_device(device)
         _check_hfql_file(path, custom_objects)
         token = _LOADING.set(True)
         try:
             return super().load(
                 path,
                 env=env,
-                device=device,
+                device="cpu",
                 custom_objects=custom_objects,
                 print_system_info=print_system_info,
                 force_reset=force_reset,
@@ -835,9 +850,12 @@ class HFQL(BaseAlgorithm):
         exact_match: bool = True,
         device: th.device | str = "auto",
     ) -> None:
-        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied."""
+        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied.
+
+        The tensors are read onto the CPU (``device`` is accepted as SB3's, and not used). With
+        ``exact_match``, missing or unexpected buffers raise a RuntimeError, as torch's."""
         try:
-            super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
+            super().set_parameters(load_path_or_dict, exact_match=exact_match, device="cpu")
         except ValueError as error:
             if _LOADING.get():  # SB3's load catches ValueErrors (its old-DQN patch): carry ours past it
                 raise _RejectedParameters() from error
@@ -850,7 +868,9 @@ class HFQL(BaseAlgorithm):
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
     ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-        """The action(s) for an observation or a batch; ``deterministic=False`` explores as in training."""
+        """The action(s) for an observation or a batch; ``deterministic=False`` explores as in
+        training, at the model's ``exploration_rate`` (as DQN's predict)."""
+        self.policy.exploration_rate = float(self.exploration_rate)
         return self.policy.predict(observation, state, episode_start, deterministic)
 
     # -- rules and export (sb3_hfql.rules, sb3_hfql.export) --
@@ -982,8 +1002,11 @@ class _Step(NamedTuple):
     next_obs: np.ndarray  # float64: the observation each transition ends in (terminal ones included)
     n_finished: int
 
-    def callback_locals(self) -> dict[str, Any]:
+    def callback_locals(self, rollout: _Rollout) -> dict[str, Any]:
         return {
+            "n_steps": rollout.steps,
+            "num_collected_steps": rollout.steps,
+            "num_collected_episodes": rollout.episodes,
             "actions": self.actions,
             "new_obs": self.new_obs,
             "rewards": self.rewards,
@@ -1010,6 +1033,8 @@ class _Rollout:
     td_sum: float = 0.0  # since the last log dump
     td_count: int = 0
     transitions: int = 0  # in this learn call
+    steps: int = 0  # VecEnv steps in this learn call
+    episodes: int = 0  # episodes finished in this learn call
     window_start: int = 0  # transitions when the current clipping window began
 
 

@@ -8,12 +8,14 @@ through numpy views that share their memory.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.utils import get_device
 
 from sb3_hfql.config import SEED_LIMIT, RuleBaseConfig, check_int
 from sb3_hfql.learning.kernels import N_RULE_STATS, Learner, greedy_batch, make_workspace, seed_state
@@ -44,6 +46,10 @@ RULEBASE_BUFFERS = (
 LEARNER_BUFFERS = ("q", "raw_scores", "convergence", "rule_stats", "rng_state")
 # The buffers that training changes (the root grid's shape and strides never do).
 TRAINED_BUFFERS = RULEBASE_BUFFERS[2:] + LEARNER_BUFFERS
+# What _bind makes from the buffers: numpy views (and the kernels' bundles and scratch built on them).
+# A copy or an unpickled policy must not carry them over, or its kernels would write into arrays
+# that no longer share memory with its tensors.
+BOUND_VIEWS = ("rulebase", "learner", "_predict_learner", "centres_np", "predict_workspace")
 
 
 class FuzzyQPolicy(BasePolicy):
@@ -161,6 +167,18 @@ class FuzzyQPolicy(BasePolicy):
             self.centres_np.shape[0],
             traces=False,
         )
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The module's state without the numpy views (``copy.deepcopy`` and pickle use it)."""
+        state = dict(super().__getstate__())
+        for name in BOUND_VIEWS:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """After ``copy.deepcopy`` or unpickling: the views are made again over the new tensors."""
+        super().__setstate__(state)
+        self._bind()
 
     def copy_trained(self, arrays: dict[str, np.ndarray]) -> None:
         """Copy the TRAINED_BUFFERS of another learner with this layout into this policy, in place."""
@@ -290,6 +308,26 @@ class FuzzyQPolicy(BasePolicy):
         if not self.discrete:  # the Box's dtype (float32 usually), as SB3's other policies return
             actions = actions.astype(self.action_space.dtype)
         return th.as_tensor(actions)
+
+
+def kernel_device(device: th.device | str, stacklevel: int = 3) -> str:
+    """The device HFQL runs on for a requested ``device``: always ``"cpu"``, where the numba kernels
+    run. A request for another device (``"cuda"``, ``"cuda:0"``, or ``"auto"`` where SB3's
+    ``get_device`` finds CUDA) gets one warning that the CPU is used instead; a string that is no
+    torch device raises a ValueError."""
+    try:
+        requested = get_device("auto") if device == "auto" else th.device(device)
+    except (RuntimeError, TypeError, ValueError) as error:
+        raise ValueError(
+            f"device={device!r} is not a torch device ({error}); HFQL runs on the CPU: use device='cpu'"
+        ) from None
+    if requested.type != "cpu":
+        warnings.warn(
+            f"HFQL runs its rule base with numba on the CPU; device={str(device)!r} is not used, the "
+            f"CPU is (pass device='cpu' to silence this)",
+            stacklevel=stacklevel,
+        )
+    return "cpu"
 
 
 def _as_array(name: str, value: Any) -> np.ndarray:

@@ -436,12 +436,12 @@ def test_predict_deterministic_and_exploring(env_id):
     model = HFQL(env_id, seed=0).learn(1000)
     obs = sample_obs(model, 100)
     first, _ = model.predict(obs, deterministic=True)
-    model.policy.exploration_rate = 1.0
+    model.exploration_rate = 1.0
     again, _ = model.predict(obs, deterministic=True)
     assert np.array_equal(first, again)
     sampled = [model.predict(obs[0], deterministic=False)[0] for _ in range(50)]
     assert len({np.asarray(a).tobytes() for a in sampled}) > 1
-    model.policy.exploration_rate = 0.0
+    model.exploration_rate = 0.0
     assert np.array_equal(model.predict(obs, deterministic=False)[0], first)
 
 
@@ -584,9 +584,9 @@ def test_non_finite_reward(bad):
 
 # -- device ---------------------------------------------------------------------------------------
 def test_device():
-    for device in ("cuda", "cuda:0", th.device("cuda")):
-        with pytest.raises(ValueError, match="cpu"):
-            HFQL("MountainCar-v0", device=device)
+    for device in ("cuda", "cuda:0", th.device("cuda")):  # tests/test_dropin.py: the warning
+        with pytest.warns(UserWarning, match="CPU"):
+            assert HFQL("MountainCar-v0", device=device).device.type == "cpu"
     model = HFQL("MountainCar-v0")
     assert model.device.type == "cpu" and model.policy.q.device.type == "cpu"
     assert HFQL("MountainCar-v0", device="auto").device.type == "cpu"

@@ -66,6 +66,11 @@ class RuleBaseError(ValueError):
     """A rule base that breaks a property the kernels rely on (see the module docstring)."""
 
 
+class StateKeysError(RuleBaseError, RuntimeError):
+    """A state dict with missing or unexpected buffers: a RuntimeError too, as torch's strict
+    ``load_state_dict`` (and so SB3's ``set_parameters(exact_match=True)``) raises for them."""
+
+
 def _fail(name: str, prop: str, seen: str) -> RuleBaseError:
     return RuleBaseError(f"array {name!r} breaks '{prop}': {seen}")
 
@@ -121,9 +126,9 @@ def validate_rule_base(
 def _check_names_dtypes_shapes(arrays: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray]) -> None:
     missing, extra = sorted(set(reference) - set(arrays)), sorted(set(arrays) - set(reference))
     if missing:
-        raise RuleBaseError(f"the rule base lacks the policy buffer(s) {missing}")
+        raise StateKeysError(f"the rule base lacks the policy buffer(s) {missing}")
     if extra:
-        raise RuleBaseError(f"the rule base holds {extra}, which this policy does not have")
+        raise StateKeysError(f"the rule base holds {extra}, which this policy does not have")
     for name, ref in reference.items():
         array = arrays[name]
         if not isinstance(array, np.ndarray):
@@ -387,6 +392,7 @@ __all__ = [
     "RULE_STAT_COUNT_COLUMNS",
     "STATIC_ARRAYS",
     "RuleBaseError",
+    "StateKeysError",
     "validate_rule_base",
     "worst_case_descent",
 ]
