@@ -58,13 +58,14 @@ from sb3_hfql.files import bounded_npz
 from sb3_hfql.files import export as serialization
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise, specialise_matched
 from sb3_hfql.learning.kernels import Settings, act_batch, compiled, make_workspace, update_batch
-from sb3_hfql.policies import FuzzyQPolicy, kernel_device
+from sb3_hfql.policies import FuzzyQPolicy, checked_layout, kernel_device
 from sb3_hfql.rulebase.geometry import N_RULES, check_memory
 from sb3_hfql.rules import spec as rule_spec
 from sb3_hfql.rules.extract import RuleList, extract_rules
 from sb3_hfql.spaces import measure_bounds, normalised_bounds
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
+NOTICE_AFTER_SECONDS = 2.0  # a bounds warm-up still running after this long says so on stderr
 
 
 class HFQL(BaseAlgorithm):
@@ -395,7 +396,9 @@ class HFQL(BaseAlgorithm):
                 f"observation_bounds=(low, high) with the range the inputs really take"
             )
         else:
-            measured_low, measured_high = measure_bounds(self.env)
+            # A rule base over the memory cap is refused before the warm-up spends time on it.
+            checked_layout(int(low.shape[0]), self.action_space, self.rule_base_config)
+            measured_low, measured_high = measure_bounds(self.env, notice_after=NOTICE_AFTER_SECONDS)
             if self.seed is not None:  # the warm-up drew from the env and action space: reseed them
                 self.set_random_seed(self.seed)
             # Never wider than a finite bound of the space; under None, keep the space's finite bounds.

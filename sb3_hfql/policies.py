@@ -98,13 +98,8 @@ class FuzzyQPolicy(BasePolicy):
         self.rule_base = rule_base
         self.seed = check_int("seed", seed, 0, SEED_LIMIT - 1)
         low, high = observation_bounds_of(observation_space, rule_base.observation_bounds)
-        n_dims = low.shape[0]
-        self.layout = RuleBaseLayout(rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules)
-        validate_grid(self.layout.membership, self.layout.grid, self.layout.max_rules)
+        self.layout = checked_layout(low.shape[0], action_space, rule_base)
         self.discrete = isinstance(action_space, spaces.Discrete)
-        check_memory(
-            self.layout, candidate_count(action_space, rule_base.action_centres), action_width(action_space)
-        )
         centres = action_centres_of(action_space, rule_base.action_centres)
         self.exploration_rate = 0.0
 
@@ -308,6 +303,16 @@ class FuzzyQPolicy(BasePolicy):
         if not self.discrete:  # the Box's dtype (float32 usually), as SB3's other policies return
             actions = actions.astype(self.action_space.dtype)
         return th.as_tensor(actions)
+
+
+def checked_layout(n_dims: int, action_space: spaces.Space, rule_base: RuleBaseConfig) -> RuleBaseLayout:
+    """The layout of the rule base ``rule_base`` builds over ``n_dims`` inputs, after its grid is
+    checked and its arrays are proven to fit the memory cap (a ValueError naming grid/max_rules).
+    It needs no bounds: HFQL checks it before a warm-up measures them."""
+    layout = RuleBaseLayout(rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules)
+    validate_grid(layout.membership, layout.grid, layout.max_rules)
+    check_memory(layout, candidate_count(action_space, rule_base.action_centres), action_width(action_space))
+    return layout
 
 
 def kernel_device(device: th.device | str, stacklevel: int = 3) -> str:

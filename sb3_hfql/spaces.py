@@ -14,6 +14,8 @@ These choices are ours, not the paper's (its mountain car has fixed bounds).
 from __future__ import annotations
 
 import math
+import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -178,15 +180,27 @@ def normalised_bounds(env: VecEnv | None) -> tuple[np.ndarray, np.ndarray] | Non
 
 
 def measure_bounds(
-    env: VecEnv, steps: int = WARMUP_STEPS, margin: float = MARGIN
+    env: VecEnv, steps: int = WARMUP_STEPS, margin: float = MARGIN, notice_after: float | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each input's range over ``steps`` env steps of uniformly random actions, widened by ``margin``.
 
     The rollout starts with ``env.reset()`` and counts the true last observation of every episode
-    that ends. An input that never moved gets a range of 1 on either side of its value.
+    that ends. An input that never moved gets a range of 1 on either side of its value. A rollout
+    still running ``notice_after`` seconds in prints one line to stderr saying what it is doing.
     """
     observations = [np.asarray(env.reset(), dtype=np.float64)]
-    for _ in range(max(math.ceil(steps / env.num_envs), 1)):
+    n_steps = max(math.ceil(steps / env.num_envs), 1)
+    start, noticed = time.monotonic(), notice_after is None
+    for step in range(n_steps):
+        if not noticed and time.monotonic() - start > notice_after:  # type: ignore[operator]
+            noticed = True
+            print(
+                f"HFQL: measuring the observation bounds from {n_steps * env.num_envs:,} random steps "
+                f"({step * env.num_envs:,} done in {time.monotonic() - start:.0f} s); pass "
+                f"observation_bounds=(low, high) to skip this warm-up",
+                file=sys.stderr,
+                flush=True,
+            )
         actions = np.array([env.action_space.sample() for _ in range(env.num_envs)])
         obs, _, dones, infos = env.step(actions)
         observations.append(np.asarray(obs, dtype=np.float64))

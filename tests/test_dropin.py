@@ -234,3 +234,42 @@ def test_callback_locals_as_dqn(n_envs):
     }
     assert all(keys <= seen for seen in callback.seen), keys - callback.seen[0]
     assert callback.n_steps == list(range(1, 40 // n_envs + 1))
+
+
+# -- 9. an over-budget rule base is refused before the bounds warm-up ---------------------------
+class _WideUnboundedEnv(gym.Env):
+    """25 unbounded inputs; counts its steps."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(25,), dtype=np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def __init__(self):
+        self.steps = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(25, dtype=np.float32), {}
+
+    def step(self, action):
+        self.steps += 1
+        return self.np_random.normal(size=25).astype(np.float32), 0.0, False, False, {}
+
+
+@pytest.mark.parametrize("bounds", [None, "auto"])
+def test_over_budget_rule_base_refused_before_the_warm_up(bounds):
+    env = _WideUnboundedEnv()
+    with pytest.raises(ValueError, match="would need .* above the limit"):
+        HFQL(env, max_rules=None, grid=2, observation_bounds=bounds)  # 2^25 rules
+    assert env.steps == 0
+
+
+def test_long_warm_up_says_so(monkeypatch, capsys):
+    import sb3_hfql.hfql
+
+    monkeypatch.setattr(sb3_hfql.hfql, "NOTICE_AFTER_SECONDS", 0.0)
+    env = _WideUnboundedEnv()
+    HFQL(env, seed=0)
+    assert env.steps >= 2000
+    err = capsys.readouterr().err
+    assert err.count("HFQL: measuring the observation bounds from 2,000 random steps") == 1
+    assert "observation_bounds=(low, high)" in err
