@@ -12,7 +12,7 @@ import difflib
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -265,8 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--tuned",
         action="store_true",
-        help="start from the tuned settings shipped for ENV (sb3_hfql/hyperparams/hfql.yml); "
-        "--config and flags override them",
+        help="start from the tuned settings shipped for ENV (sb3_hfql/hyperparams/hfql.yml), with "
+        "the section's env_wrapper applied as the zoo applies it; --config and flags override them",
     )
     run.add_argument(
         "--rules-spec",
@@ -501,10 +501,11 @@ def _read_config(path: str, env_id: str) -> dict[str, Any]:
     return dict(data)
 
 
-def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None, int]:
+def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None, int, Callable | None]:
     from sb3_hfql.config import check_int, check_real, check_seed, hyperparameter_names
     from sb3_hfql.hfql import HFQL
     from sb3_hfql.hyperparams import tuned_hyperparameters
+    from sb3_hfql.wrappers import wrapper_from_config
 
     allowed = set(hyperparameter_names(HFQL)) | {"tensorboard_log", "verbose"}
     config: dict[str, Any] = {}
@@ -521,6 +522,10 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
     if steps is not None:
         steps = check_real("n_timesteps", steps, 1.0)
     n_envs = check_int("n_envs", config.pop("n_envs", 1), 1)
+    try:  # applied around each Monitor'd env, as the zoo's make_vec_env(wrapper_class=...)
+        wrapper = wrapper_from_config(config.pop("env_wrapper", None))
+    except ValueError as error:
+        raise CLIError(f"config: {error}") from None
     policy = config.pop("policy", "FuzzyPolicy")
     if policy not in ("FuzzyPolicy", "FuzzyQPolicy"):
         raise CLIError(f"config: policy must be FuzzyPolicy, got {policy!r}")
@@ -548,7 +553,7 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
         n_envs = args.n_envs
     if args.steps is not None:
         steps = args.steps
-    return config, None if steps is None else int(float(steps)), n_envs
+    return config, None if steps is None else int(float(steps)), n_envs, wrapper
 
 
 # -- commands --------------------------------------------------------------------------------------
@@ -558,9 +563,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     from sb3_hfql import HFQL
 
-    kwargs, steps, n_envs = _train_kwargs(args)
+    kwargs, steps, n_envs, wrapper = _train_kwargs(args)
     steps = steps or 100_000
-    _check_settings(args.env, args.rules_spec, kwargs)
+    _check_settings(args.env, args.rules_spec, kwargs, wrapper)
     output = Path(args.output or f"hfql_{_safe_name(args.env)}")
     if output.suffix == ".zip":
         output = output.with_suffix("")
@@ -574,7 +579,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     check_outputs(files=[(output.with_name(output.name + ".zip"), "--output")], folders=folders)
     monitor_dir.mkdir(parents=True, exist_ok=True)
     env = make_vec_env(
-        make_env_fn(args.env), n_envs=n_envs, seed=kwargs.get("seed"), monitor_dir=str(monitor_dir)
+        make_env_fn(args.env),
+        n_envs=n_envs,
+        seed=kwargs.get("seed"),
+        monitor_dir=str(monitor_dir),
+        wrapper_class=wrapper,
     )
     kwargs.setdefault("verbose", args.verbose)
     if args.tensorboard_log:
@@ -612,12 +621,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 130 if interrupted else 0
 
 
-def _check_settings(env_id: str, rules_spec: str | None, kwargs: dict[str, Any]) -> None:
-    """Build the model once on a plain env, so that an unknown id, a bad hyperparameter or rule spec
-    is a one-line error before any file or folder is written."""
+def _check_settings(
+    env_id: str, rules_spec: str | None, kwargs: dict[str, Any], wrapper: Callable | None = None
+) -> None:
+    """Build the model once on a plain (wrapped) env, so that an unknown id, a bad hyperparameter or
+    rule spec is a one-line error before any file or folder is written."""
     from sb3_hfql import HFQL
 
     env = make_env(env_id)
+    if wrapper is not None:
+        env = wrapper(env)
     try:
         settings = {**kwargs, "verbose": 0}
         if rules_spec:

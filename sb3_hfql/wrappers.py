@@ -9,7 +9,8 @@ key where they use it (the choice is ours, not the paper's; the SB3 baselines se
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import importlib
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -73,4 +74,38 @@ class AngleObservation(gym.ObservationWrapper):
         return np.asarray(out, dtype=np.float32)
 
 
-__all__ = ["AngleObservation"]
+def wrapper_from_config(spec: Any) -> Callable[[gym.Env], gym.Env] | None:
+    """The env wrapper an RL Zoo section's ``env_wrapper`` names, as the zoo's ``get_wrapper_class``
+    reads it: ``"module.Class"``, ``{"module.Class": {kwargs}}``, or a list of these (applied in
+    order); None for None. Each name must be a ``gymnasium.Wrapper`` subclass (a ValueError names
+    the entry otherwise), so a config file cannot name an arbitrary function to call."""
+    if spec is None:
+        return None
+    wrappers: list[tuple[type, dict]] = []
+    for entry in spec if isinstance(spec, list) else [spec]:
+        kwargs: Any = {}
+        if isinstance(entry, dict) and len(entry) == 1:
+            entry, kwargs = next(iter(entry.items()))
+        if not isinstance(entry, str) or "." not in entry or not isinstance(kwargs, dict):
+            raise ValueError(
+                f"env_wrapper entries must be 'module.Class' or {{'module.Class': {{keyword: value}}}}, "
+                f"got {entry!r}"
+            )
+        module, _, name = entry.rpartition(".")
+        try:
+            cls = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError) as error:
+            raise ValueError(f"env_wrapper {entry!r} could not be imported: {error}") from None
+        if not (isinstance(cls, type) and issubclass(cls, gym.Wrapper)):
+            raise ValueError(f"env_wrapper {entry!r} is not a gymnasium.Wrapper subclass")
+        wrappers.append((cls, dict(kwargs)))
+
+    def wrap(env: gym.Env) -> gym.Env:
+        for cls, kwargs in wrappers:
+            env = cls(env, **kwargs)
+        return env
+
+    return wrap
+
+
+__all__ = ["AngleObservation", "wrapper_from_config"]

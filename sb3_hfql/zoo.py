@@ -11,6 +11,7 @@ other flag is the zoo's (``sb3-hfql-zoo --help``)::
     sb3-hfql-zoo --env CartPole-v1 -optimize --n-trials 50 --n-jobs 2 -f logs/ # tune with Optuna
     sb3-hfql-zoo --env Acrobot-v1 -optimize --storage sqlite:///hfql.db --study-name acrobot
     sb3-hfql-zoo-enjoy --env MountainCar-v0 -f logs/ --no-render -n 1000       # replay the model
+    sb3-hfql-zoo-record-video --env MountainCar-v0 -f logs/ -n 1000 -o videos/ # record a video
 
 ``-optimize`` samples HFQL's learning settings and rule base with :func:`sample_hfql_params`;
 ``--storage`` shares one study between machines as for any zoo algorithm. The model is written
@@ -120,7 +121,7 @@ def zoo_argv(argv: Sequence[str], with_config: bool = True) -> list[str]:
     return args
 
 
-def _run(entry: Callable[[], None], args: list[str], program: str) -> None:
+def _run(entry: Callable[[], object], args: list[str], program: str) -> None:
     saved = sys.argv
     sys.argv = [program, *args]
     try:
@@ -146,12 +147,28 @@ def enjoy_main(argv: Sequence[str] | None = None) -> None:
     _run(enjoy, args, "sb3-hfql-zoo-enjoy")
 
 
+def record_video_main(argv: Sequence[str] | None = None) -> None:
+    """``sb3-hfql-zoo-record-video``: the zoo's ``rl_zoo3.record_video`` script (a video of a trained
+    agent, through ``VecVideoRecorder``) with HFQL registered. The zoo runs it as a script, so it
+    runs here as ``__main__`` of that module."""
+    register()
+    import runpy
+
+    args = zoo_argv(sys.argv[1:] if argv is None else argv, with_config=False)
+    _run(
+        lambda: runpy.run_module("rl_zoo3.record_video", run_name="__main__"),
+        args,
+        "sb3-hfql-zoo-record-video",
+    )
+
+
 __all__ = [
     "ALGO",
     "convert_hfql_params",
     "default_config",
     "enjoy_main",
     "main",
+    "record_video_main",
     "register",
     "sample_hfql_params",
     "zoo_argv",

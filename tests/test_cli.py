@@ -335,6 +335,21 @@ def test_zoo_enjoy_replays_the_trained_model(tmp_path, monkeypatch, capsys):
     assert "Episode Reward:" in out and "Episode Length 200" in out  # enjoy loaded HFQL and ran it
 
 
+def test_zoo_record_video_of_the_trained_model(tmp_path, monkeypatch):
+    pytest.importorskip("rl_zoo3")
+    pytest.importorskip("moviepy")
+    from sb3_hfql import zoo
+
+    monkeypatch.chdir(tmp_path)
+    logs = str(tmp_path / "logs")
+    zoo.main(["--env", "MountainCar-v0", "-n", "300", "-f", logs, "--eval-freq", "-1", "--verbose", "0"])
+    videos = tmp_path / "videos"
+    zoo.record_video_main(
+        ["--env", "MountainCar-v0", "-f", logs, "-n", "20", "--exp-id", "1", "-o", str(videos)]
+    )
+    assert [path.suffix for path in videos.iterdir()] == [".mp4"]
+
+
 def test_zoo_optimize_samples_hfql_settings(tmp_path, monkeypatch):
     optuna = pytest.importorskip("optuna")
     from sb3_hfql import zoo
@@ -485,8 +500,30 @@ def test_every_packaged_section_trains_on_its_env(env_id):
     assert model.n_rules <= (model.max_rules or model.n_rules)
 
 
-def test_a_section_with_a_wrapper_is_refused_by_train_with_the_fix(tmp_path, capsys):
-    code, _, err = run(
+def test_train_tuned_applies_the_sections_env_wrapper(tmp_path, capsys):
+    """Pendulum's tuned section names AngleObservation: `train --tuned` wraps each env in it, as the
+    zoo does (3 raw inputs; the angle and the velocity: 2)."""
+    code, out, err = run(
         capsys, "train", "Pendulum-v1", "--tuned", "--steps", "10", "--output", str(tmp_path / "m")
     )
-    assert code == 2 and "['env_wrapper'] are RL Zoo settings" in err and "sb3-hfql-zoo" in err
+    assert code == 0, err
+    model = HFQL.load(tmp_path / "m.zip")
+    assert model.observation_space.shape == (2,) and model.num_timesteps == 10
+
+
+@pytest.mark.parametrize(
+    "wrapper,message",
+    [
+        ("os.system", "not a gymnasium.Wrapper subclass"),
+        ("no_such_module.Wrapper", "could not be imported"),
+        ("AngleObservation", "must be 'module.Class'"),
+        ({"sb3_hfql.wrappers.AngleObservation": [1]}, "must be 'module.Class'"),
+    ],
+)
+def test_train_config_env_wrapper_errors(tmp_path, capsys, wrapper, message):
+    import yaml
+
+    config = tmp_path / "c.yml"
+    config.write_text(yaml.safe_dump({"Pendulum-v1": {"env_wrapper": wrapper}}))
+    code, _, err = run(capsys, "train", "Pendulum-v1", "--config", str(config), "--steps", "10")
+    assert code == 2 and "env_wrapper" in err and message in err
