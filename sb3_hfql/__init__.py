@@ -1,5 +1,6 @@
 """sb3-hfql: Hierarchical Fuzzy Q-Learning for Stable-Baselines3."""
 
+import sb3_hfql.compile_notice  # noqa: F401  (one line on stderr while numba first compiles)
 import sb3_hfql.envs  # noqa: F401  (registers the sb3_hfql/ Gymnasium ids)
 from sb3_hfql.hfql import HFQL, VARIANTS
 from sb3_hfql.policies import FuzzyPolicy, FuzzyQPolicy

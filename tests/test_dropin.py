@@ -273,3 +273,48 @@ def test_long_warm_up_says_so(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert err.count("HFQL: measuring the observation bounds from 2,000 random steps") == 1
     assert "observation_bounds=(low, high)" in err
+
+
+# -- 8. one line on stderr when numba really compiles HFQL's kernels ----------------------------
+def _fresh_kernel(module: str):
+    import numba
+
+    def kernel(x):
+        return x + 1
+
+    kernel.__module__ = module
+    return numba.njit(cache=False)(kernel)
+
+
+def test_compile_notice_once_for_our_kernels_only(monkeypatch, capsys):
+    from sb3_hfql import compile_notice
+
+    monkeypatch.setattr(compile_notice.NOTICE, "shown", False)
+    _fresh_kernel("someone_else.kernels")(1)
+    assert compile_notice.MESSAGE not in capsys.readouterr().err  # not ours
+    monkeypatch.setenv(compile_notice.VARIABLE, "0")
+    _fresh_kernel("sb3_hfql.learning.kernels")(1)
+    assert compile_notice.MESSAGE not in capsys.readouterr().err  # silenced
+    monkeypatch.delenv(compile_notice.VARIABLE)
+    kernel = _fresh_kernel("sb3_hfql.learning.kernels")
+    kernel(1)
+    kernel(2)  # compiled: no event
+    kernel(1.5)  # a new signature compiles, but the notice was given
+    _fresh_kernel("sb3_hfql.rulebase.index")(1)
+    assert capsys.readouterr().err.count(compile_notice.MESSAGE) == 1
+
+
+def test_no_compile_notice_from_a_warm_cache(capsys):
+    """The kernels this process already compiled or loaded from numba's cache fire no event."""
+    from sb3_hfql import compile_notice
+
+    warm = HFQL("CartPole-v1", seed=0).learn(10)  # compiles or loads every kernel used below
+    warm.predict(np.zeros(4, dtype=np.float32))
+    shown = compile_notice.NOTICE.shown
+    compile_notice.NOTICE.shown = False
+    try:
+        model = HFQL("CartPole-v1", seed=0).learn(10)
+        model.predict(np.zeros(4, dtype=np.float32))
+        assert compile_notice.MESSAGE not in capsys.readouterr().err
+    finally:
+        compile_notice.NOTICE.shown = shown
