@@ -100,6 +100,7 @@ DEVICES = [d for d in ("auto", "cpu", "cuda") if get_device(d).type == "cpu"]
 
 
 # == test_save_load.py ===========================================================================
+@pytest.mark.filterwarnings("ignore:HFQL runs its rule base with numba on the CPU")  # device="cuda"
 def test_save_load(tmp_path):
     """test_save_load.py::test_save_load, with IdentityEnvBox(-10, 10) (SAC's env); q randomised."""
     env = DummyVecEnv([lambda: IdentityEnvBox(-10, 10)])
@@ -169,6 +170,12 @@ def test_save_load(tmp_path):
         assert np.allclose(selected_actions, new_selected_actions, 1e-4)
         model.learn(total_timesteps=128)
         del model
+
+    # Check that loading after compiling works, see GH#2137
+    model = HFQL.load(tmp_path / "test_save.zip")
+    model.policy = th.compile(model.policy)
+    model.save(tmp_path / "test_save.zip")
+    HFQL.load(tmp_path / "test_save.zip")
 
     os.remove(tmp_path / "test_save.zip")
 
