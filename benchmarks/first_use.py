@@ -10,8 +10,13 @@ import, the model's construction, the ``learn`` and the first ``predict``. ``col
 ``NUMBA_CACHE_DIR`` at a new empty folder, so numba compiles every kernel (a fresh install);
 ``warm`` runs again with that folder, now holding the cache (every later run). The stderr of each
 run is searched for the compile notice (``sb3_hfql.compile_notice.MESSAGE``), which must appear in
-the cold run only. ``--steps`` shortens the ``learn`` (a smoke; the committed file uses the
-README's 50,000). Writes ``benchmarks/results/first_use.md`` (``--output`` elsewhere) and its JSON.
+the cold run only. ``--steps`` shortens the ``learn`` (the committed file uses the README's
+50,000). Writes ``benchmarks/results/first_use.md`` (``--output`` elsewhere) and its JSON.
+
+CI smoke (500 steps, the warm run only, with the numba cache as it is; writes
+``first_use_quick.md``, never the committed file):
+
+    .venv/bin/python benchmarks/first_use.py --quick --output /tmp/first_use_quick.md
 Wall-clock seconds on a shared machine vary with its load; the CPU seconds (``time.process_time``
 of the measured process) vary less.
 """
@@ -52,11 +57,14 @@ CHILD = textwrap.dedent(
 )
 
 
-def measure(cache_dir: Path, steps: int) -> dict:
-    """One fresh process's timings with ``NUMBA_CACHE_DIR=cache_dir``, and whether it printed the notice."""
+def measure(cache_dir: Path | None, steps: int) -> dict:
+    """One fresh process's timings with ``NUMBA_CACHE_DIR=cache_dir`` (None: as it is), and how many
+    times it printed the compile notice."""
     from sb3_hfql.compile_notice import MESSAGE
 
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache_dir), "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache_dir)
     result = subprocess.run(
         [sys.executable, "-c", CHILD.format(steps=steps)],
         cwd=ROOT,
@@ -73,7 +81,6 @@ def measure(cache_dir: Path, steps: int) -> dict:
 
 
 def report(rows: dict[str, dict], steps: int, command: str) -> str:
-    cold, warm = rows["cold"], rows["warm"]
     lines = [
         "# First use: cold vs warm numba cache",
         "",
@@ -92,6 +99,9 @@ def report(rows: dict[str, dict], steps: int, command: str) -> str:
             f"| {name} | {row['import']:.1f} | {row['construct']:.1f} | {row['learn']:.1f} | "
             f"{row['first_predict']:.1f} | {row['total']:.1f} | {row['cpu']:.1f} | {row['notice']} |"
         )
+    if "cold" not in rows:  # --quick
+        return "\n".join([*lines, "", "Quick smoke: the warm run only, with the numba cache as it is.", ""])
+    cold, warm = rows["cold"], rows["warm"]
     lines += [
         "",
         f"Cold / warm: {cold['total'] / warm['total']:.1f}x wall-clock, {cold['cpu'] / warm['cpu']:.1f}x CPU "
@@ -106,11 +116,23 @@ def report(rows: dict[str, dict], steps: int, command: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=50_000, help="learn steps (the README's 50,000)")
-    parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help="the Markdown report")
+    parser.add_argument("--output", type=Path, default=None, help="the Markdown report")
+    parser.add_argument("--quick", action="store_true", help="CI smoke: 500 steps, the warm run only")
     args = parser.parse_args(argv)
-    command = "python benchmarks/first_use.py" + (f" --steps {args.steps}" if args.steps != 50_000 else "")
-    with tempfile.TemporaryDirectory(prefix="sb3_hfql_numba_cache_") as folder:
-        rows = {"cold": measure(Path(folder), args.steps), "warm": measure(Path(folder), args.steps)}
+    if args.quick:
+        args.steps = 500
+        args.output = args.output or DEFAULT_OUTPUT.with_name("first_use_quick.md")
+        if args.output.resolve() == DEFAULT_OUTPUT.resolve():
+            parser.error("--quick never writes the committed results: pass another --output")
+    args.output = args.output or DEFAULT_OUTPUT
+    command = "python benchmarks/first_use.py" + (
+        " --quick" if args.quick else (f" --steps {args.steps}" if args.steps != 50_000 else "")
+    )
+    if args.quick:
+        rows = {"warm": measure(None, args.steps)}
+    else:
+        with tempfile.TemporaryDirectory(prefix="sb3_hfql_numba_cache_") as folder:
+            rows = {"cold": measure(Path(folder), args.steps), "warm": measure(Path(folder), args.steps)}
     text = report(rows, args.steps, command)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(text)

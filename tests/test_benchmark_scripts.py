@@ -108,11 +108,23 @@ def test_kernel_costs_quick(tmp_path):
         "kernel_costs.py",
         "classic_control.py",
         "defaults_sweep.py",
+        "first_use.py",
     ],
 )
 def test_scripts_explain_themselves(script):
     result = run_script(script, "--help", timeout=120)
     assert result.returncode == 0 and "--quick" in result.stdout
+
+
+def test_first_use_quick(tmp_path):
+    """The warm run of benchmarks/first_use.py (its cold run compiles for half a minute or more)."""
+    output = tmp_path / "first_use_quick.md"
+    result = run_script("first_use.py", "--quick", "--output", str(output))
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = output.read_text()
+    assert "| warm |" in report and "Quick smoke" in report
+    runs = json.loads(output.with_suffix(".json").read_text())["runs"]
+    assert runs["warm"]["learn"] > 0 and runs["warm"]["notice"] <= 1  # 1 if this run filled the cache
 
 
 def test_zoo_tuning_quick():
