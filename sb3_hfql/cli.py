@@ -323,6 +323,11 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument(
         "--stochastic", action="store_true", help="explore as in training (default: greedy)"
     )
+    evaluate.add_argument(
+        "--tuned",
+        action="store_true",
+        help="wrap ENV in its tuned section's env_wrapper, as `train --tuned` did (Pendulum-v1)",
+    )
 
     rules = commands.add_parser(
         "rules",
@@ -656,7 +661,8 @@ def _check_spaces(model, env, model_path: str, env_id: str) -> None:
     ):
         raise CLIError(
             f"{model_path} was trained on observation {model.observation_space} / action {model.action_space}, "
-            f"but {env_id} has {env.observation_space} / {env.action_space}"
+            f"but {env_id} has {env.observation_space} / {env.action_space} (trained with `train --tuned` "
+            f"and an env_wrapper? pass --tuned here too)"
         )
 
 
@@ -664,6 +670,18 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import numpy as np
 
     env = make_env(args.env)
+    if args.tuned:
+        from sb3_hfql.hyperparams import tuned_hyperparameters
+        from sb3_hfql.wrappers import wrapper_from_config
+
+        try:
+            wrapper = wrapper_from_config(
+                tuned_hyperparameters(args.env, with_run_keys=True).get("env_wrapper")
+            )
+        except KeyError as error:
+            raise CLIError(str(error.args[0])) from None
+        if wrapper is not None:
+            env = wrapper(env)
     model = load_model(args.model, key=read_key_file(args.key_file))
     _check_spaces(model, env, args.model, args.env)
     returns, lengths, successes = [], [], []

@@ -509,6 +509,13 @@ def test_train_tuned_applies_the_sections_env_wrapper(tmp_path, capsys):
     assert code == 0, err
     model = HFQL.load(tmp_path / "m.zip")
     assert model.observation_space.shape == (2,) and model.num_timesteps == 10
+    # evaluate needs the same wrapper: --tuned applies it, and the error without it says so
+    code, out, err = run(
+        capsys, "evaluate", str(tmp_path / "m.zip"), "Pendulum-v1", "--episodes", "1", "--tuned"
+    )
+    assert code == 0 and "mean reward" in out, err
+    code, _, err = run(capsys, "evaluate", str(tmp_path / "m.zip"), "Pendulum-v1", "--episodes", "1")
+    assert code == 2 and "pass --tuned here too" in err
 
 
 @pytest.mark.parametrize(
