@@ -82,7 +82,8 @@ sb3-hfql-zoo --env MountainCar-v0 -n 2000 -f logs --eval-freq -1 --verbose 0
 test -s logs/hfql/MountainCar-v0_1/MountainCar-v0.zip
 sb3-hfql-zoo-enjoy --env MountainCar-v0 -f logs --no-render -n 300 --exp-id 1 >enjoy.log
 grep -q "Episode Reward" enjoy.log
-sb3-hfql-zoo-record-video --help | grep -q hfql   # the entry point is installed and registers hfql
+sb3-hfql-zoo-record-video --help >record_video_help.txt  # the entry point is installed
+grep -q hfql record_video_help.txt                         # and registers hfql in the zoo
 
 cat >typed.py <<'PY'
 from sb3_hfql import HFQL
