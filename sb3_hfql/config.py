@@ -68,7 +68,6 @@ SPLIT_DIMS = (*SPLIT_MODES, "auto")
 SPLIT_GEOMETRIES: dict[str, int] = {"bspline": 0, "replace": 1}  # codes of rulebase.expansion
 SPLIT_TIMINGS = ("episode", "step")
 TRACE_KINDS = ("accumulating", "replacing")
-DEVICES = ("cpu", "auto")
 
 
 # -- the settings table: HFQL's own arguments, their defaults and their command-line flags ----------
@@ -638,7 +637,6 @@ class RuleBaseConfig:
 
 __all__ = [
     "DEFAULT_MEMORY_LIMIT",
-    "DEVICES",
     "EXPANSION_POLICIES",
     "MEMBERSHIPS",
     "RULE_BASE_ARGUMENTS",

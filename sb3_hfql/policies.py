@@ -8,12 +8,14 @@ through numpy views that share their memory.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.utils import get_device
 
 from sb3_hfql.config import SEED_LIMIT, RuleBaseConfig, check_int
 from sb3_hfql.learning.kernels import N_RULE_STATS, Learner, greedy_batch, make_workspace, seed_state
@@ -44,6 +46,10 @@ RULEBASE_BUFFERS = (
 LEARNER_BUFFERS = ("q", "raw_scores", "convergence", "rule_stats", "rng_state")
 # The buffers that training changes (the root grid's shape and strides never do).
 TRAINED_BUFFERS = RULEBASE_BUFFERS[2:] + LEARNER_BUFFERS
+# What _bind makes from the buffers: numpy views (and the kernels' bundles and scratch built on them).
+# A copy or an unpickled policy must not carry them over, or its kernels would write into arrays
+# that no longer share memory with its tensors.
+BOUND_VIEWS = ("rulebase", "learner", "_predict_learner", "centres_np", "predict_workspace")
 
 
 class FuzzyQPolicy(BasePolicy):
@@ -92,13 +98,8 @@ class FuzzyQPolicy(BasePolicy):
         self.rule_base = rule_base
         self.seed = check_int("seed", seed, 0, SEED_LIMIT - 1)
         low, high = observation_bounds_of(observation_space, rule_base.observation_bounds)
-        n_dims = low.shape[0]
-        self.layout = RuleBaseLayout(rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules)
-        validate_grid(self.layout.membership, self.layout.grid, self.layout.max_rules)
+        self.layout = checked_layout(low.shape[0], action_space, rule_base)
         self.discrete = isinstance(action_space, spaces.Discrete)
-        check_memory(
-            self.layout, candidate_count(action_space, rule_base.action_centres), action_width(action_space)
-        )
         centres = action_centres_of(action_space, rule_base.action_centres)
         self.exploration_rate = 0.0
 
@@ -161,6 +162,18 @@ class FuzzyQPolicy(BasePolicy):
             self.centres_np.shape[0],
             traces=False,
         )
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The module's state without the numpy views (``copy.deepcopy`` and pickle use it)."""
+        state = dict(super().__getstate__())
+        for name in BOUND_VIEWS:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """After ``copy.deepcopy`` or unpickling: the views are made again over the new tensors."""
+        super().__setstate__(state)
+        self._bind()
 
     def copy_trained(self, arrays: dict[str, np.ndarray]) -> None:
         """Copy the TRAINED_BUFFERS of another learner with this layout into this policy, in place."""
@@ -290,6 +303,36 @@ class FuzzyQPolicy(BasePolicy):
         if not self.discrete:  # the Box's dtype (float32 usually), as SB3's other policies return
             actions = actions.astype(self.action_space.dtype)
         return th.as_tensor(actions)
+
+
+def checked_layout(n_dims: int, action_space: spaces.Space, rule_base: RuleBaseConfig) -> RuleBaseLayout:
+    """The layout of the rule base ``rule_base`` builds over ``n_dims`` inputs, after its grid is
+    checked and its arrays are proven to fit the memory cap (a ValueError naming grid/max_rules).
+    It needs no bounds: HFQL checks it before a warm-up measures them."""
+    layout = RuleBaseLayout(rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules)
+    validate_grid(layout.membership, layout.grid, layout.max_rules)
+    check_memory(layout, candidate_count(action_space, rule_base.action_centres), action_width(action_space))
+    return layout
+
+
+def kernel_device(device: th.device | str, stacklevel: int = 3) -> str:
+    """The device HFQL runs on for a requested ``device``: always ``"cpu"``, where the numba kernels
+    run. A request for another device (``"cuda"``, ``"cuda:0"``, or ``"auto"`` where SB3's
+    ``get_device`` finds CUDA) gets one warning that the CPU is used instead; a string that is no
+    torch device raises a ValueError."""
+    try:
+        requested = get_device("auto") if device == "auto" else th.device(device)
+    except (RuntimeError, TypeError, ValueError) as error:
+        raise ValueError(
+            f"device={device!r} is not a torch device ({error}); HFQL runs on the CPU: use device='cpu'"
+        ) from None
+    if requested.type != "cpu":
+        warnings.warn(
+            f"HFQL runs its rule base with numba on the CPU; device={str(device)!r} is not used, the "
+            f"CPU is (pass device='cpu' to silence this)",
+            stacklevel=stacklevel,
+        )
+    return "cpu"
 
 
 def _as_array(name: str, value: Any) -> np.ndarray:
