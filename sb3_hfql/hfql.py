@@ -10,9 +10,8 @@ import sys
 import time
 import warnings
 import zipfile
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
-from typing import Any, ClassVar, NamedTuple, TypeVar
+from collections.abc import Iterable, Sequence
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
@@ -22,11 +21,8 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
-from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_hfql.config import (
-    CLIPPED_CHECK_STEPS,
-    CLIPPED_WARNING_SHARE,
     SPLIT_MODES,
     VARIANTS,
     RuleBaseConfig,
@@ -46,10 +42,11 @@ from sb3_hfql.config import (
 from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.files import bounded_npz
 from sb3_hfql.files import export as serialization
-from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise, specialise_matched
-from sb3_hfql.learning.kernels import Settings, act_batch, compiled, make_workspace, update_batch
+from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise
+from sb3_hfql.learning.kernels import Settings, make_workspace
 from sb3_hfql.policies import FuzzyQPolicy, checked_layout, kernel_device
-from sb3_hfql.rulebase.geometry import N_RULES, check_memory
+from sb3_hfql.rollout import Rollout, RolloutSteps
+from sb3_hfql.rulebase.geometry import check_memory
 from sb3_hfql.rules import spec as rule_spec
 from sb3_hfql.rules.extract import RuleList, extract_rules
 from sb3_hfql.spaces import measure_bounds, normalised_bounds
@@ -58,7 +55,7 @@ SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 NOTICE_AFTER_SECONDS = 2.0  # a bounds warm-up still running after this long says so on stderr
 
 
-class HFQL(BaseAlgorithm):
+class HFQL(RolloutSteps, BaseAlgorithm):
     """
     Hierarchical Fuzzy Q-Learning: Waldock, Carse & Melhuish, "Learning Hierarchical Fuzzy
     Rule-based Systems for a Mobile Robot Controller", ICMI 2005. The paper's QL, FQL, HQL and
@@ -477,52 +474,6 @@ class HFQL(BaseAlgorithm):
         callback.on_training_end()
         return self
 
-    def _start_rollout(self) -> _Rollout:
-        """The buffers and compiled kernels of one ``learn`` call, for the VecEnv as it is now."""
-        assert self.env is not None
-        env: VecEnv = self.env
-        policy = self.policy
-        n_envs = env.num_envs
-        obs = np.ascontiguousarray(self._last_obs, dtype=np.float64)
-        policy.check_observations(obs)
-        width = 1 if policy.discrete else policy.centres_np.shape[1]
-        workspace = self._workspace_for(n_envs)
-        actions = np.zeros((n_envs, width))
-        reuse = np.zeros(n_envs, dtype=np.bool_)
-        terminated = np.zeros(n_envs, dtype=np.bool_)
-        rewards = np.zeros(n_envs)
-        kernel_args = policy.rulebase, policy.learner, workspace
-        return _Rollout(
-            env=env,
-            workspace=workspace,
-            obs=obs,
-            actions=actions,
-            reuse=reuse,
-            terminated=terminated,
-            rewards=rewards,
-            act=compiled(
-                act_batch, obs, *kernel_args, 0.0, policy.centres_np, policy.discrete, reuse, actions
-            ),
-            update=compiled(
-                update_batch,
-                obs,
-                rewards,
-                terminated,
-                terminated,
-                *kernel_args,
-                0.0,
-                self._kernel_settings,
-                policy.centres_np,
-                np.zeros(1, dtype=np.int64),
-            ),
-            # split_timing="step": specialise among the rules each update touched, in the episode
-            grow=(
-                compiled(specialise_matched, *kernel_args[:2], self._growth, workspace)
-                if self.hierarchical and self.split_timing == "step"
-                else None
-            ),
-        )
-
     def _current_rates(self) -> tuple[float, float]:
         """(alpha, epsilon) from the schedules at the current progress."""
         progress = self._current_progress_remaining
@@ -535,102 +486,7 @@ class HFQL(BaseAlgorithm):
             self._checked_alpha = checked_learning_rate(alpha)
         return self._checked_alpha, epsilon
 
-    def _collect_step(self, rollout: _Rollout, epsilon: float) -> _Step:
-        """Act on ``rollout.obs`` (eq. 3 or the best blended candidate) and step the envs once."""
-        policy = self.policy
-        rollout.act(
-            rollout.obs,
-            policy.rulebase,
-            policy.learner,
-            rollout.workspace,
-            epsilon,
-            policy.centres_np,
-            policy.discrete,
-            rollout.reuse,
-            rollout.actions,
-        )
-        actions = rollout.actions
-        env_actions = actions[:, 0].astype(np.int64) if policy.discrete else actions.copy()
-        new_obs, rewards, dones, infos = rollout.env.step(env_actions)
-        self.num_timesteps += rollout.env.num_envs
-        dones = np.asarray(dones, dtype=np.bool_)
-        # The observation each transition ends in: on episode ends, the true last one, not the reset.
-        next_obs = np.array(new_obs, dtype=np.float64, order="C")
-        rollout.terminated[:] = False
-        n_finished = int(np.count_nonzero(dones))
-        if n_finished:
-            for idx in np.flatnonzero(dones):
-                next_obs[idx] = infos[idx]["terminal_observation"]
-                rollout.terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
-        rollout.rewards[:] = rewards
-        return _Step(env_actions, new_obs, rewards, dones, infos, next_obs, n_finished)  # type: ignore[arg-type]
-
-    def _train_step(self, rollout: _Rollout, step: _Step, alpha: float) -> None:
-        """Update the rule base on the step's transitions (eq. 4-7, 9), then move to the next observations."""
-        policy = self.policy
-        td = rollout.update(
-            step.next_obs,
-            rollout.rewards,
-            rollout.terminated,
-            step.dones,
-            policy.rulebase,
-            policy.learner,
-            rollout.workspace,
-            alpha,
-            self._kernel_settings,
-            policy.centres_np,
-            rollout.clipped,
-        )
-        if td < 0.0:  # the kernel refused a non-finite input before updating anything
-            self._raise_non_finite(rollout.rewards, step.next_obs)
-        rollout.td_sum += td
-        rollout.td_count += rollout.env.num_envs
-        rollout.transitions += rollout.env.num_envs
-        rollout.steps += 1
-        rollout.episodes += step.n_finished
-        self._n_updates += rollout.env.num_envs
-        if rollout.transitions - rollout.window_start >= CLIPPED_CHECK_STEPS:
-            self._check_clipping(rollout)
-        if step.n_finished:  # the finished envs' rows of new_obs are reset observations: check them too
-            rollout.obs = np.ascontiguousarray(step.new_obs, dtype=np.float64)
-            policy.check_observations(rollout.obs)
-        else:
-            rollout.obs = step.next_obs
-        self._last_obs = step.new_obs
-        # Where an episode goes on and the rule base did not change, the next observation's match
-        # set (found by the update) is the next action's: act_batch reuses it.
-        np.logical_not(step.dones, out=rollout.reuse)
-        # split_timing="step" (the paper's envisaged variant): a split changes the match sets, so
-        # none is reused. The budget is checked here: passing the rule base to a call costs more.
-        if (
-            rollout.grow is not None
-            and policy.rulebase.counts[N_RULES] < self._growth.max_rules
-            and self._episode_num % self._growth.interval == 0
-            and rollout.grow(policy.rulebase, policy.learner, self._growth, rollout.workspace) > 0
-        ):
-            rollout.reuse[:] = False
-
-    def _check_clipping(self, rollout: _Rollout) -> None:
-        """The share of the window's observations outside the bounds: logged, and warned about once."""
-        share = float(rollout.clipped[0]) / max(rollout.transitions - rollout.window_start, 1)
-        rollout.clipped[0] = 0
-        rollout.window_start = rollout.transitions
-        self._clipped_fraction = share
-        # Bounds the user gave may clip on purpose (RobotNav saturates its range sensors): warn only
-        # about the ones HFQL chose (the space's, or measured), as with a VecNormalize env.
-        chosen = self.observation_bounds is None or self.observation_bounds == "auto"
-        if share >= CLIPPED_WARNING_SHARE and chosen and not self._clipping_warned:
-            self._clipping_warned = True
-            low, high = self.policy.obs_low.tolist(), self.policy.obs_high.tolist()
-            warnings.warn(
-                f"HFQL: {100 * share:.0f} % of the last {CLIPPED_CHECK_STEPS:,} observations fell outside "
-                f"the rule base's bounds (low={low}, high={high}) and were clipped onto its edge rules. "
-                f"Widen observation_bounds, or pass observation_bounds='auto' (it measures the range, and "
-                f"takes [-clip_obs, clip_obs] for a VecNormalize env, whose space keeps the raw bounds).",
-                stacklevel=4,  # the user's learn() call
-            )
-
-    def _end_episodes(self, rollout: _Rollout, n_finished: int, log_interval: int | None) -> None:
+    def _end_episodes(self, rollout: Rollout, n_finished: int, log_interval: int | None) -> None:
         """Per finished episode: Algorithm 2's specialisation (hierarchical rule bases), then the logs."""
         for _ in range(n_finished):
             self._episode_num += 1
@@ -645,15 +501,6 @@ class HFQL(BaseAlgorithm):
                 self._td_error = rollout.td_sum / max(rollout.td_count, 1)
                 rollout.td_sum, rollout.td_count = 0.0, 0
                 self.dump_logs()
-
-    def _raise_non_finite(self, rewards: np.ndarray, next_obs: np.ndarray) -> None:
-        """The error for the input update_batch refused (it checks the same before updating)."""
-        if not np.isfinite(rewards).all():
-            raise ValueError(
-                f"HFQL received a non-finite reward {rewards.tolist()} from the environment; "
-                f"fix the environment's reward or wrap it in VecCheckNan to find where it starts"
-            )
-        self.policy.check_observations(next_obs, what="observation returned by env.step()")
 
     def dump_logs(self) -> None:
         """Write the rollout, train and time logs (the keys SB3's DQN writes, plus the rule base)."""
@@ -915,53 +762,6 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
             f"{path!r} is not an HFQL model: its policy is {name}, not a FuzzyQPolicy "
             f"(was it saved by another algorithm? load it with that algorithm's class)"
         )
-
-
-class _Step(NamedTuple):
-    """One env step of every env of the VecEnv, as ``learn`` hands it on."""
-
-    actions: np.ndarray
-    new_obs: np.ndarray  # what the VecEnv returned: reset observations where an episode ended
-    rewards: np.ndarray
-    dones: np.ndarray
-    infos: list[dict]
-    next_obs: np.ndarray  # float64: the observation each transition ends in (terminal ones included)
-    n_finished: int
-
-    def callback_locals(self, rollout: _Rollout) -> dict[str, Any]:
-        return {
-            "n_steps": rollout.steps,
-            "num_collected_steps": rollout.steps,
-            "num_collected_episodes": rollout.episodes,
-            "actions": self.actions,
-            "new_obs": self.new_obs,
-            "rewards": self.rewards,
-            "dones": self.dones,
-            "infos": self.infos,
-        }
-
-
-@dataclass
-class _Rollout:
-    """What one ``learn`` call keeps between steps: the VecEnv, buffers and compiled kernels."""
-
-    env: VecEnv
-    workspace: Any
-    obs: np.ndarray  # float64 observations the next actions are chosen for
-    actions: np.ndarray
-    reuse: np.ndarray  # per env: the next action may reuse the update's match set
-    terminated: np.ndarray
-    rewards: np.ndarray
-    act: Callable  # act_batch's compiled overload for these buffers
-    update: Callable  # update_batch's
-    grow: Callable | None = None  # specialise_matched's, for split_timing="step"
-    clipped: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))  # update_batch counts
-    td_sum: float = 0.0  # since the last log dump
-    td_count: int = 0
-    transitions: int = 0  # in this learn call
-    steps: int = 0  # VecEnv steps in this learn call
-    episodes: int = 0  # episodes finished in this learn call
-    window_start: int = 0  # transitions when the current clipping window began
 
 
 def exploration_schedule(initial: float, final: float, fraction: float) -> Schedule:

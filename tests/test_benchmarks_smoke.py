@@ -39,18 +39,24 @@ def test_statistics():
     assert harness.median_or_none([10, 20]) == 15
 
 
-def test_evaluate_uses_held_out_seeds_in_lockstep():
+def test_evaluate_uses_held_out_seeds_through_evaluate_policy(monkeypatch):
     task = vs_baselines.quick_task(vs_baselines.TASKS["PaperMountainCar"])
 
-    class Push:  # always full throttle: a predict() with the batched SB3 signature
-        def predict(self, obs, deterministic=True):
-            assert obs.ndim == 2
+    class Push:  # always full throttle: a predict() with SB3's signature, on the VecEnv's batch
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            assert obs.ndim == 2 and deterministic
             return np.ones((len(obs), 1), dtype=np.float32), None
 
+    calls = []
+    real = harness.evaluate_policy
+    monkeypatch.setattr(harness, "evaluate_policy", lambda *a, **k: calls.append(1) or real(*a, **k))
     envs = [harness.make_env(task, "hfql", evaluation=True) for _ in range(3)]
     first = harness.evaluate(Push(), envs)
     again = harness.evaluate(Push(), envs)
     assert first == again  # the same held-out starts every time
+    assert len(calls) == 2 and len(first[2]) == 3  # SB3's evaluate_policy, one episode per env
+    starts = [env.reset(seed=harness.EVAL_SEED_BASE + k)[0] for k, env in enumerate(envs)]
+    assert len({tuple(start) for start in starts}) == 3  # each env its own held-out seed
     assert envs[0].spec.max_episode_steps == task.eval_max_steps
 
 
