@@ -239,6 +239,57 @@ def resolve_rule_base(
     return membership, max_rules
 
 
+def resolve_tabular_rule_base(
+    sizes: tuple[int, ...],
+    membership: str | None,
+    grid: Any,
+    max_rules: Any,
+    observation_bounds: Any,
+    variant: str | None = None,
+) -> tuple[str, tuple[int, ...], None]:
+    """(membership, grid, max_rules) of the table over a tabular observation space whose inputs take
+    ``sizes`` values: QL, crisp, one cell per value (``grid == sizes``), no growth.
+
+    Settings that would make it anything else are refused, naming the setting, its value and the fix:
+    triangular sets would blend the values of neighbouring states (and a state's number says
+    nothing about which states are alike); another grid would merge or split single values; growth
+    halves cells, and a cell that holds one value has nothing to split.
+    """
+    shown = sizes[0] if len(set(sizes)) == 1 else sizes
+    if variant is not None and variant != "QL":
+        raise ValueError(
+            f"variant={variant!r} does not apply to a tabular observation space (values per input "
+            f"{shown}): it learns one crisp rule per state, which is variant 'QL'; drop variant or use 'QL'"
+        )
+    if membership not in (None, "crisp"):
+        raise ValueError(
+            f"membership={membership!r} does not apply to a tabular observation space (values per input "
+            f"{shown}): each state is one crisp cell, and fuzzy sets would blend unrelated states; drop "
+            f"membership or use 'crisp'"
+        )
+    if not (max_rules is None or (isinstance(max_rules, str) and max_rules == AUTO)):
+        raise ValueError(
+            f"max_rules={_shown(max_rules)} does not apply to a tabular observation space (values per "
+            f"input {shown}): the table already has one rule per state, and growth would split cells "
+            f"that hold a single value; drop max_rules (or pass max_rules=None)"
+        )
+    if observation_bounds is not None and not (
+        isinstance(observation_bounds, str) and observation_bounds == AUTO
+    ):
+        raise ValueError(
+            f"observation_bounds={_shown(observation_bounds)} does not apply to a tabular observation space "
+            f"(values per input {shown}): its bounds are its values; drop observation_bounds"
+        )
+    if grid is not None:
+        given = (grid,) * len(sizes) if _is_int(grid) else tuple(grid)
+        if given != tuple(sizes):
+            raise ValueError(
+                f"grid={_shown(grid)} does not match the tabular observation space, whose inputs take "
+                f"{shown} values: the table has one cell per value; drop grid (or pass grid={shown})"
+            )
+    return "crisp", tuple(sizes), None
+
+
 def check_action_centres(value: Any) -> int | tuple | None:
     """None (3 per dimension), a count >= 2 for every dimension, or one count/list of values per dimension."""
     if value is None:
@@ -444,6 +495,7 @@ __all__ = [
     "checked_learning_rate",
     "default_grid",
     "resolve_rule_base",
+    "resolve_tabular_rule_base",
     "scaled_default",
     "format_bytes",
     "hyperparameter_names",

@@ -52,6 +52,7 @@ from sb3_hfql.config import (
     format_bytes,
     memory_limit,
     resolve_rule_base,
+    resolve_tabular_rule_base,
     scaled_default,
 )
 from sb3_hfql.files import atomic as atomic_files
@@ -63,7 +64,13 @@ from sb3_hfql.policies import FuzzyQPolicy
 from sb3_hfql.rulebase.geometry import N_RULES, check_memory
 from sb3_hfql.rules import spec as rule_spec
 from sb3_hfql.rules.extract import RuleList, extract_rules
-from sb3_hfql.spaces import measure_bounds, normalised_bounds
+from sb3_hfql.spaces import (
+    measure_bounds,
+    normalised_bounds,
+    observation_inputs,
+    observation_rows,
+    tabular_sizes,
+)
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 
@@ -290,6 +297,8 @@ class HFQL(BaseAlgorithm):
         self.observation_bounds = check_observation_bounds(self.observation_bounds)
         n_dims = self._n_inputs()
         if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
+            if self._tabular_sizes() is not None:
+                n_dims = 1  # a table learns by one-step Q-learning, whatever its number of inputs
             for name in SCALED_DEFAULTS:
                 setattr(self, name, scaled_default(name, getattr(self, name), n_dims))
         if self.expansion_policy is not None:
@@ -344,6 +353,19 @@ class HFQL(BaseAlgorithm):
         n_dims = self._n_inputs()
         if n_dims is None:
             raise ValueError("HFQL's rule base needs an observation space: give the model an env")
+        sizes = self._tabular_sizes()
+        if sizes is not None:  # one crisp rule per state: QL over a table (spaces.tabular_values)
+            membership, grid, _ = resolve_tabular_rule_base(
+                sizes, self.membership, self.grid, self.max_rules, self.observation_bounds, self.variant
+            )
+            return RuleBaseConfig(
+                membership=membership,
+                grid=grid,
+                max_rules=None,
+                action_centres=self.action_centres,
+                observation_bounds=None,
+                q_init=self.q_init,
+            )
         membership, max_rules = resolve_rule_base(
             n_dims,
             self.membership,
@@ -372,8 +394,21 @@ class HFQL(BaseAlgorithm):
         space = getattr(self, "observation_space", None)
         if space is None:
             return None
-        shape = getattr(space, "shape", None) or (1,)
-        return int(shape[0]) if len(shape) == 1 else int(np.prod(shape))
+        return observation_inputs(space)
+
+    def _tabular_sizes(self) -> tuple[int, ...] | None:
+        """Values per input of a tabular observation space (Discrete, MultiDiscrete, MultiBinary,
+        a Tuple of them); None for a Box (or before the model has a space)."""
+        space = getattr(self, "observation_space", None)
+        return None if space is None else tabular_sizes(space)
+
+    def _observation_rows(self, observations: Any) -> np.ndarray:
+        """A VecEnv's observations as the float64 rows (n_envs, inputs) the kernels read (a copy)."""
+        if not self._tabular:
+            return np.array(observations, dtype=np.float64, order="C")
+        if isinstance(observations, tuple):  # a Tuple space's components
+            return observation_rows(self.observation_space, observations)
+        return np.array(observations, dtype=np.float64, order="C").reshape(-1, self.policy.layout.n_dims)
 
     def _measure_observation_bounds(self) -> None:
         """Resolve ``observation_bounds="auto"`` (or an unbounded space under the default None) once."""
@@ -413,6 +448,7 @@ class HFQL(BaseAlgorithm):
     # -- model construction ---------------------------------------------------------------------
     def _setup_model(self) -> None:
         self._validate()
+        self._tabular = self._tabular_sizes() is not None
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self._measure_observation_bounds()
@@ -569,7 +605,7 @@ class HFQL(BaseAlgorithm):
         env: VecEnv = self.env
         policy = self.policy
         n_envs = env.num_envs
-        obs = np.ascontiguousarray(self._last_obs, dtype=np.float64)
+        obs = self._observation_rows(self._last_obs)
         policy.check_observations(obs)
         width = 1 if policy.discrete else policy.centres_np.shape[1]
         workspace = self._workspace_for(n_envs)
@@ -641,12 +677,12 @@ class HFQL(BaseAlgorithm):
         self.num_timesteps += rollout.env.num_envs
         dones = np.asarray(dones, dtype=np.bool_)
         # The observation each transition ends in: on episode ends, the true last one, not the reset.
-        next_obs = np.array(new_obs, dtype=np.float64, order="C")
+        next_obs = self._observation_rows(new_obs)
         rollout.terminated[:] = False
         n_finished = int(np.count_nonzero(dones))
         if n_finished:
             for idx in np.flatnonzero(dones):
-                next_obs[idx] = infos[idx]["terminal_observation"]
+                next_obs[idx] = self._observation_rows(infos[idx]["terminal_observation"]).ravel()
                 rollout.terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
         rollout.rewards[:] = rewards
         return _Step(env_actions, new_obs, rewards, dones, infos, next_obs, n_finished)  # type: ignore[arg-type]
@@ -675,7 +711,7 @@ class HFQL(BaseAlgorithm):
         if rollout.transitions - rollout.window_start >= CLIPPED_CHECK_STEPS:
             self._check_clipping(rollout)
         if step.n_finished:  # the finished envs' rows of new_obs are reset observations: check them too
-            rollout.obs = np.ascontiguousarray(step.new_obs, dtype=np.float64)
+            rollout.obs = self._observation_rows(step.new_obs)
             policy.check_observations(rollout.obs)
         else:
             rollout.obs = step.next_obs

@@ -27,7 +27,15 @@ from sb3_hfql.rulebase.geometry import (
 )
 from sb3_hfql.rulebase.index import make_rulebase, rebuild_index
 from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
-from sb3_hfql.spaces import action_centres_of, action_width, candidate_count, observation_bounds_of
+from sb3_hfql.spaces import (
+    action_centres_of,
+    action_width,
+    candidate_count,
+    check_tabular_rows,
+    observation_bounds_of,
+    tabular_values,
+    tuple_observation_rows,
+)
 
 RULEBASE_BUFFERS = (
     "root_shape",
@@ -96,6 +104,8 @@ class FuzzyQPolicy(BasePolicy):
         self.layout = RuleBaseLayout(rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules)
         validate_grid(self.layout.membership, self.layout.grid, self.layout.max_rules)
         self.discrete = isinstance(action_space, spaces.Discrete)
+        # A Discrete, MultiDiscrete, MultiBinary or Tuple observation: one crisp cell per value.
+        self.tabular = tabular_values(observation_space) is not None
         check_memory(
             self.layout, candidate_count(action_space, rule_base.action_centres), action_width(action_space)
         )
@@ -245,6 +255,8 @@ class FuzzyQPolicy(BasePolicy):
         """Actions for a batch (n, obs_dim) of observations, exploring with rate epsilon."""
         obs = np.ascontiguousarray(observations, dtype=np.float64).reshape(-1, self.layout.n_dims)
         self.check_observations(obs)
+        if self.tabular:
+            check_tabular_rows(self.observation_space, obs)
         width = 1 if self.discrete else self.centres_np.shape[1]
         actions = np.zeros((obs.shape[0], width))
         greedy_batch(
@@ -263,6 +275,9 @@ class FuzzyQPolicy(BasePolicy):
 
     def obs_to_tensor(self, observation):
         """SB3's conversion, after a ValueError for a dict or for values that are not real numbers."""
+        if isinstance(self.observation_space, spaces.Tuple):  # SB3 cannot batch a Tuple: read it here
+            rows, vectorized = tuple_observation_rows(self.observation_space, observation)
+            return th.as_tensor(rows), vectorized
         if isinstance(observation, dict):
             raise ValueError(
                 f"HFQL's observation space is {self.observation_space}, but predict() got a dict "

@@ -15,20 +15,166 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
 
+# -- tabular observation spaces: Discrete, MultiDiscrete, MultiBinary and Tuples of them --
+def tabular_values(space: spaces.Space) -> tuple[tuple[int, int], ...] | None:
+    """Per input, ``(start, n)`` (it takes the values start, ..., start + n - 1) for a tabular
+    observation space; None for any other space.
+
+    Discrete(n, start) is one input; MultiDiscrete(nvec, start) one per entry (flattened);
+    MultiBinary(shape) one per bit (start 0, n 2); a Tuple of these the inputs of its
+    components in order. Each input gets a crisp grid of exactly one cell per value.
+    """
+    if isinstance(space, spaces.Discrete):
+        return ((int(space.start), int(space.n)),)
+    if isinstance(space, spaces.MultiDiscrete):
+        nvec = np.asarray(space.nvec).ravel()
+        start = np.asarray(space.start).ravel()
+        return tuple((int(s), int(n)) for s, n in zip(start, nvec, strict=True))
+    if isinstance(space, spaces.MultiBinary):
+        return ((0, 2),) * int(np.prod(space.shape))
+    if isinstance(space, spaces.Tuple) and len(space.spaces) > 0:
+        values: list[tuple[int, int]] = []
+        for component in space.spaces:
+            if isinstance(component, spaces.Tuple):
+                return None
+            inner = tabular_values(component)
+            if inner is None:
+                return None
+            values.extend(inner)
+        return tuple(values)
+    return None
+
+
+def tabular_sizes(space: spaces.Space) -> tuple[int, ...] | None:
+    """Values per input of a tabular observation space (its table's shape); None otherwise."""
+    values = tabular_values(space)
+    return None if values is None else tuple(n for _, n in values)
+
+
+def observation_inputs(space: spaces.Space) -> int:
+    """Inputs of the rule base for ``space``: a Box's size, or a tabular space's components."""
+    if isinstance(space, spaces.Discrete):
+        return 1
+    if isinstance(space, spaces.Tuple):
+        values = tabular_values(space)
+        return len(values) if values is not None else len(space.spaces)
+    shape = getattr(space, "shape", None) or (1,)
+    return math.prod(int(n) for n in shape)
+
+
+def observation_rows(space: spaces.Space, observations: Any) -> np.ndarray:
+    """A VecEnv's (or a batch of) observations as float64 rows, one input per column.
+
+    A Tuple's components (one array per component, batched over the envs, as SB3's VecEnvs
+    return them) become columns side by side; anything else is reshaped to (n, inputs).
+    """
+    if isinstance(space, spaces.Tuple):
+        if all(np.ndim(part) <= 1 for part in observations) and all(
+            isinstance(component, spaces.Discrete) for component in space.spaces
+        ):  # Discrete components (Blackjack's): one column each
+            stacked = np.array(observations, dtype=np.float64)  # (inputs,) or (inputs, n_envs)
+            return stacked.reshape(1, -1) if stacked.ndim == 1 else np.ascontiguousarray(stacked.T)
+        columns = [
+            np.asarray(part, dtype=np.float64).reshape(-1, observation_inputs(component))
+            for part, component in zip(observations, space.spaces, strict=True)
+        ]
+        return np.ascontiguousarray(np.concatenate(columns, axis=1))
+    rows = np.asarray(observations, dtype=np.float64)
+    if isinstance(space, (spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary)):
+        rows = rows.reshape(-1, observation_inputs(space))
+    return np.ascontiguousarray(rows)
+
+
+def tuple_observation_rows(space: spaces.Tuple, observation: Any) -> tuple[np.ndarray, bool]:
+    """``predict``'s reading of a Tuple observation: ``(rows, vectorized)``.
+
+    One observation is a tuple with one value per component (``(14, 10, 0)`` for Blackjack);
+    a batch is a tuple of arrays, one per component, each with one entry per env (what SB3's
+    VecEnvs return). An array of rows (n, inputs) or one row (inputs,) is read as it is.
+    """
+    d = observation_inputs(space)
+    if isinstance(observation, np.ndarray):
+        if observation.ndim not in (1, 2) or observation.shape[-1] != d:
+            raise ValueError(
+                f"HFQL's observation space is {space} ({d} inputs): an array observation must have shape "
+                f"({d},) or (n, {d}), got shape {observation.shape}"
+            )
+        return np.asarray(observation, dtype=np.float64).reshape(-1, d), observation.ndim == 2
+    if not isinstance(observation, (tuple, list)) or len(observation) != len(space.spaces):
+        raise ValueError(
+            f"HFQL's observation space is {space}: pass a tuple of {len(space.spaces)} values (one "
+            f"observation) or of {len(space.spaces)} arrays with one entry per env (a batch), got "
+            f"{observation!r}"[:500]
+        )
+    parts = [np.asarray(part) for part in observation]
+    batched = [
+        part.ndim > len(component.shape or ()) for part, component in zip(parts, space.spaces, strict=True)
+    ]
+    if len(set(batched)) > 1:
+        raise ValueError(
+            f"HFQL's observation space is {space}: some components of the tuple are batched and some are "
+            f"not (shapes {[part.shape for part in parts]}); give every component one entry per env"
+        )
+    sizes = {part.shape[0] for part in parts} if batched[0] else {1}
+    if len(sizes) > 1:
+        raise ValueError(
+            f"HFQL's observation space is {space}: the components hold different numbers of envs "
+            f"(shapes {[part.shape for part in parts]})"
+        )
+    if any(part.dtype.kind not in "biuf" for part in parts):
+        raise ValueError(f"HFQL observations must be numbers, got {observation!r}"[:500])
+    return observation_rows(space, parts), batched[0]
+
+
+def check_tabular_rows(space: spaces.Space, rows: np.ndarray) -> None:
+    """Raise a ValueError naming the first value of ``rows`` (n, inputs) that is not one of the
+    tabular space's values (a whole number in ``[start, start + n - 1]`` on its input)."""
+    values = tabular_values(space)
+    if values is None:
+        return
+    starts = np.array([s for s, _ in values], dtype=np.float64)
+    ends = starts + np.array([n for _, n in values], dtype=np.float64) - 1
+    bad = (rows < starts) | (rows > ends) | (rows != np.floor(rows))
+    if bad.any():
+        row, k = (int(v) for v in np.argwhere(bad)[0])
+        raise ValueError(
+            f"HFQL received the observation {rows[row].tolist()} (index {row}), whose input {k} = "
+            f"{rows[row, k]:g} is not a value of the observation space {space}: input {k} takes the whole "
+            f"numbers {int(starts[k])} to {int(ends[k])}"
+        )
+
+
 def observation_bounds_of(
     observation_space: spaces.Space, observation_bounds: tuple | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The box a rule base partitions: the space's bounds, or the user's where given."""
+    """The box a rule base partitions: the space's bounds, or the user's where given.
+
+    A tabular space (:func:`tabular_values`) gives ``[start - 0.5, start + n - 0.5]`` per input:
+    its n crisp cells of width 1 are centred on its values.
+    """
+    values = tabular_values(observation_space)
+    if values is not None:
+        if observation_bounds is not None:
+            raise ValueError(
+                f"observation_bounds={observation_bounds!r} does not apply to the tabular observation space "
+                f"{observation_space}: its bounds are its values (one crisp cell each); drop observation_bounds"
+            )
+        starts = np.array([s for s, _ in values], dtype=np.float64)
+        sizes = np.array([n for _, n in values], dtype=np.float64)
+        return starts - 0.5, starts + sizes - 0.5
     if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
         raise ValueError(
-            f"HFQL needs a 1-D Box observation space (a small vector of continuous inputs), got "
-            f"{observation_space}. Flatten Dict/Tuple observations (gymnasium.wrappers.FlattenObservation) "
+            f"HFQL needs a 1-D Box observation space (a small vector of continuous inputs) or a "
+            f"tabular one (Discrete, MultiDiscrete, MultiBinary, or a Tuple of them), got "
+            f"{observation_space}. Flatten Dict observations and Tuples of Boxes "
+            f"(gymnasium.wrappers.FlattenObservation) "
             f"and reduce images to a few features first."
         )
     dim = observation_space.shape[0]
@@ -205,4 +351,15 @@ def measure_bounds(
     return low - widen, high + widen
 
 
-__all__ = ["MARGIN", "WARMUP_STEPS", "measure_bounds", "normalised_bounds"]
+__all__ = [
+    "MARGIN",
+    "WARMUP_STEPS",
+    "check_tabular_rows",
+    "measure_bounds",
+    "normalised_bounds",
+    "observation_inputs",
+    "observation_rows",
+    "tabular_sizes",
+    "tabular_values",
+    "tuple_observation_rows",
+]

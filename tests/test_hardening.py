@@ -6,7 +6,7 @@
 - NaN/inf observations during learn (``test_non_finite_observation_during_learn``), NaN/inf
   rewards (``test_non_finite_reward``), NaN/inf and a (3,) shape to predict on a Discrete-action
   model and a Gym ``(obs, info)`` tuple (``test_predict_errors``);
-- Dict, (36, 36, 3) image, (3, 4) Box, Discrete and MultiDiscrete observation spaces
+- Dict, (36, 36, 3) image, (3, 4) Box and Tuple-with-a-Box observation spaces
   (``test_unsupported_observation_space``); MultiDiscrete, MultiBinary, 2-D Box and Dict action
   spaces (``test_unsupported_action_space``); unbounded observations
   (``test_unbounded_observation_needs_bounds``);
@@ -309,10 +309,10 @@ CASES = [
     ),
     # spaces
     (
-        "multibinary-observation",
-        lambda k: HFQL(SpacesEnv(spaces.MultiBinary(3), spaces.Discrete(2))),
+        "tuple-of-discrete-and-box-observation",
+        lambda k: HFQL(SpacesEnv(spaces.Tuple((spaces.Discrete(2), BOX2)), spaces.Discrete(2))),
         ValueError,
-        r"needs a 1-D Box observation space .* got MultiBinary\(3\)",
+        r"needs a 1-D Box observation space .* or a tabular one .* got Tuple\(Discrete\(2\), Box",
     ),
     (
         "tuple-observation",
@@ -336,7 +336,7 @@ CASES = [
         "multibinary-observation-and-action",
         lambda k: HFQL(SpacesEnv(spaces.MultiBinary(2), spaces.MultiBinary(2))),
         ValueError,
-        r"needs a 1-D Box observation space",
+        r"supports Discrete and 1-D Box action spaces, got MultiBinary\(2\)",
     ),
     (
         "multidiscrete-3-action",

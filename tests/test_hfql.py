@@ -219,8 +219,7 @@ BOX = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         spaces.Dict({"a": BOX}),
         spaces.Box(0, 255, shape=(36, 36, 3), dtype=np.uint8),
         spaces.Box(-1.0, 1.0, shape=(3, 4), dtype=np.float32),
-        spaces.Discrete(4),
-        spaces.MultiDiscrete([2, 3]),
+        spaces.Tuple((BOX, spaces.Discrete(2))),  # tabular spaces (tests/test_tabular.py) are accepted
     ],
 )
 def test_unsupported_observation_space(observation_space):

@@ -9,7 +9,8 @@ Export format (version 2; version 1 files are still read)
   bytes that name this export;
 - ``hfql_mcc.json``: what the arrays mean and what is needed to use them: the format name and
   version, the ``export_id`` (hex), the observation and action spaces (Box: low/high/shape/
-  dtype; Discrete: n/start), the hyperparameters HFQL's constructor takes, the training
+  dtype; Discrete: n/start; MultiDiscrete: nvec/start/shape/dtype; MultiBinary: shape; Tuple:
+  its components), the hyperparameters HFQL's constructor takes, the training
   counters, a manifest of the arrays (shape, dtype, sha256 of the bytes), optionally a
   ``signature`` (HMAC-SHA256 under a key, of the document without checksum and signature) and
   a ``checksum``: the sha256 of the rest of the JSON document in canonical form (sorted keys,
@@ -154,7 +155,8 @@ def _jsonable(value: Any, what: str) -> Any:
 
 
 def describe_space(space: spaces.Space) -> dict:
-    """A JSON description of a Box or Discrete space."""
+    """A JSON description of a Box, Discrete, MultiDiscrete or MultiBinary space, or of a Tuple of
+    Discrete, MultiDiscrete and MultiBinary spaces (the tabular observations)."""
     if isinstance(space, spaces.Box):
         return {
             "type": "Box",
@@ -165,11 +167,99 @@ def describe_space(space: spaces.Space) -> dict:
         }
     if isinstance(space, spaces.Discrete):
         return {"type": "Discrete", "n": int(space.n), "start": int(space.start)}
-    raise ValueError(f"cannot export a {type(space).__name__} space; HFQL uses Box and Discrete spaces")
+    if isinstance(space, spaces.MultiDiscrete):
+        return {
+            "type": "MultiDiscrete",
+            "nvec": [int(n) for n in np.asarray(space.nvec).ravel()],
+            "start": [int(n) for n in np.asarray(space.start).ravel()],
+            "shape": list(space.shape),
+            "dtype": np.dtype(space.dtype).name,
+        }
+    if isinstance(space, spaces.MultiBinary):
+        return {"type": "MultiBinary", "shape": list(space.shape)}
+    if isinstance(space, spaces.Tuple) and all(
+        isinstance(component, _TUPLE_COMPONENTS) for component in space.spaces
+    ):
+        return {"type": "Tuple", "spaces": [describe_space(component) for component in space.spaces]}
+    raise ValueError(
+        f"cannot export a {type(space).__name__} space ({space}); HFQL uses Box, Discrete, MultiDiscrete "
+        f"and MultiBinary spaces and Tuples of the last three"
+    )
+
+
+_TUPLE_COMPONENTS = (spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary)
+# Entries a MultiDiscrete's nvec or a MultiBinary's shape, or components a Tuple, may hold in an
+# export: far more inputs than any table the memory cap lets through (2 values per input already
+# give 2**64 cells at 64 inputs).
+MAX_SPACE_ENTRIES = 4096
+_INT_DTYPES = {"int8", "int16", "int32", "int64", "uint8", "uint16", "uint32", "uint64"}
+
+
+def _parse_shape(shape: Any, what: str) -> list[int]:
+    if (
+        not isinstance(shape, list)
+        or not shape
+        or len(shape) > MAX_JSON_DEPTH
+        or not all(isinstance(s, int) and not isinstance(s, bool) and s > 0 for s in shape)
+    ):
+        raise ValueError(f"{what}.shape must be a list of positive integers, got {shape!r}"[:300])
+    if math.prod(shape) > MAX_SPACE_ENTRIES:
+        raise ValueError(f"{what}.shape {shape} holds more than {MAX_SPACE_ENTRIES} entries")
+    return shape
+
+
+def _parse_int_list(values: Any, size: int, what: str, low: int | None = None) -> list[int]:
+    if not isinstance(values, list) or len(values) != size:
+        raise ValueError(f"{what} must be a list of {size} integers, got {values!r}"[:300])
+    for v in values:
+        if not isinstance(v, int) or isinstance(v, bool) or (low is not None and v < low):
+            bound = "" if low is None else f" >= {low}"
+            raise ValueError(f"{what} must hold integers{bound}, got {v!r}"[:300])
+    return values
+
+
+def _tabular_space_from_description(description: Mapping, kind: Any, what: str) -> spaces.Space | None:
+    """A MultiDiscrete, MultiBinary or Tuple space from its description; None for other types."""
+    if kind == "MultiDiscrete":
+        shape = _parse_shape(description.get("shape"), what)
+        size = math.prod(shape)
+        nvec = _parse_int_list(description.get("nvec"), size, f"{what}.nvec", low=1)
+        start = _parse_int_list(description.get("start", [0] * size), size, f"{what}.start")
+        dtype = description.get("dtype", "int64")
+        if dtype not in _INT_DTYPES:
+            raise ValueError(f"{what}.dtype must be one of {sorted(_INT_DTYPES)}, got {dtype!r}")
+        info = np.iinfo(np.dtype(dtype))
+        if any(s < info.min or s + n - 1 > info.max for s, n in zip(start, nvec, strict=True)):
+            raise ValueError(f"{what}: a value of nvec/start does not fit in {dtype}")
+        return spaces.MultiDiscrete(
+            np.asarray(nvec, dtype=dtype).reshape(shape),
+            dtype=dtype,
+            start=np.asarray(start, dtype=dtype).reshape(shape),
+        )
+    if kind == "MultiBinary":
+        shape = _parse_shape(description.get("shape"), what)
+        return spaces.MultiBinary(shape if len(shape) > 1 else shape[0])
+    if kind == "Tuple":
+        parts = description.get("spaces")
+        if not isinstance(parts, list) or not 0 < len(parts) <= MAX_SPACE_ENTRIES:
+            raise ValueError(f"{what}.spaces must be a list of 1 to {MAX_SPACE_ENTRIES} space descriptions")
+        components = []
+        for k, part in enumerate(parts):
+            if not isinstance(part, Mapping) or part.get("type") not in (
+                "Discrete",
+                "MultiDiscrete",
+                "MultiBinary",
+            ):
+                raise ValueError(
+                    f"{what}.spaces[{k}] must describe a Discrete, MultiDiscrete or MultiBinary space"
+                )
+            components.append(space_from_description(part, f"{what}.spaces[{k}]"))
+        return spaces.Tuple(components)
+    return None
 
 
 def space_from_description(description: Any, what: str) -> spaces.Space:
-    """Rebuild a Box or Discrete space from :func:`describe_space` output, validating every field."""
+    """Rebuild a space from :func:`describe_space` output, validating every field."""
     if not isinstance(description, Mapping):
         raise ValueError(f"{what} must be an object describing a space")
     kind = description.get("type")
@@ -206,15 +296,29 @@ def space_from_description(description: Any, what: str) -> spaces.Space:
         return spaces.Box(
             low.reshape(shape).astype(kind_dtype), high.reshape(shape).astype(kind_dtype), dtype=kind_dtype
         )
-    raise ValueError(f"{what}.type must be 'Box' or 'Discrete', got {kind!r}")
+    tabular = _tabular_space_from_description(description, kind, what)
+    if tabular is not None:
+        return tabular
+    raise ValueError(
+        f"{what}.type must be 'Box', 'Discrete', 'MultiDiscrete', 'MultiBinary' or 'Tuple', got {kind!r}"[
+            :300
+        ]
+    )
 
 
 def spaces_equal(a: spaces.Space, b: spaces.Space) -> bool:
-    """Whether two Box/Discrete spaces are the same (type, shape, dtype, bounds or n/start)."""
+    """Whether two spaces are the same (type, shape, dtype, bounds or n/start, components)."""
     if type(a) is not type(b):
         return False
     if isinstance(a, spaces.Discrete):
         return a.n == b.n and a.start == b.start  # type: ignore[attr-defined]
+    if isinstance(a, spaces.Tuple):
+        return len(a.spaces) == len(b.spaces) and all(  # type: ignore[attr-defined]
+            spaces_equal(x, y)
+            for x, y in zip(a.spaces, b.spaces, strict=True)  # type: ignore[attr-defined]
+        )
+    if isinstance(a, (spaces.MultiDiscrete, spaces.MultiBinary)):
+        return a == b and np.dtype(a.dtype) == np.dtype(b.dtype)
     assert isinstance(a, spaces.Box) and isinstance(b, spaces.Box)
     return (
         a.shape == b.shape

@@ -34,6 +34,12 @@ Overrides: ``input_names=["position", "velocity"]``; ``labels={"velocity": ["LEF
 "RIGHT"]}`` (one word per root set, keyed by input name or index); ``action_names=["push"]``
 (Box: one name per action dimension, read "THEN push -1") or ``action_names=["left", "none",
 "right"]`` (Discrete: one name per action, read "THEN left").
+
+Tabular observations (Discrete, MultiDiscrete, MultiBinary, a Tuple of them) have one crisp
+rule per state, and each set's label is the value it holds: a Discrete observation's input
+is called ``state`` (``R14: IF state is 14 THEN action 2``), the others' ``x0, x1, ...``
+(``IF x0 is 14 AND x1 is 10 AND x2 is 0 THEN action 1``; name them with ``input_names``), and
+:attr:`Rule.state` holds the state's values.
 """
 
 from __future__ import annotations
@@ -44,10 +50,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from sb3_hfql.learning.kernels import ACTIVATION, DISAGREEMENT, RAW_N, RAW_SUM, RAW_SUM_SQ, TD_ERROR, VISITS
 from sb3_hfql.rulebase.geometry import CRISP, N_NODES, N_RULES, UNIT
 from sb3_hfql.rules.text import format_consequent, format_rule
+from sb3_hfql.spaces import tabular_values
 
 _WORDS: dict[int, tuple[str, ...]] = {
     1: ("ANY",),
@@ -143,6 +151,7 @@ class Rule:
     :param td_error: exponential average of ``|TD error|`` while active
     :param disagreement: exponential average of how far the greedy action is from the neighbours'
     :param tied: other candidates whose q equals the greedy one's (the first is taken)
+    :param state: a tabular observation's values that the rule holds (one per input); None for a Box
     """
 
     index: int
@@ -159,6 +168,7 @@ class Rule:
     td_error: float
     disagreement: float
     tied: tuple[int, ...] = ()
+    state: tuple[int, ...] | None = None
 
     @property
     def value(self) -> float:
@@ -199,6 +209,7 @@ class RuleList(list):
         max_rules: int | None = None,
         candidates: Sequence[str] = (),
         sort_by: str = "index",
+        tabular: bool = False,
     ):
         super().__init__(rules)
         self.input_names = tuple(input_names)
@@ -208,13 +219,21 @@ class RuleList(list):
         self.max_rules = max_rules
         self.candidates = tuple(candidates)
         self.sort_by = sort_by
+        self.tabular = tabular
 
     def _summary(self) -> list[str]:
         budget = f" (budget {self.max_rules})" if self.max_rules is not None else " (uniform grid)"
-        inputs = ", ".join(
-            f"{name} in [{_fmt(lo)}, {_fmt(hi)}]"
-            for name, (lo, hi) in zip(self.input_names, self.bounds, strict=True)
-        )
+        if self.tabular:  # bounds [start - 0.5, start + n - 0.5]: the values start ... start + n - 1
+            budget = " (a table: one rule per state)"
+            inputs = ", ".join(
+                f"{name} in {round(lo + 0.5)}..{round(hi - 0.5)}"
+                for name, (lo, hi) in zip(self.input_names, self.bounds, strict=True)
+            )
+        else:
+            inputs = ", ".join(
+                f"{name} in [{_fmt(lo)}, {_fmt(hi)}]"
+                for name, (lo, hi) in zip(self.input_names, self.bounds, strict=True)
+            )
         lines = [
             f"{self.n_rules} {self.membership} rules{budget}; inputs: {inputs}",
             f"candidate actions: {', '.join(self.candidates)}",
@@ -265,8 +284,13 @@ def policy_of(model: Any):
     return policy
 
 
-def resolve_input_names(n_dims: int, input_names: Sequence[str] | None) -> tuple[str, ...]:
+def resolve_input_names(
+    n_dims: int, input_names: Sequence[str] | None, single: str | None = None
+) -> tuple[str, ...]:
+    """``input_names`` checked, or the defaults ``x0, x1, ...`` (``single`` for a lone input)."""
     if input_names is None:
+        if single is not None and n_dims == 1:
+            return (single,)
         return tuple(f"x{k}" for k in range(n_dims))
     names = tuple(str(name) for name in input_names)
     if len(names) != n_dims:
@@ -282,7 +306,12 @@ def resolve_words(
     """Per input, the words of its root sets (defaults, overridden by ``labels``)."""
     shape = [int(k) for k in np.asarray(policy.rulebase.root_shape)]
     low, high = np.asarray(policy.rulebase.obs_low), np.asarray(policy.rulebase.obs_high)
-    words = [default_words(shape[k], low[k], high[k]) for k in range(len(names))]
+    words: list[tuple[str, ...] | None] = [
+        default_words(shape[k], low[k], high[k]) for k in range(len(names))
+    ]
+    values = tabular_values(policy.observation_space)
+    if values is not None:  # one cell per value: the value is the label
+        words = [tuple(str(start + i) for i in range(n)) for start, n in values]
     for key, value in (labels or {}).items():
         if isinstance(key, (int, np.integer)) and 0 <= int(key) < len(names):
             k = int(key)
@@ -305,7 +334,7 @@ def root_labels(policy, style: str = "words") -> list[tuple[str, ...]]:
     """Per input, the labels :func:`extract_rules` prints for its initial (root) sets."""
     rb = policy.rulebase
     n_dims = int(rb.centre.shape[1])
-    words = resolve_words(policy, resolve_input_names(n_dims, None))
+    words = resolve_words(policy, resolve_input_names(n_dims, None, _single_name(policy)))
     shape = [int(k) for k in np.asarray(rb.root_shape)]
     low, high = np.asarray(rb.obs_low), np.asarray(rb.obs_high)
     crisp = int(rb.kind) == CRISP
@@ -393,8 +422,9 @@ def extract_rules(
     policy = policy_of(model)
     rb, learner = policy.rulebase, policy.learner
     n_dims = int(rb.centre.shape[1])
-    names = resolve_input_names(n_dims, input_names)
+    names = resolve_input_names(n_dims, input_names, _single_name(policy))
     words = resolve_words(policy, names, labels)
+    values = tabular_values(policy.observation_space)
     actions = candidate_labels(policy, action_names)
     crisp = int(rb.kind) == CRISP
     low, high = np.asarray(rb.obs_low), np.asarray(rb.obs_high)
@@ -445,6 +475,11 @@ def extract_rules(
                 td_error=float(stats[i, TD_ERROR]),
                 disagreement=float(stats[i, DISAGREEMENT]),
                 tied=tuple(int(t) for t in np.flatnonzero(q_row == q_row[j]) if t != j),
+                state=(
+                    None
+                    if values is None
+                    else tuple(round(s.centre) for s in sets)  # cells are centred on the values
+                ),
             )
         )
     if min_visits:
@@ -471,7 +506,13 @@ def extract_rules(
         max_rules=policy.max_rules,
         candidates=tuple(actions),
         sort_by=sort_by,
+        tabular=values is not None,
     )
+
+
+def _single_name(policy) -> str | None:
+    """The default name of a Discrete observation's one input: ``state``."""
+    return "state" if isinstance(policy.observation_space, spaces.Discrete) else None
 
 
 def format_rules(rules: RuleList, markdown: bool = False) -> str:
