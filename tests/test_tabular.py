@@ -298,3 +298,18 @@ def test_ql_learns_the_optimal_path_on_frozen_lake_4x4():
     assert total == 1.0 and steps == 6
     rules = {rule.state[0]: rule for rule in model.rules()}
     assert rules[15 - 1].action_label == "action 2"  # next to the goal (state 15): move right
+
+
+def test_rules_written_by_hand_name_the_states_as_rules_prints_them():
+    spec = {
+        "membership": "crisp",
+        "grid": 16,
+        "rules": ["IF state is 14 THEN action 2", "IF state is 0 THEN 1"],
+    }
+    model = HFQL.from_rules(gym.make("FrozenLake-v1"), spec)
+    assert (
+        int(model.predict(14, deterministic=True)[0]) == 2
+        and int(model.predict(0, deterministic=True)[0]) == 1
+    )
+    text = {rule.state[0]: rule.text() for rule in model.rules()}
+    assert text[14].startswith("IF state is 14 THEN action 2")

@@ -515,6 +515,12 @@ def _single_name(policy) -> str | None:
     return "state" if isinstance(policy.observation_space, spaces.Discrete) else None
 
 
+def default_input_names(policy, n_dims: int) -> tuple[str, ...]:
+    """The names :func:`extract_rules` gives the inputs by default: ``x0, x1, ...``, or ``state``
+    for a Discrete observation."""
+    return resolve_input_names(n_dims, None, _single_name(policy))
+
+
 def format_rules(rules: RuleList, markdown: bool = False) -> str:
     """Text (one IF ... THEN ... line per rule) or a Markdown table."""
     return rules.to_markdown() if markdown else rules.to_text()
@@ -526,6 +532,7 @@ __all__ = [
     "Rule",
     "RuleList",
     "candidate_labels",
+    "default_input_names",
     "default_words",
     "extract_rules",
     "format_rules",

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from sb3_hfql.files.safe_yaml import load_yaml, read_yaml_file
-from sb3_hfql.rules.extract import root_labels
+from sb3_hfql.rules.extract import default_input_names, root_labels
 from sb3_hfql.rules.text import parse_rule
 
 MAX_SPEC_BYTES = 1_000_000
@@ -222,7 +222,8 @@ def resolve_rule_spec(spec: Any, policy) -> np.ndarray:
     names, words = _spec_inputs(spec)
     if names and len(names) != n_dims:
         raise ValueError(f"rule spec lists {len(names)} inputs but the observation has {n_dims}")
-    names = [n if n is not None else f"x{k}" for k, n in enumerate(names)] or [f"x{k}" for k in range(n_dims)]
+    defaults = default_input_names(policy, n_dims)  # x0, x1, ...; a Discrete observation's: state
+    names = [n if n is not None else defaults[k] for k, n in enumerate(names)] or list(defaults)
     if len(set(names)) != len(names):
         raise ValueError(f"rule spec input names must be distinct, got {names}")
     words = words or [None] * n_dims
