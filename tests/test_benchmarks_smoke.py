@@ -179,3 +179,27 @@ def test_classic_control_merges_runs_by_task_configuration_and_seed():
         ("MountainCar", 102, 2.0),  # a seed added to the cell
     ]
     assert classic_control.cells_of(more_seeds) == ["MountainCar baseline (seeds 101, 102)"]
+
+
+def test_tabular_quick_run_writes_table_and_json(tmp_path):
+    import tabular
+
+    out = tabular.main(["--quick", "--out", str(tmp_path)])
+    assert set(out["tasks"]) == set(tabular.TASKS)
+    data = json.loads((tmp_path / "tabular_quick.json").read_text())
+    for entry in data["tasks"].values():
+        assert set(entry["learners"]) == set(tabular.LEARNERS)
+        assert len(entry["runs"]) == len(tabular.LEARNERS)  # one seed in --quick
+        assert all(run["wall_s"] > 0 and math.isfinite(run["return"]) for run in entry["runs"])
+    table = (tmp_path / "tabular_quick.md").read_text()
+    assert "| Taxi-v4 | 300 | HFQL QL, 1 env |" in table and "python benchmarks/tabular.py --quick" in table
+
+
+def test_tabular_reference_is_q_learning():
+    """The numpy reference learns the deterministic 4x4 FrozenLake (a check on the baseline itself)."""
+    import tabular
+
+    task = tabular.Task("FrozenLake-v1", 5_000, {"is_slippery": False}, alpha=0.5, gamma=0.95, q_init=1.0)
+    task = tabular.Task(**{**tabular.asdict(task), "eps_initial": 0.1, "eps_final": 0.1})
+    q = tabular.reference_q_learning(task, 0, task.steps)
+    assert tabular.evaluate(task, lambda s: int(np.argmax(q[s])), 3) == 1.0
