@@ -92,8 +92,13 @@ def _slice(policy, dims: Sequence[int | str], fixed: Mapping | None, names: tupl
         if k in axes:
             raise ValueError(f"input {names[k]!r} is on an axis of the plot and cannot also be fixed")
         point[k] = float(value)
-    xs = np.linspace(low[axes[0]], high[axes[0]], resolution)
-    ys = np.linspace(low[axes[1]], high[axes[1]], resolution)
+    if getattr(policy, "tabular", False):  # a table: every value once (bounds are value -/+ 0.5)
+        point = np.floor(point)
+        xs = np.arange(low[axes[0]] + 0.5, high[axes[0]])
+        ys = np.arange(low[axes[1]] + 0.5, high[axes[1]])
+    else:
+        xs = np.linspace(low[axes[0]], high[axes[0]], resolution)
+        ys = np.linspace(low[axes[1]], high[axes[1]], resolution)
     gx, gy = np.meshgrid(xs, ys)
     obs = np.repeat(point[None, :], gx.size, axis=0)
     obs[:, axes[0]] = gx.ravel()

@@ -313,3 +313,16 @@ def test_rules_written_by_hand_name_the_states_as_rules_prints_them():
     )
     text = {rule.state[0]: rule.text() for rule in model.rules()}
     assert text[14].startswith("IF state is 14 THEN action 2")
+
+
+def test_plots_of_a_table_take_its_values():
+    """The 2-D slices of sb3_hfql.plotting walk a table's values (a linspace would ask for states
+    between them, which predict refuses)."""
+    pytest.importorskip("matplotlib")
+    from sb3_hfql import plotting
+
+    model = bandit_model(spaces.MultiDiscrete([3, 4, 2]), steps=200)
+    for plot in (plotting.plot_value, plotting.plot_policy, plotting.plot_partition):
+        assert plot(model) is not None
+    _, point, xs, ys, _ = plotting._slice(model.policy, (0, 1), None, ("x0", "x1", "x2"), 50)
+    assert xs.tolist() == [0, 1, 2] and ys.tolist() == [0, 1, 2, 3] and point[2] == 0.0
