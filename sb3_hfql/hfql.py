@@ -81,7 +81,9 @@ class HFQL(BaseAlgorithm):
     Rule-based Systems for a Mobile Robot Controller", ICMI 2005.
 
     A rule base over the (bounded, 1-D Box) observation holds one q-value per rule and
-    candidate action. Each active rule picks a candidate epsilon-greedily; the global action
+    candidate action. A tabular observation (Discrete, MultiDiscrete, MultiBinary, or a Tuple
+    of them: FrozenLake, Taxi, Blackjack) is a QL table, one crisp rule per state
+    (:func:`sb3_hfql.spaces.tabular_values`). Each active rule picks a candidate epsilon-greedily; the global action
     is their centre of sums (Box actions) or the best blended candidate (Discrete actions).
     A hierarchical rule base (``max_rules`` set) starts from ``grid`` and, at the start of
     each episode, splits the rule its expansion policy ranks first, up to ``max_rules``.

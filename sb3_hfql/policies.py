@@ -61,7 +61,8 @@ class FuzzyQPolicy(BasePolicy):
     arguments; ``policy_kwargs`` cannot set the rule base. Built directly (tests, tools), it takes
     either a ``rule_base`` or the same fields as keyword arguments.
 
-    :param observation_space: a 1-D Box; its bounds (or ``observation_bounds``) are partitioned
+    :param observation_space: a 1-D Box, whose bounds (or ``observation_bounds``) are partitioned,
+        or a tabular space (Discrete, MultiDiscrete, MultiBinary, a Tuple of them): one cell per value
     :param action_space: Discrete (each action is a candidate) or a 1-D Box
     :param rule_base: the rule base's settings (membership, grid, budget, candidates, bounds, q_init)
     :param seed: seed of the policy's own random stream (exploration inside the kernels)

@@ -326,3 +326,11 @@ def test_plots_of_a_table_take_its_values():
         assert plot(model) is not None
     _, point, xs, ys, _ = plotting._slice(model.policy, (0, 1), None, ("x0", "x1", "x2"), 50)
     assert xs.tolist() == [0, 1, 2] and ys.tolist() == [0, 1, 2, 3] and point[2] == 0.0
+
+
+def test_sb3_evaluate_policy_runs_on_a_tuple_vec_env():
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    model = HFQL(make_vec_env("Blackjack-v1", n_envs=2, seed=0), seed=0, q_init=0.0).learn(500)
+    mean, _ = evaluate_policy(model, make_vec_env("Blackjack-v1", n_envs=2, seed=1), n_eval_episodes=10)
+    assert -1.0 <= mean <= 1.0
