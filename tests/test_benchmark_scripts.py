@@ -108,6 +108,7 @@ def test_kernel_costs_quick(tmp_path):
         "kernel_costs.py",
         "classic_control.py",
         "defaults_sweep.py",
+        "tabular.py",
     ],
 )
 def test_scripts_explain_themselves(script):
