@@ -358,6 +358,57 @@ def resolve_rule_base(
     return membership, max_rules
 
 
+def resolve_tabular_rule_base(
+    sizes: tuple[int, ...],
+    membership: str | None,
+    grid: Any,
+    max_rules: Any,
+    observation_bounds: Any,
+    variant: str | None = None,
+) -> tuple[str, tuple[int, ...], None]:
+    """(membership, grid, max_rules) of the table over a tabular observation space whose inputs take
+    ``sizes`` values: QL, crisp, one cell per value (``grid == sizes``), no growth.
+
+    Settings that would make it anything else are refused, naming the setting, its value and the fix:
+    triangular sets would blend the values of neighbouring states (and a state's number says
+    nothing about which states are alike); another grid would merge or split single values; growth
+    halves cells, and a cell that holds one value has nothing to split.
+    """
+    shown = sizes[0] if len(set(sizes)) == 1 else sizes
+    if variant is not None and variant != "QL":
+        raise ValueError(
+            f"variant={variant!r} does not apply to a tabular observation space (values per input "
+            f"{shown}): it learns one crisp rule per state, which is variant 'QL'; drop variant or use 'QL'"
+        )
+    if membership not in (None, "crisp"):
+        raise ValueError(
+            f"membership={membership!r} does not apply to a tabular observation space (values per input "
+            f"{shown}): each state is one crisp cell, and fuzzy sets would blend unrelated states; drop "
+            f"membership or use 'crisp'"
+        )
+    if not (max_rules is None or (isinstance(max_rules, str) and max_rules == AUTO)):
+        raise ValueError(
+            f"max_rules={_shown(max_rules)} does not apply to a tabular observation space (values per "
+            f"input {shown}): the table already has one rule per state, and growth would split cells "
+            f"that hold a single value; drop max_rules (or pass max_rules=None)"
+        )
+    if observation_bounds is not None and not (
+        isinstance(observation_bounds, str) and observation_bounds == AUTO
+    ):
+        raise ValueError(
+            f"observation_bounds={_shown(observation_bounds)} does not apply to a tabular observation space "
+            f"(values per input {shown}): its bounds are its values; drop observation_bounds"
+        )
+    if grid is not None:
+        given = (grid,) * len(sizes) if _is_int(grid) else tuple(grid)
+        if given != tuple(sizes):
+            raise ValueError(
+                f"grid={_shown(grid)} does not match the tabular observation space, whose inputs take "
+                f"{shown} values: the table has one cell per value; drop grid (or pass grid={shown})"
+            )
+    return "crisp", tuple(sizes), None
+
+
 def check_action_centres(value: Any) -> int | tuple | None:
     """None (3 per dimension), a count >= 2 for every dimension, or one count/list of values per dimension."""
     if value is None:
@@ -476,10 +527,11 @@ def default_grid(n_dims: int, max_rules: int | None, membership: str = "triangul
     return 2
 
 
-def check_hyperparameters(model: Any, n_dims: int | None) -> None:
+def check_hyperparameters(model: Any, n_dims: int | None, tabular: bool = False) -> None:
     """Check every setting of ``model`` (an HFQL, or anything with its attributes) and store its
     normalised form (tuples for sequences, plain numbers), resolving the defaults that follow the
-    input count once ``n_dims`` is known; a ValueError names the first bad argument."""
+    input count once ``n_dims`` is known (a ``tabular`` observation learns as one input does: one-step
+    Q-learning); a ValueError names the first bad argument."""
     model.seed = check_seed(model.seed)
     model.learning_rate = check_learning_rate(model.learning_rate)
     model.policy_kwargs = check_policy_kwargs(model.policy_kwargs)
@@ -495,7 +547,7 @@ def check_hyperparameters(model: Any, n_dims: int | None) -> None:
     model.observation_bounds = check_observation_bounds(model.observation_bounds)
     if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
         for name in SCALED_DEFAULTS:
-            setattr(model, name, scaled_default(name, getattr(model, name), n_dims))
+            setattr(model, name, scaled_default(name, getattr(model, name), 1 if tabular else n_dims))
     if model.expansion_policy is not None:
         model.expansion_policy = check_choice(
             "expansion_policy", model.expansion_policy, list(EXPANSION_POLICIES)
@@ -673,6 +725,7 @@ __all__ = [
     "checked_learning_rate",
     "default_grid",
     "resolve_rule_base",
+    "resolve_tabular_rule_base",
     "scaled_default",
     "format_bytes",
     "hyperparameter_names",

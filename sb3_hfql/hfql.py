@@ -38,6 +38,7 @@ from sb3_hfql.config import (
     memory_limit,
     policy_and_env,
     resolve_rule_base,
+    resolve_tabular_rule_base,
 )
 from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.files import bounded_npz
@@ -49,7 +50,13 @@ from sb3_hfql.rollout import Rollout, RolloutSteps
 from sb3_hfql.rulebase.geometry import check_memory
 from sb3_hfql.rules import spec as rule_spec
 from sb3_hfql.rules.extract import RuleList, extract_rules
-from sb3_hfql.spaces import measure_bounds, normalised_bounds
+from sb3_hfql.spaces import (
+    measure_bounds,
+    normalised_bounds,
+    observation_inputs,
+    observation_rows,
+    tabular_sizes,
+)
 
 SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 NOTICE_AFTER_SECONDS = 2.0  # a bounds warm-up still running after this long says so on stderr
@@ -62,7 +69,8 @@ class HFQL(RolloutSteps, BaseAlgorithm):
     HFQL are settings of this class (``variant``); the user guide's "The four variants" page
     describes the algorithm, which choices are the paper's and which are ours, and the defaults
     that scale with the number of inputs. Call forms: ``HFQL("MountainCarContinuous-v0")`` and
-    SB3's ``HFQL("FuzzyPolicy", env)``. Every argument is checked when the model is built and
+    SB3's ``HFQL("FuzzyPolicy", env)``. A tabular observation (Discrete, MultiDiscrete,
+    MultiBinary, or a Tuple of them) is a QL table, one crisp rule per state. Every argument is checked when the model is built and
     again when it is loaded: a bad value raises a ValueError that names the argument.
 
     :param policy: ``"FuzzyPolicy"`` (or the class ``FuzzyQPolicy``); an env or env id here
@@ -238,7 +246,8 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         Runs in the constructor and again in ``_setup_model``, so a model loaded from a file is
         checked too.
         """
-        check_hyperparameters(self, self._n_inputs())
+        tabular = self._tabular_sizes() is not None  # a table learns by one-step Q-learning
+        check_hyperparameters(self, self._n_inputs(), tabular)
 
     @property
     def rule_base_config(self) -> RuleBaseConfig:
@@ -249,6 +258,19 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         n_dims = self._n_inputs()
         if n_dims is None:
             raise ValueError("HFQL's rule base needs an observation space: give the model an env")
+        sizes = self._tabular_sizes()
+        if sizes is not None:  # one crisp rule per state: QL over a table (spaces.tabular_values)
+            membership, grid, _ = resolve_tabular_rule_base(
+                sizes, self.membership, self.grid, self.max_rules, self.observation_bounds, self.variant
+            )
+            return RuleBaseConfig(
+                membership=membership,
+                grid=grid,
+                max_rules=None,
+                action_centres=self.action_centres,
+                observation_bounds=None,
+                q_init=self.q_init,
+            )
         membership, max_rules = resolve_rule_base(
             n_dims,
             self.membership,
@@ -277,8 +299,21 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         space = getattr(self, "observation_space", None)
         if space is None:
             return None
-        shape = getattr(space, "shape", None) or (1,)
-        return int(shape[0]) if len(shape) == 1 else int(np.prod(shape))
+        return observation_inputs(space)
+
+    def _tabular_sizes(self) -> tuple[int, ...] | None:
+        """Values per input of a tabular observation space (Discrete, MultiDiscrete, MultiBinary,
+        a Tuple of them); None for a Box (or before the model has a space)."""
+        space = getattr(self, "observation_space", None)
+        return None if space is None else tabular_sizes(space)
+
+    def _observation_rows(self, observations: Any) -> np.ndarray:
+        """A VecEnv's observations as the float64 rows (n_envs, inputs) the kernels read (a copy)."""
+        if not self._tabular:
+            return np.array(observations, dtype=np.float64, order="C")
+        if isinstance(observations, tuple):  # a Tuple space's components
+            return observation_rows(self.observation_space, observations)
+        return np.array(observations, dtype=np.float64, order="C").reshape(-1, self.policy.layout.n_dims)
 
     def _measure_observation_bounds(self) -> None:
         """Resolve ``observation_bounds="auto"`` (or an unbounded space under the default None) once."""
@@ -320,6 +355,7 @@ class HFQL(RolloutSteps, BaseAlgorithm):
     # -- model construction ---------------------------------------------------------------------
     def _setup_model(self) -> None:
         self._validate()
+        self._tabular = self._tabular_sizes() is not None
         self._setup_lr_schedule()
         self.set_random_seed(self.seed)
         self._measure_observation_bounds()

@@ -29,7 +29,15 @@ from sb3_hfql.rulebase.geometry import (
 )
 from sb3_hfql.rulebase.index import make_rulebase, rebuild_index
 from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
-from sb3_hfql.spaces import action_centres_of, action_width, candidate_count, observation_bounds_of
+from sb3_hfql.spaces import (
+    action_centres_of,
+    action_width,
+    candidate_count,
+    check_tabular_rows,
+    observation_bounds_of,
+    tabular_values,
+    tuple_observation_rows,
+)
 
 RULEBASE_BUFFERS = (
     "root_shape",
@@ -59,7 +67,8 @@ class FuzzyQPolicy(BasePolicy):
     arguments; ``policy_kwargs`` cannot set the rule base. Built directly (tests, tools), it takes
     either a ``rule_base`` or the same fields as keyword arguments.
 
-    :param observation_space: a 1-D Box; its bounds (or ``observation_bounds``) are partitioned
+    :param observation_space: a 1-D Box, whose bounds (or ``observation_bounds``) are partitioned,
+        or a tabular space (Discrete, MultiDiscrete, MultiBinary, a Tuple of them): one cell per value
     :param action_space: Discrete (each action is a candidate) or a 1-D Box
     :param rule_base: the rule base's settings (membership, grid, budget, candidates, bounds, q_init)
     :param seed: seed of the policy's own random stream (exploration inside the kernels)
@@ -100,6 +109,8 @@ class FuzzyQPolicy(BasePolicy):
         low, high = observation_bounds_of(observation_space, rule_base.observation_bounds)
         self.layout = checked_layout(low.shape[0], action_space, rule_base)
         self.discrete = isinstance(action_space, spaces.Discrete)
+        # A Discrete, MultiDiscrete, MultiBinary or Tuple observation: one crisp cell per value.
+        self.tabular = tabular_values(observation_space) is not None
         centres = action_centres_of(action_space, rule_base.action_centres)
         self.exploration_rate = 0.0
 
@@ -258,6 +269,8 @@ class FuzzyQPolicy(BasePolicy):
         """Actions for a batch (n, obs_dim) of observations, exploring with rate epsilon."""
         obs = np.ascontiguousarray(observations, dtype=np.float64).reshape(-1, self.layout.n_dims)
         self.check_observations(obs)
+        if self.tabular:
+            check_tabular_rows(self.observation_space, obs)
         width = 1 if self.discrete else self.centres_np.shape[1]
         actions = np.zeros((obs.shape[0], width))
         greedy_batch(
@@ -276,6 +289,9 @@ class FuzzyQPolicy(BasePolicy):
 
     def obs_to_tensor(self, observation):
         """SB3's conversion, after a ValueError for a dict or for values that are not real numbers."""
+        if isinstance(self.observation_space, spaces.Tuple):  # SB3 cannot batch a Tuple: read it here
+            rows, vectorized = tuple_observation_rows(self.observation_space, observation)
+            return th.as_tensor(rows), vectorized
         if isinstance(observation, dict):
             raise ValueError(
                 f"HFQL's observation space is {self.observation_space}, but predict() got a dict "

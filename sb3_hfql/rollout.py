@@ -91,13 +91,16 @@ class RolloutSteps:
     def _workspace_for(self, n_envs: int) -> Any:  # HFQL's: the kernels' scratch arrays
         raise NotImplementedError
 
+    def _observation_rows(self, observations: Any) -> np.ndarray:  # HFQL's: float64 rule-base inputs
+        raise NotImplementedError
+
     def _start_rollout(self) -> Rollout:
         """The buffers and compiled kernels of one ``learn`` call, for the VecEnv as it is now."""
         assert self.env is not None
         env: VecEnv = self.env
         policy = self.policy
         n_envs = env.num_envs
-        obs = np.ascontiguousarray(self._last_obs, dtype=np.float64)
+        obs = self._observation_rows(self._last_obs)
         policy.check_observations(obs)
         width = 1 if policy.discrete else policy.centres_np.shape[1]
         workspace = self._workspace_for(n_envs)
@@ -157,12 +160,12 @@ class RolloutSteps:
         self.num_timesteps += rollout.env.num_envs
         dones = np.asarray(dones, dtype=np.bool_)
         # The observation each transition ends in: on episode ends, the true last one, not the reset.
-        next_obs = np.array(new_obs, dtype=np.float64, order="C")
+        next_obs = self._observation_rows(new_obs)
         rollout.terminated[:] = False
         n_finished = int(np.count_nonzero(dones))
         if n_finished:
             for idx in np.flatnonzero(dones):
-                next_obs[idx] = infos[idx]["terminal_observation"]
+                next_obs[idx] = self._observation_rows(infos[idx]["terminal_observation"]).ravel()
                 rollout.terminated[idx] = not infos[idx].get("TimeLimit.truncated", False)
         rollout.rewards[:] = rewards
         return Step(env_actions, new_obs, rewards, dones, infos, next_obs, n_finished)  # type: ignore[arg-type]
@@ -194,7 +197,7 @@ class RolloutSteps:
         if rollout.transitions - rollout.window_start >= CLIPPED_CHECK_STEPS:
             self._check_clipping(rollout)
         if step.n_finished:  # the finished envs' rows of new_obs are reset observations: check them too
-            rollout.obs = np.ascontiguousarray(step.new_obs, dtype=np.float64)
+            rollout.obs = self._observation_rows(step.new_obs)
             policy.check_observations(rollout.obs)
         else:
             rollout.obs = step.next_obs

@@ -109,6 +109,7 @@ def test_kernel_costs_quick(tmp_path):
         "classic_control.py",
         "defaults_sweep.py",
         "first_use.py",
+        "tabular.py",
     ],
 )
 def test_scripts_explain_themselves(script):
