@@ -687,6 +687,42 @@ class RuleBaseConfig:
         return tuple(grid)
 
 
+def rule_base_config_of(model: Any, n_dims: int | None, sizes: tuple[int, ...] | None) -> RuleBaseConfig:
+    """The :class:`RuleBaseConfig` of ``model``'s arguments (an HFQL's) over ``n_dims`` inputs, or
+    over a table of ``sizes`` values per input (a tabular observation)."""
+    bounds: Any = model.observation_bounds
+    if bounds is None or (isinstance(bounds, str) and bounds == "auto"):
+        bounds = model.measured_observation_bounds  # None: the observation space's own bounds
+    if n_dims is None:
+        raise ValueError("HFQL's rule base needs an observation space: give the model an env")
+    if sizes is not None:  # one crisp rule per state: QL over a table (spaces.tabular_values)
+        membership, grid, _ = resolve_tabular_rule_base(
+            sizes, model.membership, model.grid, model.max_rules, model.observation_bounds, model.variant
+        )
+        return RuleBaseConfig(
+            membership=membership,
+            grid=grid,
+            max_rules=None,
+            action_centres=model.action_centres,
+            observation_bounds=None,
+            q_init=model.q_init,
+        )
+    membership, max_rules = resolve_rule_base(
+        n_dims,
+        model.membership,
+        check_max_rules(model.max_rules),
+        hierarchical_variant=model.variant is not None and VARIANTS[model.variant]["hierarchical"],
+    )
+    return RuleBaseConfig(
+        membership=membership,
+        grid=model.grid,
+        max_rules=max_rules,
+        action_centres=model.action_centres,
+        observation_bounds=bounds,
+        q_init=model.q_init,
+    )
+
+
 __all__ = [
     "DEFAULT_MEMORY_LIMIT",
     "EXPANSION_POLICIES",
@@ -725,6 +761,7 @@ __all__ = [
     "checked_learning_rate",
     "default_grid",
     "resolve_rule_base",
+    "rule_base_config_of",
     "resolve_tabular_rule_base",
     "scaled_default",
     "format_bytes",

@@ -15,7 +15,6 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_zip_file
@@ -30,15 +29,13 @@ from sb3_hfql.config import (
     check_hyperparameters,
     check_int,
     check_learning_rate,
-    check_max_rules,
     check_policy_kwargs,
     check_seed,
     checked_learning_rate,
     format_bytes,
     memory_limit,
     policy_and_env,
-    resolve_rule_base,
-    resolve_tabular_rule_base,
+    rule_base_config_of,
 )
 from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.files import bounded_npz
@@ -51,10 +48,8 @@ from sb3_hfql.rulebase.geometry import check_memory
 from sb3_hfql.rules import spec as rule_spec
 from sb3_hfql.rules.extract import RuleList, extract_rules
 from sb3_hfql.spaces import (
-    measure_bounds,
-    normalised_bounds,
+    bounds_to_partition,
     observation_inputs,
-    observation_rows,
     tabular_sizes,
 )
 
@@ -252,39 +247,7 @@ class HFQL(RolloutSteps, BaseAlgorithm):
     @property
     def rule_base_config(self) -> RuleBaseConfig:
         """The rule base's settings, from this model's arguments: what its policy is built from."""
-        bounds: Any = self.observation_bounds
-        if bounds is None or (isinstance(bounds, str) and bounds == "auto"):
-            bounds = self.measured_observation_bounds  # None: the observation space's own bounds
-        n_dims = self._n_inputs()
-        if n_dims is None:
-            raise ValueError("HFQL's rule base needs an observation space: give the model an env")
-        sizes = self._tabular_sizes()
-        if sizes is not None:  # one crisp rule per state: QL over a table (spaces.tabular_values)
-            membership, grid, _ = resolve_tabular_rule_base(
-                sizes, self.membership, self.grid, self.max_rules, self.observation_bounds, self.variant
-            )
-            return RuleBaseConfig(
-                membership=membership,
-                grid=grid,
-                max_rules=None,
-                action_centres=self.action_centres,
-                observation_bounds=None,
-                q_init=self.q_init,
-            )
-        membership, max_rules = resolve_rule_base(
-            n_dims,
-            self.membership,
-            check_max_rules(self.max_rules),
-            hierarchical_variant=self.variant is not None and VARIANTS[self.variant]["hierarchical"],
-        )
-        return RuleBaseConfig(
-            membership=membership,
-            grid=self.grid,
-            max_rules=max_rules,
-            action_centres=self.action_centres,
-            observation_bounds=bounds,
-            q_init=self.q_init,
-        )
+        return rule_base_config_of(self, self._n_inputs(), self._tabular_sizes())
 
     def resolved(self, name: str) -> Any:
         """A setting whose default (None) follows the input count (``config.SCALED_DEFAULTS``), as
@@ -307,50 +270,25 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         space = getattr(self, "observation_space", None)
         return None if space is None else tabular_sizes(space)
 
-    def _observation_rows(self, observations: Any) -> np.ndarray:
-        """A VecEnv's observations as the float64 rows (n_envs, inputs) the kernels read (a copy)."""
-        if not self._tabular:
-            return np.array(observations, dtype=np.float64, order="C")
-        if isinstance(observations, tuple):  # a Tuple space's components
-            return observation_rows(self.observation_space, observations)
-        return np.array(observations, dtype=np.float64, order="C").reshape(-1, self.policy.layout.n_dims)
-
     def _measure_observation_bounds(self) -> None:
-        """Resolve ``observation_bounds="auto"`` (or an unbounded space under the default None) once."""
-        mode = self.observation_bounds
-        space = self.observation_space
-        if self.measured_observation_bounds is not None or mode not in (None, "auto"):
+        """Resolve ``observation_bounds="auto"`` (or an unbounded space under the default None) once
+        (:func:`sb3_hfql.spaces.bounds_to_partition`); an over-budget rule base is refused first."""
+        if self.measured_observation_bounds is not None:
             return
-        if not (isinstance(space, spaces.Box) and len(space.shape) == 1):
-            return  # the policy refuses the space with the error that says what is supported
-        low, high = np.asarray(space.low, dtype=np.float64), np.asarray(space.high, dtype=np.float64)
-        unbounded = ~(np.isfinite(low) & np.isfinite(high))
-        if mode is None and not unbounded.any():
-            return
-        normalised = normalised_bounds(self.env) if mode == "auto" else None
-        if normalised is not None:
-            measured_low, measured_high = normalised
-        elif self.env is None:
-            raise ValueError(
-                f"observation_bounds={mode!r} on an observation space unbounded on input(s) "
-                f"{np.flatnonzero(unbounded).tolist()} needs an env to measure the range from; pass "
-                f"observation_bounds=(low, high) with the range the inputs really take"
-            )
-        else:
-            # A rule base over the memory cap is refused before the warm-up spends time on it.
-            checked_layout(int(low.shape[0]), self.action_space, self.rule_base_config)
-            measured_low, measured_high = measure_bounds(self.env, notice_after=NOTICE_AFTER_SECONDS)
-            if self.seed is not None:  # the warm-up drew from the env and action space: reseed them
-                self.set_random_seed(self.seed)
-            # Never wider than a finite bound of the space; under None, keep the space's finite bounds.
-            keep = ~unbounded
-            measured_low[keep] = low[keep] if mode is None else np.maximum(measured_low, low)[keep]
-            measured_high[keep] = high[keep] if mode is None else np.minimum(measured_high, high)[keep]
-        self.measured_observation_bounds = (measured_low.tolist(), measured_high.tolist())
-        if self.verbose >= 1:
-            print(
-                f"HFQL: observation bounds {self.measured_observation_bounds} (observation_bounds={mode!r})"
-            )
+        n_dims = self._n_inputs() or 0
+        measured, warmed_up = bounds_to_partition(
+            self.observation_bounds,
+            self.observation_space,
+            self.env,
+            before_warm_up=lambda: checked_layout(n_dims, self.action_space, self.rule_base_config),
+            notice_after=NOTICE_AFTER_SECONDS,
+        )
+        if warmed_up and self.seed is not None:  # the warm-up drew from the env and action space
+            self.set_random_seed(self.seed)
+        if measured is not None:
+            self.measured_observation_bounds = measured
+            if self.verbose >= 1:
+                print(f"HFQL: observation bounds {measured} (observation_bounds={self.observation_bounds!r})")
 
     # -- model construction ---------------------------------------------------------------------
     def _setup_model(self) -> None:

@@ -19,6 +19,7 @@ from sb3_hfql.config import CLIPPED_CHECK_STEPS, CLIPPED_WARNING_SHARE
 from sb3_hfql.learning.expansion import specialise_matched
 from sb3_hfql.learning.kernels import act_batch, compiled, update_batch
 from sb3_hfql.rulebase.geometry import N_RULES
+from sb3_hfql.spaces import observation_rows
 
 
 class Step(NamedTuple):
@@ -83,6 +84,8 @@ class RolloutSteps:
     _clipped_fraction: float
     _clipping_warned: bool
     split_timing: str
+    observation_space: Any
+    _tabular: bool
 
     @property
     def hierarchical(self) -> bool:  # HFQL's: the rule base grows
@@ -91,8 +94,13 @@ class RolloutSteps:
     def _workspace_for(self, n_envs: int) -> Any:  # HFQL's: the kernels' scratch arrays
         raise NotImplementedError
 
-    def _observation_rows(self, observations: Any) -> np.ndarray:  # HFQL's: float64 rule-base inputs
-        raise NotImplementedError
+    def _observation_rows(self, observations: Any) -> np.ndarray:
+        """A VecEnv's observations as the float64 rows (n_envs, inputs) the kernels read (a copy)."""
+        if not self._tabular:
+            return np.array(observations, dtype=np.float64, order="C")
+        if isinstance(observations, tuple):  # a Tuple space's components
+            return observation_rows(self.observation_space, observations)
+        return np.array(observations, dtype=np.float64, order="C").reshape(-1, self.policy.layout.n_dims)
 
     def _start_rollout(self) -> Rollout:
         """The buffers and compiled kernels of one ``learn`` call, for the VecEnv as it is now."""

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -377,3 +377,42 @@ __all__ = [
     "tabular_values",
     "tuple_observation_rows",
 ]
+
+
+def bounds_to_partition(
+    mode: Any,
+    space: spaces.Space,
+    env: VecEnv | None,
+    before_warm_up: Callable[[], Any] = lambda: None,
+    notice_after: float | None = None,
+) -> tuple[tuple[list[float], list[float]] | None, bool]:
+    """The box ``observation_bounds=mode`` (None or ``"auto"``) asks to measure, and whether a warm-up
+    rollout ran for it (it draws from the env: reseed afterwards).
+
+    None for a given box, for a space that is not a 1-D Box (the policy refuses it or, tabular,
+    needs no bounds) and, under ``mode=None``, for a space bounded on every input.
+    ``before_warm_up`` runs before the rollout (HFQL refuses an over-budget rule base there).
+    """
+    if mode not in (None, "auto") or not (isinstance(space, spaces.Box) and len(space.shape) == 1):
+        return None, False
+    low, high = np.asarray(space.low, dtype=np.float64), np.asarray(space.high, dtype=np.float64)
+    unbounded = ~(np.isfinite(low) & np.isfinite(high))
+    if mode is None and not unbounded.any():
+        return None, False
+    normalised = normalised_bounds(env) if mode == "auto" else None
+    if normalised is not None:
+        measured_low, measured_high = normalised
+        return (measured_low.tolist(), measured_high.tolist()), False
+    if env is None:
+        raise ValueError(
+            f"observation_bounds={mode!r} on an observation space unbounded on input(s) "
+            f"{np.flatnonzero(unbounded).tolist()} needs an env to measure the range from; pass "
+            f"observation_bounds=(low, high) with the range the inputs really take"
+        )
+    before_warm_up()
+    measured_low, measured_high = measure_bounds(env, notice_after=notice_after)
+    # Never wider than a finite bound of the space; under None, keep the space's finite bounds.
+    keep = ~unbounded
+    measured_low[keep] = low[keep] if mode is None else np.maximum(measured_low, low)[keep]
+    measured_high[keep] = high[keep] if mode is None else np.minimum(measured_high, high)[keep]
+    return (measured_low.tolist(), measured_high.tolist()), True
