@@ -184,9 +184,15 @@ class PeriodicEvaluation(BaseCallback):
     ``curve`` collects one point per evaluation: steps, training seconds, mean return, success rate.
     """
 
-    def __init__(self, eval_envs: list[gym.Env], every: int, clock: Callable[[], float] = time.perf_counter):
+    def __init__(
+        self,
+        eval_envs: list[gym.Env],
+        every: int,
+        clock: Callable[[], float] = time.perf_counter,
+        seed_base: int = EVAL_SEED_BASE,
+    ):
         super().__init__()
-        self.eval_envs, self.every, self.clock = eval_envs, every, clock
+        self.eval_envs, self.every, self.clock, self.seed_base = eval_envs, every, clock, seed_base
         self.curve: list[dict[str, float]] = []
 
     def _on_training_start(self) -> None:
@@ -202,7 +208,7 @@ class PeriodicEvaluation(BaseCallback):
             self.next_eval += self.every
             seconds = self.training_seconds()
             tick = self.clock()
-            mean_return, success_rate, _ = evaluate(self.model, self.eval_envs)
+            mean_return, success_rate, _ = evaluate(self.model, self.eval_envs, self.seed_base)
             self.eval_seconds += self.clock() - tick
             self.curve.append(
                 dict(steps=self.num_timesteps, seconds=seconds, ret=mean_return, success=success_rate)
@@ -252,8 +258,10 @@ def run(
     hyperparams: dict[str, Any] | None = None,
     budget: int | None = None,
     clock: Callable[[], float] = time.perf_counter,
+    eval_seed_base: int = EVAL_SEED_BASE,
 ) -> dict[str, Any]:
-    """Train one seed with periodic held-out evaluations; returns its raw numbers."""
+    """Train one seed with periodic held-out evaluations (episode k on env seed ``eval_seed_base + k``;
+    the reporting runs use 1000+, tuning 500+); returns its raw numbers."""
     import torch
 
     torch.set_num_threads(1)
@@ -262,12 +270,12 @@ def run(
     eval_envs = [make_env(task, algo, evaluation=True) for _ in range(task.eval_episodes)]
     every = evaluation_interval(task, budget)
 
-    callback = PeriodicEvaluation(eval_envs, every, clock)
+    callback = PeriodicEvaluation(eval_envs, every, clock, eval_seed_base)
     model.learn(budget, callback=callback)
     curve = callback.curve
     train_seconds = callback.training_seconds()
     final_envs = [make_env(task, algo, evaluation=True) for _ in range(task.final_episodes)]
-    final_return, final_success, final_returns = evaluate(model, final_envs)
+    final_return, final_success, final_returns = evaluate(model, final_envs, eval_seed_base)
     if not curve or curve[-1]["steps"] < model.num_timesteps:  # the final evaluation ends the curve
         curve.append(
             dict(steps=model.num_timesteps, seconds=train_seconds, ret=final_return, success=final_success)

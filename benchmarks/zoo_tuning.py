@@ -8,10 +8,13 @@ journal file, so a run can be resumed or shared between machines):
 It calls ``sb3-hfql-zoo -optimize`` (the zoo's ``train()`` with the ``hfql`` sampler of
 ``sb3_hfql.zoo.sample_hfql_params``) with a small zoo-format file holding this script's base
 section for the task (its budget, and any fixed setting such as an observation wrapper), then
-writes ``results/tuning/zoo_<env>.md`` with the best trials as HFQL arguments. The zoo trains
-each trial with an unseeded model (seed None) and scores it on its own evaluation env; the
-training seeds the reported results use (classic_control.py: 100 and up) are never tuned on.
-``--quick`` runs 2 trials of 1,000 steps (the CI smoke) into a temporary folder.
+writes ``results/tuning/zoo_<env>.md`` with the best trials as HFQL arguments. Each trial is
+scored by sb3_hfql.zoo's objective: the median, over ``--trial-seeds`` (default 3) training seeds
+0, 1, ..., of the mean return on ``--eval-episodes`` (default 20) greedy episodes on held-out env
+seeds 500+. The training seeds the reported results use (classic_control.py: 100 and up, scored on
+env seeds 1000+) are never tuned on. ``--recheck K`` retrains the K best trials on tuning seeds
+0-4, scored on 50 episodes of env seeds 500+. ``--quick`` runs 2 trials of 1,000 steps (3 seeds,
+11 episodes: the CI smoke) into a temporary folder.
 """
 
 from __future__ import annotations
@@ -53,7 +56,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--trials", type=int, default=60, help="trials in all (the zoo's --max-total-trials)")
     parser.add_argument("--jobs", type=int, default=2, help="trials in parallel (the zoo's --n-jobs)")
     parser.add_argument("--n-timesteps", type=int, default=None, help="override the base budget")
-    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=zoo.DEFAULT_EVAL_EPISODES,
+        help="held-out episodes per training seed of a trial (more than 10)",
+    )
+    parser.add_argument(
+        "--trial-seeds",
+        type=int,
+        default=zoo.DEFAULT_TRIAL_SEEDS,
+        help="training seeds per trial; the trial's value is their median",
+    )
     parser.add_argument("--n-evaluations", type=int, default=4, help="evaluations per trial (for pruning)")
     parser.add_argument(
         "--quick", action="store_true", help="2 trials of 1,000 steps into a temporary folder"
@@ -72,7 +86,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def recheck(args: argparse.Namespace) -> list[dict]:
     """The K best trials of the stored study, each retrained on the tuning seeds 0-4 (never the
     reporting seeds 100+ of classic_control.py) at the base budget and scored on 50 held-out
-    episodes: one unseeded zoo evaluation of 10 episodes is a noisy pick."""
+    episodes of env seeds 500+ (the reporting runs evaluate on env seeds 1000+)."""
     from classic_control import TARGETS, task_for
     from harness import interval95, run
 
@@ -87,9 +101,15 @@ def recheck(args: argparse.Namespace) -> list[dict]:
     rows = []
     for trial in stored["trials"][: args.recheck]:
         finals = [
-            run(task, "hfql", seed, hyperparams=dict(trial["hfql"]), budget=budget, clock=time.process_time)[
-                "final_return"
-            ]
+            run(
+                task,
+                "hfql",
+                seed,
+                hyperparams=dict(trial["hfql"]),
+                budget=budget,
+                clock=time.process_time,
+                eval_seed_base=zoo.TUNING_EVAL_SEED_BASE,
+            )["final_return"]
             for seed in range(5)
         ]
         mean, half = interval95(finals)
@@ -101,7 +121,9 @@ def recheck(args: argparse.Namespace) -> list[dict]:
         "",
         f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --recheck {args.recheck}`. Each trial of "
         f"`zoo_{name}.md` retrained with seeds 0-4 at {budget:,} steps, final return on 50 held-out episodes "
-        "(env seeds 1000+), ± the 95 % t interval over seeds. The first row goes into hfql.yml.",
+        f"(env seeds {zoo.TUNING_EVAL_SEED_BASE}+), ± the 95 % t interval over seeds. The first row is a "
+        "candidate for hfql.yml: it ships only if it beats the defaults on the reporting seeds 100-104 "
+        "(classic_control.py's ships? column).",
         "",
         "| trial | zoo value | mean final return (seeds 0-4) | per seed |",
         "|---|---|---|---|",
@@ -122,7 +144,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.recheck:
         return recheck(args)
     if args.quick:
-        args.trials, args.jobs, args.n_timesteps, args.eval_episodes, args.n_evaluations = 2, 1, 1_000, 2, 1
+        args.trials, args.jobs, args.n_timesteps, args.eval_episodes, args.n_evaluations = 2, 1, 1_000, 11, 1
+        args.trial_seeds = zoo.MIN_TRIAL_SEEDS
         args.out_dir = Path(tempfile.mkdtemp(prefix="zoo_tuning_"))
     args.out_dir.mkdir(parents=True, exist_ok=True)
     section = {"policy": "FuzzyPolicy", **BASE[args.env]}
@@ -137,6 +160,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         "--env", args.env, "-optimize", "--conf-file", str(conf),
         "--max-total-trials", str(args.trials), "--n-jobs", str(args.jobs),
         "--eval-episodes", str(args.eval_episodes), "--n-evaluations", str(args.n_evaluations),
+        zoo.TRIAL_SEEDS_FLAG, str(args.trial_seeds),
         "--sampler", "tpe", "--pruner", "median", "--n-startup-trials", str(max(args.trials // 5, 1)),
         "--storage", str(storage), "--study-name", study_name,
         "-f", str(args.out_dir / "logs"), "--no-optim-plots", "--verbose", "0",
@@ -159,7 +183,15 @@ def report(
     study = optuna.load_study(study_name=study_name, storage=journal)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE and t.value is not None]
     done.sort(key=lambda t: -float(t.value))
-    rows = [dict(trial=t.number, value=float(t.value), hfql=zoo.convert_hfql_params(t.params)) for t in done]
+    rows = [
+        dict(
+            trial=t.number,
+            value=float(t.value),
+            seed_scores=t.user_attrs.get("seed_scores"),
+            hfql=zoo.convert_hfql_params(t.params),
+        )
+        for t in done
+    ]
     counts = {state.name: sum(t.state == state for t in study.trials) for state in optuna.trial.TrialState}
     name = args.env.replace("/", "-")
     lines = [
@@ -167,14 +199,21 @@ def report(
         "",
         f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --trials {args.trials} --jobs {args.jobs}"
         + (f" --n-timesteps {args.n_timesteps}" if args.n_timesteps else "")
+        + f" --trial-seeds {args.trial_seeds} --eval-episodes {args.eval_episodes}"
         + f"` ({minutes:.1f} min this run; the study is `{storage.name}`, resumable). Base section: "
         f"`{section}`. Trials: {', '.join(f'{k.lower()} {v}' for k, v in counts.items() if v)}. Value: the "
-        f"zoo's last evaluation of the trial, mean return over {args.eval_episodes} episodes; the model's "
-        "seed is None (the zoo does not seed trials).",
+        f"median over training seeds 0-{args.trial_seeds - 1} of the mean return on {args.eval_episodes} "
+        f"held-out episodes (env seeds {zoo.TUNING_EVAL_SEED_BASE}+) after the full budget; per seed: the "
+        "trial's `seed_scores`.",
         "",
-        "| trial | value | HFQL arguments |",
-        "|---|---|---|",
-        *[f"| {r['trial']} | {r['value']:.1f} | `{r['hfql']}` |" for r in rows[:15]],
+        "| trial | value | per seed | HFQL arguments |",
+        "|---|---|---|---|",
+        *[
+            f"| {r['trial']} | {r['value']:.1f} | "
+            + ", ".join(f"{v:.1f}" for v in r["seed_scores"] or [])
+            + f" | `{r['hfql']}` |"
+            for r in rows[:15]
+        ],
     ]
     (args.out_dir / f"zoo_{name}.md").write_text("\n".join(lines) + "\n")
     (args.out_dir / f"zoo_{name}.json").write_text(json.dumps(dict(section=section, trials=rows), indent=1))

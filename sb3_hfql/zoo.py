@@ -12,8 +12,13 @@ other flag is the zoo's (``sb3-hfql-zoo --help``)::
     sb3-hfql-zoo --env Acrobot-v1 -optimize --storage sqlite:///hfql.db --study-name acrobot
     sb3-hfql-zoo-enjoy --env MountainCar-v0 -f logs/ --no-render -n 1000       # replay the model
 
-``-optimize`` samples HFQL's learning settings and rule base with :func:`sample_hfql_params`;
-``--storage`` shares one study between machines as for any zoo algorithm. The model is written
+``-optimize`` samples HFQL's learning settings and rule base with :func:`sample_hfql_params`
+and scores each trial with :func:`experiment_manager_class`'s objective: the **median** over
+``--trial-seeds`` (default 3) training seeds 0, 1, ... of the mean return on ``--eval-episodes``
+(default 20 here, more than 10 required) greedy episodes on held-out env seeds 500, 501, ...
+(the reporting runs of the benchmarks train on seeds 100+ and evaluate on env seeds 1000+).
+The zoo's own objective trains one unseeded model and scores its last 5-episode evaluation,
+which picks lucky trials. ``--storage`` shares one study between machines as for any zoo algorithm. The model is written
 where the zoo writes it: ``<log-folder>/hfql/<env>_<run>/<env>.zip`` (a "/" in the env id becomes
 "-"); load it with ``HFQL.load``. Requires ``pip install "sb3-hfql[zoo]"``.
 """
@@ -21,6 +26,7 @@ where the zoo writes it: ``<log-folder>/hfql/<env>_<run>/<env>.zip`` (a "/" in t
 from __future__ import annotations
 
 import os
+import statistics
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -38,6 +44,21 @@ SAMPLED_BUDGETS = (100, 300, 1000, 3000)
 # set SB3_HFQL_ZOO_RULE_BASES=grown.
 RULE_BASES_VARIABLE = "SB3_HFQL_ZOO_RULE_BASES"
 RULE_BASE_KINDS = ("uniform", "grown")
+
+
+# The tuning objective (-optimize with --algo hfql): the median over this many training seeds.
+TRIAL_SEEDS_FLAG = "--trial-seeds"
+DEFAULT_TRIAL_SEEDS = 3
+MIN_TRIAL_SEEDS = 3
+# Training seeds 0 .. n-1: the tuning seeds, below the reporting seeds (100+) of the benchmarks.
+MAX_TRIAL_SEEDS = 100
+# Episodes per evaluation when -optimize is given without --eval-episodes; fewer than 11 are refused.
+DEFAULT_EVAL_EPISODES = 20
+MIN_EVAL_EPISODES = 11
+# Evaluation episode k of every trial and seed resets with env seed 500 + k: held out from the
+# training envs (seeded 0 .. n-1) and from the reporting evaluations (env seeds 1000+).
+TUNING_EVAL_SEED_BASE = 500
+MAX_EVAL_EPISODES = 500
 
 
 def sampled_rule_bases() -> list[str]:
@@ -108,6 +129,148 @@ def register() -> None:
     hyperparams_opt.HYPERPARAMS_CONVERTER[ALGO] = convert_hfql_params  # type: ignore[assignment]
 
 
+def check_tuning_settings(trial_seeds: Any, eval_episodes: Any) -> None:
+    """Refuse a tuning objective that would pick lucky trials (too few seeds or episodes)."""
+    if isinstance(trial_seeds, bool) or not isinstance(trial_seeds, int):
+        raise ValueError(f"{TRIAL_SEEDS_FLAG} must be a whole number, got {trial_seeds!r}")
+    if not MIN_TRIAL_SEEDS <= trial_seeds <= MAX_TRIAL_SEEDS:
+        raise ValueError(
+            f"{TRIAL_SEEDS_FLAG} must be between {MIN_TRIAL_SEEDS} and {MAX_TRIAL_SEEDS} (training seeds "
+            f"0 .. n-1; the median of fewer seeds picks lucky trials), got {trial_seeds}"
+        )
+    if isinstance(eval_episodes, bool) or not isinstance(eval_episodes, int):
+        raise ValueError(f"--eval-episodes must be a whole number, got {eval_episodes!r}")
+    if not MIN_EVAL_EPISODES <= eval_episodes <= MAX_EVAL_EPISODES:
+        raise ValueError(
+            f"--eval-episodes must be between {MIN_EVAL_EPISODES} and {MAX_EVAL_EPISODES} when tuning HFQL "
+            f"(a trial is scored on held-out episodes; {DEFAULT_EVAL_EPISODES} if not given), got {eval_episodes}"
+        )
+
+
+def evaluate_on_seeds(
+    model: Any, env: Any, n_episodes: int, seed_base: int = TUNING_EVAL_SEED_BASE
+) -> list[float]:
+    """Greedy episode returns on a one-env VecEnv, episode k reset with env seed ``seed_base + k``."""
+    if getattr(env, "num_envs", 1) != 1:
+        raise ValueError(f"evaluate_on_seeds needs a VecEnv of one env, got {env.num_envs}")
+    returns = []
+    for k in range(n_episodes):
+        env.seed(seed_base + k)
+        obs = env.reset()
+        total, done = 0.0, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, rewards, dones, _ = env.step(action)
+            total += float(rewards[0])
+            done = bool(dones[0])
+        returns.append(total)
+    return returns
+
+
+def experiment_manager_class(trial_seeds: int = DEFAULT_TRIAL_SEEDS) -> type:
+    """The zoo's ``ExperimentManager`` with HFQL's tuning objective (other algorithms keep the zoo's).
+
+    A trial's value is the median, over training seeds 0 .. ``trial_seeds``-1, of the mean return on
+    ``n_eval_episodes`` greedy episodes on env seeds 500, 501, ... after the full budget. After each
+    seed the running median is reported to Optuna (step = seeds done), so the zoo's pruner can stop
+    a poor trial after its first seed. Each trial stores ``seed_scores``, ``training_seeds`` and
+    ``eval_env_seeds`` as user attributes.
+    """
+    register()
+    import optuna
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+    from rl_zoo3.utils import ALGOS, get_callback_list
+
+    check_tuning_settings(trial_seeds, DEFAULT_EVAL_EPISODES)
+
+    class HFQLExperimentManager(ExperimentManager):
+        n_trial_seeds = trial_seeds
+
+        def objective(self, trial: optuna.Trial) -> float:
+            if self.algo != ALGO:
+                return super().objective(trial)
+            check_tuning_settings(self.n_trial_seeds, self.n_eval_episodes)
+            kwargs = self._hyperparams.copy()
+            sampled = HYPERPARAMS_SAMPLER[self.algo](trial, self.n_actions, self.n_envs, {})
+            kwargs.update(sampled)
+            seeds = list(range(self.n_trial_seeds))
+            trial.set_user_attr("training_seeds", seeds)
+            trial.set_user_attr(
+                "eval_env_seeds", [TUNING_EVAL_SEED_BASE, TUNING_EVAL_SEED_BASE + self.n_eval_episodes - 1]
+            )
+            scores: list[float] = []
+            for seed in seeds:
+                scores.append(self.score_seed(dict(kwargs), seed, sampled))
+                trial.set_user_attr("seed_scores", list(scores))
+                trial.report(statistics.median(scores), len(scores))
+                if len(scores) < len(seeds) and trial.should_prune():
+                    raise optuna.exceptions.TrialPruned()
+            return float(statistics.median(scores))
+
+        def score_seed(self, kwargs: dict[str, Any], seed: int, sampled: dict[str, Any]) -> float:
+            """Train one model with training seed ``seed`` for the whole budget; its held-out mean return."""
+            env = self.create_envs(self.n_envs, no_log=True)
+            eval_env = self.create_envs(n_envs=1, eval_env=True)
+            try:
+                # Built inside the guard: a rule base the memory cap refuses prunes the trial.
+                model = ALGOS[self.algo](
+                    env=env, tensorboard_log=None, seed=seed, verbose=0, device=self.device, **kwargs
+                )
+                model.learn(
+                    self.n_timesteps, callback=get_callback_list({"callback": self.specified_callbacks})
+                )
+                return float(statistics.fmean(evaluate_on_seeds(model, eval_env, self.n_eval_episodes)))
+            except (AssertionError, ValueError, MemoryError) as error:
+                print(f"{error}\nSampled hyperparams: {sampled}", file=sys.stderr)
+                raise optuna.exceptions.TrialPruned() from error
+            finally:
+                env.close()
+                eval_env.close()
+
+    return HFQLExperimentManager
+
+
+def tuning_argv(argv: Sequence[str]) -> tuple[list[str], int]:
+    """The zoo's argv without our ``--trial-seeds N`` (returned apart), with ``--eval-episodes 20``
+    added when ``-optimize`` is given without it."""
+    args = list(argv)
+    trial_seeds: Any = DEFAULT_TRIAL_SEEDS
+    for i, arg in enumerate(args):
+        if arg == TRIAL_SEEDS_FLAG or arg.startswith(TRIAL_SEEDS_FLAG + "="):
+            if "=" in arg:
+                text, drop = arg.split("=", 1)[1], 1
+            elif i + 1 < len(args) and not args[i + 1].startswith("-"):
+                text, drop = args[i + 1], 2
+            else:
+                raise ValueError(
+                    f"{TRIAL_SEEDS_FLAG} needs a number of training seeds, e.g. {TRIAL_SEEDS_FLAG} 3"
+                )
+            try:
+                trial_seeds = int(text)
+            except ValueError:
+                raise ValueError(f"{TRIAL_SEEDS_FLAG} must be a whole number, got {text!r}") from None
+            del args[i : i + drop]
+            break
+    flags = {a.split("=", 1)[0] for a in args}
+    optimizing = bool(flags & {"-optimize", "--optimize-hyperparameters"})
+    if optimizing and "--eval-episodes" not in flags:
+        args += ["--eval-episodes", str(DEFAULT_EVAL_EPISODES)]
+    episodes: Any = DEFAULT_EVAL_EPISODES
+    if optimizing:
+        for i, arg in enumerate(args):
+            if arg.startswith("--eval-episodes="):
+                episodes = arg.split("=", 1)[1]
+            elif arg == "--eval-episodes" and i + 1 < len(args):
+                episodes = args[i + 1]
+        try:
+            episodes = int(episodes)
+        except ValueError:
+            pass  # check_tuning_settings names it
+    check_tuning_settings(trial_seeds, episodes)
+    return args, trial_seeds
+
+
 def zoo_argv(argv: Sequence[str], with_config: bool = True) -> list[str]:
     """The zoo's argv with ``--algo hfql`` (and the packaged ``--conf-file``) added when not given."""
     args = list(argv)
@@ -132,9 +295,19 @@ def _run(entry: Callable[[], None], args: list[str], program: str) -> None:
 def main(argv: Sequence[str] | None = None) -> None:
     """``sb3-hfql-zoo``: the zoo's ``train()`` (and ``-optimize``) with HFQL as ``--algo hfql``."""
     register()
+    import rl_zoo3.train
     from rl_zoo3.train import train
 
-    _run(train, zoo_argv(sys.argv[1:] if argv is None else argv), "sb3-hfql-zoo")
+    try:
+        args, trial_seeds = tuning_argv(sys.argv[1:] if argv is None else argv)
+    except ValueError as error:
+        raise SystemExit(f"sb3-hfql-zoo: {error}") from None
+    saved = rl_zoo3.train.ExperimentManager
+    rl_zoo3.train.ExperimentManager = experiment_manager_class(trial_seeds)  # type: ignore[misc,assignment]
+    try:
+        _run(train, zoo_argv(args), "sb3-hfql-zoo")
+    finally:
+        rl_zoo3.train.ExperimentManager = saved  # type: ignore[misc]
 
 
 def enjoy_main(argv: Sequence[str] | None = None) -> None:
@@ -151,9 +324,12 @@ __all__ = [
     "convert_hfql_params",
     "default_config",
     "enjoy_main",
+    "evaluate_on_seeds",
+    "experiment_manager_class",
     "main",
     "register",
     "sample_hfql_params",
+    "tuning_argv",
     "zoo_argv",
 ]
 

@@ -118,7 +118,7 @@ def test_scripts_explain_themselves(script):
 def test_zoo_tuning_quick():
     result = run_script("zoo_tuning.py", "--env", "MountainCarContinuous-v0", "--quick")
     assert result.returncode == 0, result.stderr[-3000:]
-    assert "| trial | value | HFQL arguments |" in result.stderr
+    assert "| trial | value | per seed | HFQL arguments |" in result.stderr
 
 
 def test_classic_control_quick(tmp_path):
