@@ -21,8 +21,15 @@ never used in training):
 - ``default``: ``HFQL(env_id)``, no settings at all, at the RL Zoo's budget for the task;
 - ``tuned``: the settings shipped in ``sb3_hfql/hyperparams/hfql.yml`` (found with
   ``sb3-hfql-zoo -optimize``), at their ``n_timesteps`` (the zoo's budget or less; LunarLander up to 1M);
+  for a task without a shipped section, the rejected one in ``results/tuning/not_shipped.yml``
+  (labelled "tuned, not shipped");
 - ``baseline``: SB3's DQN (Discrete actions) or SAC (Box actions) with the zoo's tuned settings,
   read from the installed rl_zoo3 package, at the zoo's budget.
+
+The shipping rule: a tuned section belongs in hfql.yml only if its mean final return on these
+seeds beats the defaults'; the table's *ships?* column says whether it does, and the report marks
+a shipped section that loses as a broken rule (also printed on stderr). ``--report-only`` rewrites
+the report from the stored JSON.
 
 A random policy is scored on the same 50 final episodes. Output: ``classic_control.md`` (tables and
 goals), ``classic_control.json`` (every run) and ``classic_control_<env>.png`` (learning curves).
@@ -54,11 +61,13 @@ from harness import (
     zoo_hyperparameters,
 )
 
-from sb3_hfql.hyperparams import tuned_hyperparameters
+from sb3_hfql.hyperparams import load_hyperparameter_file, tuned_hyperparameters
 
 CONFIGS = ("default", "tuned", "baseline")
 OUT_DIR = Path(__file__).resolve().parent / "results"
 FINAL_EPISODES = 50
+# Tuned sections that lost to the defaults on the reporting seeds and so are not in hfql.yml.
+NOT_SHIPPED = OUT_DIR / "tuning" / "not_shipped.yml"
 
 
 @dataclass(frozen=True)
@@ -103,6 +112,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     parser.add_argument(
+        "--report-only", action="store_true", help="run nothing: rewrite the report from --out-dir's JSON"
+    )
+    parser.add_argument(
         "--combine",
         type=Path,
         default=None,
@@ -129,10 +141,7 @@ def task_for(name: str, quick: bool) -> tuple[Task, dict[str, int], dict[str, di
     baseline, zoo_budget = zoo_hyperparameters(target.baseline, target.env_id)
     budgets = {"default": zoo_budget, "baseline": zoo_budget}
     settings: dict[str, dict[str, Any]] = {"default": {}, "baseline": baseline}
-    try:
-        tuned = tuned_hyperparameters(target.env_id, with_run_keys=True)
-    except KeyError:
-        tuned = None  # run_job refuses the "tuned" configuration for this task
+    tuned = tuned_section(target.env_id)  # None: run_job refuses the "tuned" configuration
     if tuned is not None:
         budgets["tuned"] = int(float(tuned.pop("n_timesteps", zoo_budget)))
         for key in ("policy", "n_envs"):
@@ -186,12 +195,56 @@ def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     return dict(result, config=config)
 
 
-def has_tuned_settings(name: str) -> bool:
+def ships(name: str) -> bool:
+    """Whether hfql.yml ships a tuned section for the task."""
     try:
         tuned_hyperparameters(TARGETS[name].env_id)
     except KeyError:
         return False
     return True
+
+
+def tuned_section(env_id: str) -> dict[str, Any] | None:
+    """The tuned section (with its run keys): hfql.yml's, else the rejected one of not_shipped.yml."""
+    try:
+        return tuned_hyperparameters(env_id, with_run_keys=True)
+    except KeyError:
+        pass
+    rejected = load_hyperparameter_file(NOT_SHIPPED) if NOT_SHIPPED.exists() else {}
+    return dict(rejected[env_id]) if env_id in rejected else None
+
+
+def has_tuned_settings(name: str) -> bool:
+    return tuned_section(TARGETS[name].env_id) is not None
+
+
+def shipping_verdict(name: str, cells: dict[str, dict]) -> dict[str, Any] | None:
+    """The shipping rule for one task: does the tuned section beat the defaults on the mean?"""
+    tuned, default = cells.get("tuned"), cells.get("default")
+    if tuned is None or default is None:
+        return None
+    shipped = ships(name)
+    difference = tuned["final_mean"] - default["final_mean"]
+    same = tuned["per_seed"] == default["per_seed"] and tuned["seeds"] == default["seeds"]
+    beats = difference > 0
+    if same:
+        short = "tie: identical on every seed"
+    else:
+        short = f"{'yes' if beats else 'no'}: {difference:+.1f}"
+    # A section identical to the defaults on every seed only pins their values: shipping it is harmless.
+    broken = shipped and not beats and not same
+    kept = "shipped" if shipped else "not shipped"
+    text = (
+        f"{TARGETS[name].env_id}: tuned {_ci(tuned)} (worst seed {tuned['worst']:.1f}) vs defaults "
+        f"{_ci(default)} (worst seed {default['worst']:.1f}): "
+        + (
+            "identical on every seed"
+            if same
+            else f"{'beats' if beats else 'loses to'} the defaults by {abs(difference):.1f}"
+        )
+        + f"; {kept}"
+    )
+    return dict(short=f"{short} ({kept})", text=text, broken=broken, shipped=shipped, beats=beats, same=same)
 
 
 def random_score(name: str, quick: bool) -> float:
@@ -233,6 +286,7 @@ def summarise(results: list[dict], randoms: dict[str, float]) -> dict[str, dict[
                 final_mean=mean,
                 final_ci95=half,
                 per_seed=[r["final_return"] for r in runs],
+                worst=float(min(r["final_return"] for r in runs)),
                 share_of_zoo=(mean - random) / (target.zoo_score - random),
                 reached=sum(r["steps_to_threshold"] is not None for r in runs),
                 median_steps_to_threshold=median_or_none([r["steps_to_threshold"] for r in runs]),
@@ -323,6 +377,13 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
             f"Then rerun with `{r['command']}` ({r['wall_clock_minutes']:.1f} min): {', '.join(r['cells'])}."
             for r in meta.get("reruns", [])
         ],
+        *(
+            [
+                f"This report (with its *worst seed* and *ships?* columns) was rewritten from the JSON by `{meta['rewritten']}`."
+            ]
+            if "rewritten" in meta
+            else []
+        ),
         "",
         "*Share* is the final return's share of the way from a random policy (measured here) to the RL "
         "Zoo's published score. *Steps / time to threshold*: the first periodic evaluation at or above the "
@@ -330,22 +391,47 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
         "the one-thread worker process (evaluations excluded): the wall-clock it takes on a dedicated "
         "core, measured so on a shared machine. Rules: the largest rule base over the seeds.",
         "",
-        "| task | config | budget | final return | share | threshold | steps to it | time to it | train time | rules / params |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "*Worst seed*: the lowest final return over the seeds. *Ships?*: whether the tuned section beats the "
+        "defaults on the mean final return over these seeds, the rule for entering sb3_hfql/hyperparams/hfql.yml.",
+        "",
+        "| task | config | budget | final return | worst seed | ships? | share | threshold | steps to it | time to it | train time | rules / params |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+    verdicts = {name: shipping_verdict(name, summary.get(name, {})) for name in TARGETS}
     for name, target in TARGETS.items():
         for config, cell in summary.get(name, {}).items():
             label = config if config != "baseline" else f"{target.baseline.upper()} (zoo)"
+            if config == "tuned" and not ships(name):
+                label = "tuned, not shipped"
+            verdict = verdicts[name]
+            shipping = verdict["short"] if config == "tuned" and verdict is not None else ""
             steps = cell["median_steps_to_threshold"]
             size = (
                 f"{cell['rules']:,} rules" if cell["rules"] is not None else f"{cell['parameters']:,} params"
             )
             lines.append(
-                f"| {target.env_id} | {label} | {cell['budget']:,} | {_ci(cell)} | {100 * cell['share_of_zoo']:.0f} % "
+                f"| {target.env_id} | {label} | {cell['budget']:,} | {_ci(cell)} | {cell['worst']:.1f} | {shipping} "
+                f"| {100 * cell['share_of_zoo']:.0f} % "
                 f"| {target.goal:g} | {'not reached' if steps is None else f'{steps:,.0f}'} "
                 f"({cell['reached']}/{len(cell['seeds'])}) | {_secs(cell['median_seconds_to_threshold'])} "
                 f"| {cell['mean_train_seconds']:.1f} s | {size} |"
             )
+    lines += ["", "## The shipping rule", ""]
+    lines += [
+        "A tuned section enters sb3_hfql/hyperparams/hfql.yml only if it beats the defaults on these seeds; "
+        "otherwise the task keeps the defaults (the rejected sections: `benchmarks/results/tuning/not_shipped.yml`).",
+        "",
+    ]
+    for verdict in verdicts.values():
+        if verdict is not None:
+            flag = (
+                "**RULE BROKEN** (a shipped section loses: remove it from hfql.yml)"
+                if verdict["broken"]
+                else "ok"
+            )
+            lines.append(f"- {flag}: {verdict['text']}.")
+            if verdict["broken"]:
+                print(f"shipping rule broken: {verdict['text']}", file=sys.stderr)
     lines += ["", "## Goals", ""]
     lines += [f"- **{'MET' if g['met'] else 'NOT MET'}**: {g['goal']}. {g['numbers']}." for g in goal_list]
     lines += ["", "## References", ""]
@@ -358,9 +444,10 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
     for name in summary:
         _, budgets, settings = task_for(name, meta.get("quick", False))
         for config in ("tuned", "baseline"):
-            if config in summary[name]:
+            if config in summary[name] and config in settings:
                 text = ", ".join(f"{k}={v}" for k, v in settings[config].items()) or "defaults"
-                lines.append(f"- {TARGETS[name].env_id} {config}: `{text}` ({budgets[config]:,} steps)")
+                label = "tuned, not shipped" if config == "tuned" and not ships(name) else config
+                lines.append(f"- {TARGETS[name].env_id} {label}: `{text}` ({budgets[config]:,} steps)")
     (out_dir / f"{stem}.md").write_text("\n".join(lines).rstrip() + "\n")
     for name in summary:
         task, _, _ = task_for(name, meta.get("quick", False))
@@ -410,6 +497,10 @@ def main(argv: list[str] | None = None) -> dict:
     stem = "classic_control_quick" if args.quick else "classic_control"
     if args.combine is not None:
         return combine(args, stem)
+    if args.report_only:
+        stored = json.loads((args.out_dir / f"{stem}.json").read_text())
+        meta = dict(stored["meta"], rewritten="python benchmarks/classic_control.py --report-only")
+        return write_reports(args.out_dir, stem, stored["runs"], stored["randoms"], meta)
     names = select(args.envs, list(TARGETS), "task(s)")
     configs = select(args.configs, CONFIGS, "configuration(s)")
     seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))

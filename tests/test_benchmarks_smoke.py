@@ -179,3 +179,40 @@ def test_classic_control_merges_runs_by_task_configuration_and_seed():
         ("MountainCar", 102, 2.0),  # a seed added to the cell
     ]
     assert classic_control.cells_of(more_seeds) == ["MountainCar baseline (seeds 101, 102)"]
+
+
+def _cell(per_seed):
+    mean, half = harness.interval95(per_seed)
+    return dict(
+        final_mean=mean, final_ci95=half, per_seed=list(per_seed), seeds=[100, 101], worst=min(per_seed)
+    )
+
+
+def test_the_shipping_rule_flags_a_shipped_section_that_loses():
+    import classic_control
+
+    loses = {"tuned": _cell([1.0, 2.0]), "default": _cell([3.0, 4.0])}
+    verdict = classic_control.shipping_verdict("MountainCar", loses)  # MountainCar-v0 ships a section
+    assert verdict["broken"] and verdict["short"] == "no: -2.0 (shipped)"
+    beats = {"tuned": _cell([5.0, 6.0]), "default": _cell([3.0, 4.0])}
+    assert not classic_control.shipping_verdict("MountainCar", beats)["broken"]
+    tie = {"tuned": _cell([3.0, 4.0]), "default": _cell([3.0, 4.0])}
+    assert classic_control.shipping_verdict("MountainCar", tie)["short"].startswith("tie")
+    assert not classic_control.shipping_verdict("CartPole", loses)["broken"]  # CartPole ships none
+    assert classic_control.shipping_verdict("CartPole", {"default": _cell([1.0, 2.0])}) is None
+
+
+def test_every_shipped_section_beats_the_defaults_on_the_reporting_seeds():
+    """The committed classic_control.json against the packaged hfql.yml: no shipped section loses."""
+    import classic_control
+
+    stored = json.loads((classic_control.OUT_DIR / "classic_control.json").read_text())
+    for name, cells in stored["summary"].items():
+        if not classic_control.ships(name):
+            continue
+        assert "tuned" in cells and "default" in cells, f"{name}'s shipped section was never measured"
+        assert cells["tuned"]["seeds"] == [100, 101, 102, 103, 104]
+        verdict = classic_control.shipping_verdict(name, cells)
+        assert not verdict["broken"], verdict["text"]
+    assert not classic_control.ships("CartPole") and not classic_control.ships("Acrobot")
+    assert classic_control.has_tuned_settings("CartPole")  # the rejected section still runs (not_shipped.yml)

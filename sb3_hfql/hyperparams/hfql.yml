@@ -92,40 +92,11 @@ Pendulum-v1:
   exploration_initial_eps: 0.19656472846284465
   exploration_fraction: 0.23817620630131067
 
-# CartPole: 4 inputs, the velocities' range measured by the default warm-up. From python
-# benchmarks/zoo_tuning.py --env CartPole-v1 --trials 100 (the zoo's Optuna search, unseeded
-# trials), then --recheck 5 (the five best retrained on seeds 0-4): trial 70, 413.5 on seeds 0-4.
-# Measured on training seeds 100-104 by benchmarks/classic_control.py (see its results).
-CartPole-v1:
-  n_timesteps: !!float 5e4
-  policy: FuzzyPolicy
-  learning_rate: 0.10222419100603536
-  trace_lambda: 0.9
-  trace_kind: accumulating
-  q_init: 1.0
-  exploration_initial_eps: 0.23096698643317656
-  exploration_fraction: 0.19398641354855317
-  max_rules: 300
-  expansion_policy: variance
-  gamma: 0.984665194946523
-
-# Acrobot: 6 inputs (cos/sin of two angles, two velocities), a crisp rule base grown one input at
-# a time. From python benchmarks/zoo_tuning.py --env Acrobot-v1 --trials 60 (the zoo's Optuna
-# search, grown rule bases only, unseeded trials), then --recheck 5 (the five best retrained on
-# seeds 0-4): trial 12, -129.2 on seeds 0-4. Measured on training seeds 100-104 by
-# benchmarks/classic_control.py (see its results).
-Acrobot-v1:
-  n_timesteps: !!float 1e5
-  policy: FuzzyPolicy
-  learning_rate: 0.017078388736969524
-  trace_lambda: 0.95
-  trace_kind: accumulating
-  q_init: 1.0
-  exploration_initial_eps: 0.14497002226228617
-  exploration_fraction: 0.11215682714911018
-  max_rules: 1000
-  expansion_policy: variance
-  gamma: 0.9988703252688627
+# CartPole-v1 and Acrobot-v1 have no section: their tuned sections lost to the defaults on the
+# reporting seeds 100-104 (CartPole 422.4 vs 439.3, Acrobot -230.2 vs -154.2; see
+# benchmarks/results/classic_control.md), so these tasks keep the defaults. A tuned section enters
+# this file only if it beats the defaults there. The rejected sections are kept, with their
+# numbers, in benchmarks/results/tuning/not_shipped.yml.
 
 # LunarLander: 8 inputs (6 positions and velocities, two leg contacts), a crisp rule base grown
 # one input at a time, 300k steps (the issue allows up to 1M). From python
