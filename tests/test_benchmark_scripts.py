@@ -108,6 +108,7 @@ def test_kernel_costs_quick(tmp_path):
         "kernel_costs.py",
         "classic_control.py",
         "defaults_sweep.py",
+        "lane_keeping_holdout.py",
     ],
 )
 def test_scripts_explain_themselves(script):
@@ -161,3 +162,17 @@ def test_defaults_sweep_quick(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     report = (tmp_path / "defaults_sweep_quick.md").read_text()
     assert "| current |" in report and "| uniform |" in report
+
+
+def test_lane_keeping_holdout_quick():
+    pytest.importorskip("highway_env")
+    result = run_script("lane_keeping_holdout.py", "--quick")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "| seed | mean return | min episode return | early failures |" in result.stderr
+    assert "Early failures: **" in result.stderr and "Worst seed: " in result.stderr
+
+
+def test_lane_keeping_holdout_refuses_bad_counts():
+    result = run_script("lane_keeping_holdout.py", "--episodes", "0", timeout=120)
+    assert result.returncode == 2 and "--episodes and --early-step must be at least 1" in result.stderr
+
