@@ -109,6 +109,7 @@ def test_kernel_costs_quick(tmp_path):
         "classic_control.py",
         "defaults_sweep.py",
         "lane_keeping_holdout.py",
+        "coarse_start.py",
     ],
 )
 def test_scripts_explain_themselves(script):
@@ -176,3 +177,28 @@ def test_lane_keeping_holdout_refuses_bad_counts():
     result = run_script("lane_keeping_holdout.py", "--episodes", "0", timeout=120)
     assert result.returncode == 2 and "--episodes and --early-step must be at least 1" in result.stderr
 
+
+def test_coarse_start_quick():
+    result = run_script("coarse_start.py", "--quick")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "| row | settings over the base | steps | reached the goal (of 20), per seed |" in result.stderr
+    bad = run_script("coarse_start.py", "--only", "no such row", timeout=120)
+    assert bad.returncode == 2 and "unknown row(s) ['no such row']" in bad.stderr
+
+
+def test_the_hierarchical_example_grows_from_2_x_2_and_reaches_the_goal():
+    """examples/hierarchical_rule_base.py: issue 18's goal, >= 18 of 20 starts from a coarse start."""
+    import re
+
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "hierarchical_rule_base.py")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "4 rules before training (budget 100)" in result.stdout
+    reached = int(re.search(r"reached the goal from (\d+) of 20 starts", result.stdout).group(1))
+    assert reached >= 18, result.stdout
