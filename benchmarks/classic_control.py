@@ -68,6 +68,9 @@ OUT_DIR = Path(__file__).resolve().parent / "results"
 FINAL_EPISODES = 50
 # Tuned sections that lost to the defaults on the reporting seeds and so are not in hfql.yml.
 NOT_SHIPPED = OUT_DIR / "tuning" / "not_shipped.yml"
+# --tuned-file: a candidate zoo-format file whose sections the "tuned" configuration runs first
+# (an environment variable, so that worker processes see it too).
+TUNED_FILE_VARIABLE = "CLASSIC_CONTROL_TUNED_FILE"
 
 
 @dataclass(frozen=True)
@@ -113,6 +116,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     parser.add_argument(
         "--report-only", action="store_true", help="run nothing: rewrite the report from --out-dir's JSON"
+    )
+    parser.add_argument(
+        "--tuned-file",
+        type=Path,
+        default=None,
+        help="a zoo-format file of candidate sections for the tuned configuration (checked before hfql.yml)",
     )
     parser.add_argument(
         "--combine",
@@ -205,7 +214,13 @@ def ships(name: str) -> bool:
 
 
 def tuned_section(env_id: str) -> dict[str, Any] | None:
-    """The tuned section (with its run keys): hfql.yml's, else the rejected one of not_shipped.yml."""
+    """The tuned section (with its run keys): --tuned-file's, else hfql.yml's, else the rejected one
+    of not_shipped.yml."""
+    candidates = os.environ.get(TUNED_FILE_VARIABLE)
+    if candidates:
+        sections = load_hyperparameter_file(candidates)
+        if env_id in sections:
+            return dict(sections[env_id])
     try:
         return tuned_hyperparameters(env_id, with_run_keys=True)
     except KeyError:
@@ -495,6 +510,10 @@ def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     started = time.perf_counter()
     stem = "classic_control_quick" if args.quick else "classic_control"
+    if args.tuned_file is not None:
+        if not args.tuned_file.is_file():
+            raise SystemExit(f"--tuned-file {args.tuned_file}: no such file")
+        os.environ[TUNED_FILE_VARIABLE] = str(args.tuned_file.resolve())
     if args.combine is not None:
         return combine(args, stem)
     if args.report_only:

@@ -74,6 +74,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     parser.add_argument(
+        "--report-only", action="store_true", help="run no search: rewrite the report from the stored study"
+    )
+    parser.add_argument(
         "--recheck",
         type=int,
         default=0,
@@ -153,9 +156,11 @@ def main(argv: list[str] | None = None) -> list[dict]:
         section["n_timesteps"] = args.n_timesteps
     name = args.env.replace("/", "-")
     conf = args.out_dir / f"zoo_{name}_base.yml"
-    conf.write_text(yaml.safe_dump({args.env: section}))
     storage = args.out_dir / f"zoo_{name}.log"
     study_name = f"hfql-{name}"
+    if args.report_only:
+        return report(args, storage, study_name, section, None)
+    conf.write_text(yaml.safe_dump({args.env: section}))
     command = [
         "--env", args.env, "-optimize", "--conf-file", str(conf),
         "--max-total-trials", str(args.trials), "--n-jobs", str(args.jobs),
@@ -173,10 +178,19 @@ def main(argv: list[str] | None = None) -> list[dict]:
     return report(args, storage, study_name, section, minutes)
 
 
+def _relative(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 def report(
-    args: argparse.Namespace, storage: Path, study_name: str, section: dict, minutes: float
+    args: argparse.Namespace, storage: Path, study_name: str, section: dict, minutes: float | None
 ) -> list[dict]:
-    """``zoo_<env>.md`` and ``.json``: the completed trials, best first, as HFQL arguments."""
+    """``zoo_<env>.md`` and ``.json``: the completed trials, best first, as HFQL arguments; and
+    ``zoo_<env>_best.yml``: the base section with the best trial's arguments (a candidate for
+    hfql.yml, to be checked on the reporting seeds: ``classic_control.py --tuned-file``)."""
     import optuna
 
     journal = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
@@ -200,7 +214,10 @@ def report(
         f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --trials {args.trials} --jobs {args.jobs}"
         + (f" --n-timesteps {args.n_timesteps}" if args.n_timesteps else "")
         + f" --trial-seeds {args.trial_seeds} --eval-episodes {args.eval_episodes}"
-        + f"` ({minutes:.1f} min this run; the study is `{storage.name}`, resumable). Base section: "
+        + (f" --out-dir {_relative(args.out_dir)}" if args.out_dir.resolve() != RESULTS.resolve() else "")
+        + "` ("
+        + ("report rewritten with --report-only" if minutes is None else f"{minutes:.1f} min this run")
+        + f"; the study is `{storage.name}`, resumable). Base section: "
         f"`{section}`. Trials: {', '.join(f'{k.lower()} {v}' for k, v in counts.items() if v)}. Value: the "
         f"median over training seeds 0-{args.trial_seeds - 1} of the mean return on {args.eval_episodes} "
         f"held-out episodes (env seeds {zoo.TUNING_EVAL_SEED_BASE}+) after the full budget; per seed: the "
@@ -217,6 +234,9 @@ def report(
     ]
     (args.out_dir / f"zoo_{name}.md").write_text("\n".join(lines) + "\n")
     (args.out_dir / f"zoo_{name}.json").write_text(json.dumps(dict(section=section, trials=rows), indent=1))
+    if rows:
+        best = {args.env: {**section, **{k: v for k, v in rows[0]["hfql"].items()}}}
+        (args.out_dir / f"zoo_{name}_best.yml").write_text(yaml.safe_dump(best, sort_keys=False))
     print("\n".join(lines), file=sys.stderr)
     return rows
 

@@ -216,3 +216,18 @@ def test_every_shipped_section_beats_the_defaults_on_the_reporting_seeds():
         assert not verdict["broken"], verdict["text"]
     assert not classic_control.ships("CartPole") and not classic_control.ships("Acrobot")
     assert classic_control.has_tuned_settings("CartPole")  # the rejected section still runs (not_shipped.yml)
+
+
+def test_a_candidate_file_comes_before_the_packaged_sections(tmp_path, monkeypatch):
+    import classic_control
+
+    candidate = tmp_path / "best.yml"
+    candidate.write_text("CartPole-v1:\n  n_timesteps: 1000\n  policy: FuzzyPolicy\n  grid: 4\n")
+    monkeypatch.setenv(classic_control.TUNED_FILE_VARIABLE, str(candidate))
+    assert classic_control.tuned_section("CartPole-v1")["grid"] == 4
+    _, budgets, settings = classic_control.task_for("CartPole", quick=False)
+    assert budgets["tuned"] == 1000 and settings["tuned"] == {"grid": 4}
+    assert classic_control.tuned_section("MountainCar-v0")["grid"] == 12  # not in the file: hfql.yml's
+    assert not classic_control.ships("CartPole")  # a candidate is not shipped
+    with pytest.raises(SystemExit, match="--tuned-file .*: no such file"):
+        classic_control.main(["--tuned-file", str(tmp_path / "none.yml")])
