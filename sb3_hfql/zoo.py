@@ -233,7 +233,7 @@ def experiment_manager_class(trial_seeds: int = DEFAULT_TRIAL_SEEDS) -> type:
 
 def tuning_argv(argv: Sequence[str]) -> tuple[list[str], int]:
     """The zoo's argv without our ``--trial-seeds N`` (returned apart), with ``--eval-episodes 20``
-    added when ``-optimize`` is given without it."""
+    added when ``-optimize`` is given without it (for HFQL; other ``--algo`` values are left alone)."""
     args = list(argv)
     trial_seeds: Any = DEFAULT_TRIAL_SEEDS
     for i, arg in enumerate(args):
@@ -253,7 +253,9 @@ def tuning_argv(argv: Sequence[str]) -> tuple[list[str], int]:
             del args[i : i + drop]
             break
     flags = {a.split("=", 1)[0] for a in args}
-    optimizing = bool(flags & {"-optimize", "--optimize-hyperparameters"})
+    algo = args[args.index("--algo") + 1] if "--algo" in args[:-1] else ALGO
+    # Another algorithm run through sb3-hfql-zoo keeps the zoo's objective and its defaults.
+    optimizing = algo == ALGO and bool(flags & {"-optimize", "--optimize-hyperparameters"})
     if optimizing and "--eval-episodes" not in flags:
         args += ["--eval-episodes", str(DEFAULT_EVAL_EPISODES)]
     episodes: Any = DEFAULT_EVAL_EPISODES

@@ -105,6 +105,8 @@ def test_tuning_argv_takes_our_flag_and_defaults_the_episodes():
     assert seeds == 5 and args == ["-optimize", "--eval-episodes", "30"]
     args, seeds = zoo.tuning_argv(["--env", "CartPole-v1", "--eval-episodes", "5"])  # training: untouched
     assert seeds == zoo.DEFAULT_TRIAL_SEEDS and args == ["--env", "CartPole-v1", "--eval-episodes", "5"]
+    other = ["--algo", "dqn", "-optimize", "--eval-episodes", "5"]  # another algorithm: the zoo's own
+    assert zoo.tuning_argv(other) == (other, zoo.DEFAULT_TRIAL_SEEDS)
 
 
 @pytest.mark.parametrize(
