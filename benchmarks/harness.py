@@ -272,8 +272,10 @@ def run(
     hyperparams: dict[str, Any] | None = None,
     budget: int | None = None,
     clock: Callable[[], float] = time.perf_counter,
+    eval_seed_base: int = EVAL_SEED_BASE,
 ) -> dict[str, Any]:
-    """Train one seed with periodic held-out evaluations; returns its raw numbers."""
+    """Train one seed with periodic held-out evaluations (episode k on env seed ``eval_seed_base + k``;
+    the reporting runs use 1000+, tuning 500+); returns its raw numbers."""
     import torch
 
     torch.set_num_threads(1)
@@ -282,12 +284,12 @@ def run(
     eval_envs = [make_env(task, algo, evaluation=True) for _ in range(task.eval_episodes)]
     every = evaluation_interval(task, budget)
 
-    callback = PeriodicEvaluation(eval_envs, every, clock)
+    callback = PeriodicEvaluation(eval_envs, every, clock, eval_seed_base)
     model.learn(budget, callback=callback)
     curve = callback.curve
     train_seconds = callback.training_seconds()
     final_envs = [make_env(task, algo, evaluation=True) for _ in range(task.final_episodes)]
-    final_return, final_success, final_returns = evaluate(model, final_envs)
+    final_return, final_success, final_returns = evaluate(model, final_envs, eval_seed_base)
     if not curve or curve[-1]["steps"] < model.num_timesteps:  # the final evaluation ends the curve
         curve.append(
             dict(steps=model.num_timesteps, seconds=train_seconds, ret=final_return, success=final_success)

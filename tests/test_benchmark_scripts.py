@@ -110,6 +110,8 @@ def test_kernel_costs_quick(tmp_path):
         "defaults_sweep.py",
         "first_use.py",
         "tabular.py",
+        "lane_keeping_holdout.py",
+        "coarse_start.py",
     ],
 )
 def test_scripts_explain_themselves(script):
@@ -131,7 +133,7 @@ def test_first_use_quick(tmp_path):
 def test_zoo_tuning_quick():
     result = run_script("zoo_tuning.py", "--env", "MountainCarContinuous-v0", "--quick")
     assert result.returncode == 0, result.stderr[-3000:]
-    assert "| trial | value | HFQL arguments |" in result.stderr
+    assert "| trial | value | per seed | HFQL arguments |" in result.stderr
 
 
 def test_classic_control_quick(tmp_path):
@@ -174,3 +176,42 @@ def test_defaults_sweep_quick(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     report = (tmp_path / "defaults_sweep_quick.md").read_text()
     assert "| current |" in report and "| uniform |" in report
+
+
+def test_lane_keeping_holdout_quick():
+    pytest.importorskip("highway_env")
+    result = run_script("lane_keeping_holdout.py", "--quick")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "| seed | mean return | min episode return | early failures |" in result.stderr
+    assert "Early failures: **" in result.stderr and "Worst seed: " in result.stderr
+
+
+def test_lane_keeping_holdout_refuses_bad_counts():
+    result = run_script("lane_keeping_holdout.py", "--episodes", "0", timeout=120)
+    assert result.returncode == 2 and "--episodes and --early-step must be at least 1" in result.stderr
+
+
+def test_coarse_start_quick():
+    result = run_script("coarse_start.py", "--quick")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "| row | settings over the base | steps | reached the goal (of 20), per seed |" in result.stderr
+    bad = run_script("coarse_start.py", "--only", "no such row", timeout=120)
+    assert bad.returncode == 2 and "unknown row(s) ['no such row']" in bad.stderr
+
+
+def test_the_hierarchical_example_grows_from_2_x_2_and_reaches_the_goal():
+    """examples/hierarchical_rule_base.py: issue 18's goal, >= 18 of 20 starts from a coarse start."""
+    import re
+
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "hierarchical_rule_base.py")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "4 rules before training (budget 100)" in result.stdout
+    reached = int(re.search(r"reached the goal from (\d+) of 20 starts", result.stdout).group(1))
+    assert reached >= 18, result.stdout

@@ -209,3 +209,55 @@ def test_tabular_reference_is_q_learning():
     task = tabular.Task(**{**tabular.asdict(task), "eps_initial": 0.1, "eps_final": 0.1})
     q = tabular.reference_q_learning(task, 0, task.steps)
     assert tabular.evaluate(task, lambda s: int(np.argmax(q[s])), 3) == 1.0
+
+
+def _cell(per_seed):
+    mean, half = harness.interval95(per_seed)
+    return dict(
+        final_mean=mean, final_ci95=half, per_seed=list(per_seed), seeds=[100, 101], worst=min(per_seed)
+    )
+
+
+def test_the_shipping_rule_flags_a_shipped_section_that_loses():
+    import classic_control
+
+    loses = {"tuned": _cell([1.0, 2.0]), "default": _cell([3.0, 4.0])}
+    verdict = classic_control.shipping_verdict("MountainCar", loses)  # MountainCar-v0 ships a section
+    assert verdict["broken"] and verdict["short"] == "no: -2.0 (shipped)"
+    beats = {"tuned": _cell([5.0, 6.0]), "default": _cell([3.0, 4.0])}
+    assert not classic_control.shipping_verdict("MountainCar", beats)["broken"]
+    tie = {"tuned": _cell([3.0, 4.0]), "default": _cell([3.0, 4.0])}
+    assert classic_control.shipping_verdict("MountainCar", tie)["short"].startswith("tie")
+    assert not classic_control.shipping_verdict("CartPole", loses)["broken"]  # CartPole ships none
+    assert classic_control.shipping_verdict("CartPole", {"default": _cell([1.0, 2.0])}) is None
+
+
+def test_every_shipped_section_beats_the_defaults_on_the_reporting_seeds():
+    """The committed classic_control.json against the packaged hfql.yml: no shipped section loses."""
+    import classic_control
+
+    stored = json.loads((classic_control.OUT_DIR / "classic_control.json").read_text())
+    for name, cells in stored["summary"].items():
+        if not classic_control.ships(name):
+            continue
+        assert "tuned" in cells and "default" in cells, f"{name}'s shipped section was never measured"
+        assert cells["tuned"]["seeds"] == [100, 101, 102, 103, 104]
+        verdict = classic_control.shipping_verdict(name, cells)
+        assert not verdict["broken"], verdict["text"]
+    assert not classic_control.ships("CartPole") and not classic_control.ships("Acrobot")
+    assert classic_control.has_tuned_settings("CartPole")  # the rejected section still runs (not_shipped.yml)
+
+
+def test_a_candidate_file_comes_before_the_packaged_sections(tmp_path, monkeypatch):
+    import classic_control
+
+    candidate = tmp_path / "best.yml"
+    candidate.write_text("CartPole-v1:\n  n_timesteps: 1000\n  policy: FuzzyPolicy\n  grid: 4\n")
+    monkeypatch.setenv(classic_control.TUNED_FILE_VARIABLE, str(candidate))
+    assert classic_control.tuned_section("CartPole-v1")["grid"] == 4
+    _, budgets, settings = classic_control.task_for("CartPole", quick=False)
+    assert budgets["tuned"] == 1000 and settings["tuned"] == {"grid": 4}
+    assert classic_control.tuned_section("MountainCar-v0")["grid"] == 12  # not in the file: hfql.yml's
+    assert not classic_control.ships("CartPole")  # a candidate is not shipped
+    with pytest.raises(SystemExit, match="--tuned-file .*: no such file"):
+        classic_control.main(["--tuned-file", str(tmp_path / "none.yml")])
