@@ -52,6 +52,7 @@ import gymnasium as gym
 import numpy as np
 from harness import (
     Task,
+    command_line,
     evaluate,
     interval95,
     median_or_none,
@@ -538,7 +539,7 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"{len(jobs)} runs on {args.workers} worker(s)", file=sys.stderr)
     results = run_jobs(run_job, jobs, args.workers, describe=lambda r: f"{r['config']:>8} " + _describe(r))
     meta = dict(
-        command="python benchmarks/classic_control.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        command=command_line("classic_control.py", sys.argv[1:] if argv is None else argv),
         seeds=seeds,
         quick=args.quick,
         workers=args.workers,

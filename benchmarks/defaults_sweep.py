@@ -24,7 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from classic_control import TARGETS, random_score, task_for
-from harness import interval95, run, run_jobs, write_report
+from harness import command_line, interval95, run, run_jobs, write_report
 
 OUT_DIR = Path(__file__).resolve().parent / "results"
 NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating")
@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     lines = [
         "# Choosing HFQL's defaults",
         "",
-        f"Command: `python benchmarks/defaults_sweep.py {' '.join(sys.argv[1:] if argv is None else argv)}` "
+        f"Command: `{command_line('defaults_sweep.py', sys.argv[1:] if argv is None else argv)}` "
         f"({(time.perf_counter() - started) / 60:.1f} min). Tuning seeds 0-{args.seeds - 1}, the zoo's budget per "
         "task, final return on held-out env seeds; *share*: of the way from random to the zoo's score "
         "(the issue's default goals: 90 % on CartPole, MountainCar-v0 and MountainCarContinuous-v0, 50 % on "

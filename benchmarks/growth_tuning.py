@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from harness import arguments_record
 from paper_table1 import BANG_BANG, OLD_GROWTH, RULE_BASES, Row, fmt, protocol_inputs
 
 from sb3_hfql.batched import run_batch, test_grid
@@ -288,7 +289,7 @@ def write(args, rows: list[dict]) -> None:
             f"{s['env_steps_per_second'] / 1e6:.1f} |"
         )
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
-    raw = {"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}
+    raw = {"args": arguments_record(args), "rows": rows}
     (out / f"{stem}.json").write_text(json.dumps(raw, indent=1, default=float))
 
 

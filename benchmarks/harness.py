@@ -376,6 +376,33 @@ def run_jobs(
     return results
 
 
+REPOSITORY = Path(__file__).resolve().parent.parent
+
+
+def command_line(script: str, argv: list[str]) -> str:
+    """The command that made a results file, as anyone can rerun it from the repository root:
+    paths inside the repository relative to it, and an absolute path outside it (a scratch
+    ``--out-dir``) shown as its last folder's name."""
+    words = []
+    for word in argv:
+        if word.startswith("/"):
+            path = Path(word)
+            word = str(path.relative_to(REPOSITORY)) if path.is_relative_to(REPOSITORY) else path.name
+        words.append(word)
+    return " ".join(["python", f"benchmarks/{script}", *words])
+
+
+def arguments_record(args: Any) -> dict[str, str]:
+    """A script's parsed arguments as text for its results file, paths shown as ``command_line`` does."""
+    record = {}
+    for key, value in vars(args).items():
+        text = str(value)
+        if isinstance(value, Path) and value.is_absolute():
+            text = str(value.relative_to(REPOSITORY)) if value.is_relative_to(REPOSITORY) else value.name
+        record[key] = text
+    return record
+
+
 def interval95(values: list[float] | np.ndarray) -> tuple[float, float]:
     """Mean and half-width of the 95 % t-interval of the mean (NaN half-width below two values)."""
     from scipy import stats
@@ -405,7 +432,7 @@ def write_report(
     output_dir = Path(output_dir)
     output_dir.mkdir(parents=True, exist_ok=True)
     (output_dir / f"{stem}.md").write_text("\n".join(lines).rstrip() + "\n")
-    raw = {"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}
+    raw = {"args": arguments_record(args), "rows": rows}
     (output_dir / f"{stem}.json").write_text(json.dumps(raw, indent=1, default=repr))
 
 

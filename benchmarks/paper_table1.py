@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from harness import interval95
+from harness import arguments_record, interval95
 
 from sb3_hfql import HFQL
 from sb3_hfql.batched import BatchResult, random_starts, run_batch, test_grid
@@ -688,7 +688,7 @@ def write_report(args, sections, sensitivity, figures, out, suffix, timing: dict
         lines += ["", "## Figures", ""] + [f"![{name}]({name})" for name in figures]
     (out / f"table1{suffix}.md").write_text("\n".join(lines) + "\n")
     raw = {
-        "args": {k: str(v) for k, v in vars(args).items()},
+        "args": arguments_record(args),
         "default_growth": {k: v for k, v in defaults.items()},
         **{f"{name}_rows": [r.summary() for r in rows] for name, rows in sections.items()},
         "sensitivity": sensitivity,

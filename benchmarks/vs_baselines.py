@@ -45,6 +45,7 @@ from harness import (
     SAC_DEFAULTS,
     SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
     Task,
+    command_line,
     interval95,
     median_or_none,
     plot_curves,
@@ -453,7 +454,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     results = run_jobs(run_job, jobs, workers, args.backend, args.ray_address)
     wall_clock = time.perf_counter() - started
 
-    command = "python benchmarks/vs_baselines.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = command_line("vs_baselines.py", sys.argv[1:] if argv is None else argv)
     meta = dict(
         command=command.strip(),
         seeds=seeds,
