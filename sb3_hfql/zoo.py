@@ -16,15 +16,31 @@ other flag is the zoo's (``sb3-hfql-zoo --help``)::
 ``--storage`` shares one study between machines as for any zoo algorithm. The model is written
 where the zoo writes it: ``<log-folder>/hfql/<env>_<run>/<env>.zip`` (a "/" in the env id becomes
 "-"); load it with ``HFQL.load``. Requires ``pip install "sb3-hfql[zoo]"``.
+
+Hyperparameter files are read as data. rl_zoo3 runs ``eval`` on some string values
+(``policy_kwargs``, ``normalize``, ``monitor_kwargs``, ``replay_buffer_class``,
+``replay_buffer_kwargs``), imports and instantiates others (``callback``, ``env_wrapper``,
+``vec_env_wrapper``, a dotted ``policy``), runs ``exec`` on a ``.py`` ``--conf-file`` and imports a
+module name given as one. The entry points refuse all of these in a ``--conf-file`` (and in a
+trial loaded from an Optuna ``--storage``) with a ValueError naming the key, unless
+``--trust-config`` is given; strings that are Python literals (``"{'norm_obs': True}"``) are
+read with ``ast.literal_eval`` instead. The packaged file is trusted (its ``env_wrapper``
+entries name sb3_hfql's own wrappers). ``sb3-hfql-zoo-enjoy`` reads the run's ``config.yml`` and
+``args.yml`` with a loader that builds plain data only (and what rl_zoo3 itself writes there),
+and refuses a pickled ``vecnormalize.pkl`` unless ``--trust-config`` is given.
 """
 
 from __future__ import annotations
 
+import ast
+import contextlib
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from sb3_hfql.hyperparams import HYPERPARAMS_FILE
 
@@ -120,6 +136,240 @@ def zoo_argv(argv: Sequence[str], with_config: bool = True) -> list[str]:
     return args
 
 
+# -- hyperparameter files read as data ------------------------------------------------------------
+TRUST_FLAG = "--trust-config"
+# Keys whose string values rl_zoo3 (2.x) runs with eval(); a Python literal is read as data instead.
+EVALUATED_KEYS = ("policy_kwargs", "replay_buffer_kwargs", "monitor_kwargs", "normalize")
+# Keys whose values rl_zoo3 imports by name and instantiates (with the listed keyword arguments).
+IMPORTED_KEYS = ("callback", "env_wrapper", "vec_env_wrapper", "replay_buffer_class")
+
+
+class UntrustedConfigError(ValueError):
+    """A hyperparameter file asks rl_zoo3 to run code, and ``--trust-config`` was not given."""
+
+
+def _refuse(source: str, key: str, value: Any, does: str, fix: str) -> UntrustedConfigError:
+    shown = repr(value)
+    shown = shown if len(shown) <= 80 else shown[:77] + "..."
+    return UntrustedConfigError(
+        f"{source}: {key}={shown} would make rl_zoo3 {does}; {fix}, or pass {TRUST_FLAG} if you "
+        f"trust this file"
+    )
+
+
+def data_only_hyperparameters(
+    hyperparams: Mapping[str, Any], source: str, trusted: Iterable[str] = ()
+) -> dict[str, Any]:
+    """``hyperparams`` with every value rl_zoo3 would turn into code refused (UntrustedConfigError,
+    naming the key and the fix) and every Python-literal string of an evaluated key replaced by the
+    data it spells (so rl_zoo3 has nothing to ``eval``). The ``trusted`` keys (values from the
+    packaged file or the command line) are left as they are."""
+    trusted = set(trusted)
+    checked = dict(hyperparams)
+    for key, value in hyperparams.items():
+        if key in trusted:
+            continue
+        if key in IMPORTED_KEYS and value is not None and not (key == "env_wrapper" and _own_wrappers(value)):
+            raise _refuse(
+                source,
+                key,
+                value,
+                "import and run the code it names",
+                f"remove {key} (register your wrapper or callback in code instead)",
+            )
+        if key == "policy" and isinstance(value, str) and "." in value:
+            raise _refuse(source, key, value, "import the module it names", "use policy: FuzzyPolicy")
+        if key in EVALUATED_KEYS and isinstance(value, str):
+            try:
+                literal = ast.literal_eval(value)
+            except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
+                raise _refuse(
+                    source,
+                    key,
+                    value,
+                    "run it with eval()",
+                    f"write {key} as YAML data (e.g. {key}: {{norm_obs: true}})",
+                ) from None
+            if key == "normalize" and isinstance(literal, bool):
+                checked[key] = literal
+            elif isinstance(literal, dict):
+                checked[key] = literal
+            else:
+                raise _refuse(source, key, value, "run it with eval()", f"write {key} as a YAML mapping")
+    return checked
+
+
+def _own_wrappers(value: Any) -> bool:
+    """Whether an ``env_wrapper`` value names only sb3_hfql's own wrappers (with data arguments)."""
+    from sb3_hfql import wrappers
+
+    own = {f"sb3_hfql.wrappers.{name}" for name in wrappers.__all__}
+    for item in value if isinstance(value, list) else [value]:
+        if isinstance(item, dict) and len(item) == 1:
+            name, kwargs = next(iter(item.items()))
+            if not isinstance(kwargs, dict):
+                return False
+            item = name
+        if item not in own:
+            return False
+    return True
+
+
+def is_packaged_config(config: Any) -> bool:
+    """Whether ``config`` names the hyperparameter file shipped in the package (trusted)."""
+    try:
+        return Path(str(config)).resolve() == default_config().resolve()
+    except (OSError, ValueError):
+        return False
+
+
+def check_config_path(config: Any) -> None:
+    """Refuse a ``--conf-file`` that rl_zoo3 would execute (``.py``) or import (a module name), or
+    that is not a regular file (a FIFO would block, /dev/zero would fill memory)."""
+    name = str(config)
+    if not name.endswith((".yml", ".yaml")):
+        does = "run it with exec()" if name.endswith(".py") else "import it as a Python module"
+        raise UntrustedConfigError(
+            f"--conf-file {name!r}: rl_zoo3 would {does}; give a .yml/.yaml file, or pass "
+            f"{TRUST_FLAG} if you trust this code"
+        )
+    import stat
+
+    try:
+        mode = os.stat(name).st_mode
+    except FileNotFoundError:
+        raise UntrustedConfigError(f"--conf-file {name!r} does not exist") from None
+    except OSError as error:
+        raise UntrustedConfigError(f"--conf-file {name!r} cannot be read ({error.strerror})") from None
+    if not stat.S_ISREG(mode):
+        raise UntrustedConfigError(f"--conf-file {name!r} is not a regular file (a folder, FIFO or device?)")
+
+
+def _guarded_read_hyperparameters(original: Callable) -> Callable:
+    """rl_zoo3's ``ExperimentManager.read_hyperparameters`` with the file checked before rl_zoo3
+    reads it and the merged hyperparameters (file, Optuna trial, command line) checked after."""
+    from sb3_hfql.files.safe_yaml import read_yaml_file
+
+    def read_hyperparameters(self: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+        packaged = is_packaged_config(self.config)
+        section: dict[str, Any] = {}
+        if packaged:
+            sections = read_yaml_file(self.config)
+            for name in (self.env_name.gym_id, "default"):
+                if isinstance(sections, dict) and isinstance(sections.get(name), dict):
+                    section = sections[name]
+                    break
+        else:
+            check_config_path(self.config)
+            read_yaml_file(self.config, f"--conf-file {self.config}")  # sizes, aliases and depth capped
+        hyperparams, saved = original(self)
+        given = self.custom_hyperparams or {}  # typed on the command line: the user's own
+        trusted = {key for key, value in given.items() if hyperparams.get(key) is value}
+        trusted |= {key for key, value in section.items() if key in hyperparams and hyperparams[key] == value}
+        source = f"hyperparameters for {self.env_name.gym_id} in {self.config}"
+        if self.storage and self.study_name:
+            source += f" (or the Optuna trial from {self.storage})"
+        hyperparams.update(data_only_hyperparameters(hyperparams, source, trusted))
+        return hyperparams, saved
+
+    return read_hyperparameters
+
+
+class _ZooDataLoader(yaml.SafeLoader):
+    """SafeLoader that also reads what rl_zoo3 writes with ``yaml.dump`` into a run folder
+    (OrderedDict, tuple, EnvironmentName) as plain data; any other Python tag is refused."""
+
+
+def _ordered_dict(loader: yaml.SafeLoader, node: Any) -> dict:
+    pairs = loader.construct_sequence(
+        node.value[0] if isinstance(node, yaml.SequenceNode) else node, deep=True
+    )
+    return {key: value for key, value in pairs}
+
+
+def _environment_name(loader: yaml.SafeLoader, node: Any) -> str:
+    mapping = loader.construct_mapping(node, deep=True)
+    args = mapping.get("args") or [""]
+    return str(args[0])
+
+
+_ZooDataLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
+
+
+def _tuple(loader: yaml.SafeLoader, node: Any) -> tuple:
+    return tuple(loader.construct_sequence(node, deep=True))
+
+
+_ZooDataLoader.add_constructor("tag:yaml.org,2002:python/tuple", _tuple)
+for _name in ("huggingface_sb3.naming_schemes.EnvironmentName", "rl_zoo3.utils.EnvironmentName"):
+    _ZooDataLoader.add_constructor(f"tag:yaml.org,2002:python/object/new:{_name}", _environment_name)
+
+
+def read_run_yaml(stream: Any, Loader: Any = None) -> Any:  # noqa: N803 - yaml.load's signature
+    """``yaml.load`` for a run folder's ``config.yml`` and ``args.yml``: plain data only."""
+    try:
+        return yaml.load(stream, Loader=_ZooDataLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.constructor.ConstructorError as error:
+        name = getattr(stream, "name", "a run file")
+        raise UntrustedConfigError(
+            f"{name} holds a Python object ({error.problem}); pass {TRUST_FLAG} if you trust this run folder"
+        ) from None
+
+
+def saved_hyperparams_as_data(
+    stats_path: str, norm_reward: bool = False, test_mode: bool = False
+) -> tuple[dict[str, Any], str | None]:
+    """rl_zoo3's ``get_saved_hyperparams`` (for ``enjoy``) reading ``config.yml`` as data: no
+    Python objects, nothing evaluated or imported but sb3_hfql's wrappers, and no pickled
+    ``vecnormalize.pkl`` (a run that normalised needs ``--trust-config``)."""
+    if not os.path.isdir(stats_path):
+        return {}, None
+    config_file = os.path.join(stats_path, "config.yml")
+    hyperparams: dict[str, Any] = {}
+    if os.path.isfile(config_file):
+        with open(config_file) as file:
+            loaded = read_run_yaml(file)
+        if not isinstance(loaded, dict):
+            raise UntrustedConfigError(f"{config_file} is not a mapping of hyperparameters")
+        hyperparams = data_only_hyperparameters(loaded, config_file)
+        normalize = hyperparams.get("normalize", False)
+    else:
+        normalize = os.path.isfile(os.path.join(stats_path, "obs_rms.pkl"))
+    if normalize:
+        raise UntrustedConfigError(
+            f"{stats_path}: the run normalised its observations, and rl_zoo3 would unpickle its "
+            f"vecnormalize.pkl (unpickling runs code); pass {TRUST_FLAG} if you trust this run folder"
+        )
+    hyperparams["normalize"] = False
+    return hyperparams, stats_path
+
+
+@contextlib.contextmanager
+def config_guards() -> Iterator[None]:
+    """rl_zoo3 patched for the block so that hyperparameter files and run folders are read as data."""
+    import types
+
+    from rl_zoo3 import enjoy
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    read = ExperimentManager.read_hyperparameters
+    saved, enjoy_yaml = enjoy.get_saved_hyperparams, enjoy.yaml
+    ExperimentManager.read_hyperparameters = _guarded_read_hyperparameters(read)  # type: ignore[method-assign]
+    enjoy.get_saved_hyperparams = saved_hyperparams_as_data
+    enjoy.yaml = types.SimpleNamespace(load=read_run_yaml, UnsafeLoader=None)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        ExperimentManager.read_hyperparameters = read  # type: ignore[method-assign]
+        enjoy.get_saved_hyperparams, enjoy.yaml = saved, enjoy_yaml
+
+
+def split_trust_flag(argv: Sequence[str]) -> tuple[list[str], bool]:
+    """``argv`` without ``--trust-config``, and whether it was there."""
+    args = list(argv)
+    return [a for a in args if a != TRUST_FLAG], TRUST_FLAG in args
+
+
 def _run(entry: Callable[[], None], args: list[str], program: str) -> None:
     saved = sys.argv
     sys.argv = [program, *args]
@@ -130,24 +380,36 @@ def _run(entry: Callable[[], None], args: list[str], program: str) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """``sb3-hfql-zoo``: the zoo's ``train()`` (and ``-optimize``) with HFQL as ``--algo hfql``."""
+    """``sb3-hfql-zoo``: the zoo's ``train()`` (and ``-optimize``) with HFQL as ``--algo hfql``.
+    ``--trust-config`` lets rl_zoo3 run the code a ``--conf-file`` names (see the module's notes)."""
     register()
     from rl_zoo3.train import train
 
-    _run(train, zoo_argv(sys.argv[1:] if argv is None else argv), "sb3-hfql-zoo")
+    args, trust = split_trust_flag(sys.argv[1:] if argv is None else argv)
+    with contextlib.nullcontext() if trust else config_guards():
+        _run(train, zoo_argv(args), "sb3-hfql-zoo")
 
 
 def enjoy_main(argv: Sequence[str] | None = None) -> None:
-    """``sb3-hfql-zoo-enjoy``: the zoo's ``enjoy()`` (replay a trained agent) with HFQL registered."""
+    """``sb3-hfql-zoo-enjoy``: the zoo's ``enjoy()`` (replay a trained agent) with HFQL registered.
+    ``--trust-config`` lets rl_zoo3 read the run folder's files its own way (unpickling included)."""
     register()
     from rl_zoo3.enjoy import enjoy
 
-    args = zoo_argv(sys.argv[1:] if argv is None else argv, with_config=False)
-    _run(enjoy, args, "sb3-hfql-zoo-enjoy")
+    args, trust = split_trust_flag(sys.argv[1:] if argv is None else argv)
+    with contextlib.nullcontext() if trust else config_guards():
+        _run(enjoy, zoo_argv(args, with_config=False), "sb3-hfql-zoo-enjoy")
 
 
 __all__ = [
     "ALGO",
+    "TRUST_FLAG",
+    "UntrustedConfigError",
+    "check_config_path",
+    "config_guards",
+    "data_only_hyperparameters",
+    "read_run_yaml",
+    "saved_hyperparams_as_data",
     "convert_hfql_params",
     "default_config",
     "enjoy_main",
