@@ -789,6 +789,8 @@ class HFQL(BaseAlgorithm):
         except BaseException:
             temporary.unlink(missing_ok=True)
             raise
+        finally:
+            atomic_files.release(temporary)
         atomic_files.sync_folder(target.parent)
 
     @classmethod

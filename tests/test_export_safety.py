@@ -185,16 +185,23 @@ def test_without_fcntl_exports_and_reads_still_work(pair, tmp_path, monkeypatch)
 
 
 def test_stale_temporaries_are_removed_live_ones_kept(pair, tmp_path):
+    """Whether a writer runs is its lock on the temporary, not its process id: an unlocked file
+    (even one named with this live process's id) is a dead writer's, a locked one (even one named
+    with a dead id, as a writer in another PID namespace writes it) is live."""
+    import fcntl
+
     dead = FORK.Process(target=os._exit, args=(0,))
     dead.start()
     dead.join()
-    stale = tmp_path / f".model.zip.{dead.pid}.0123456789abcdef.tmp"
-    live = tmp_path / f".model.zip.{os.getpid()}.0123456789abcdef.tmp"
+    stale = tmp_path / f".model.zip.{os.getpid()}.0123456789abcdef.tmp"
+    live = tmp_path / f".model.zip.{dead.pid}.0123456789abcdef.tmp"
     other = tmp_path / ".notes.tmp"
     for file in (stale, live, other):
         file.write_bytes(b"partial")
-    pair[0].save(tmp_path / "model.zip")
-    assert not stale.exists() and live.exists() and other.exists()
+    with open(live, "rb") as held:
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX)
+        pair[0].save(tmp_path / "model.zip")
+        assert not stale.exists() and live.exists() and other.exists()
 
 
 # -- sizes checked before anything is allocated --------------------------------------------------------

@@ -3,12 +3,15 @@ ways to lose a model or run code (each test reproduces one case of the issue).""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
 import pytest
 
-rl_zoo3 = pytest.importorskip("rl_zoo3")
+from sb3_hfql import HFQL
+
+needs_zoo = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="needs rl_zoo3")
 
 
 # -- 1. zoo hyperparameter files are data ---------------------------------------------------------
@@ -39,6 +42,7 @@ CODE_ENTRIES = {
 }
 
 
+@needs_zoo
 @pytest.mark.parametrize("key", sorted(CODE_ENTRIES))
 def test_zoo_config_that_would_run_code_is_refused(tmp_path, monkeypatch, key):
     from sb3_hfql.zoo import UntrustedConfigError
@@ -57,6 +61,7 @@ def test_zoo_config_that_would_run_code_is_refused(tmp_path, monkeypatch, key):
     assert not marker.exists()
 
 
+@needs_zoo
 @pytest.mark.parametrize("suffix", [".py", ""])
 def test_zoo_python_config_is_refused(tmp_path, monkeypatch, suffix):
     from sb3_hfql.zoo import UntrustedConfigError
@@ -71,6 +76,7 @@ def test_zoo_python_config_is_refused(tmp_path, monkeypatch, suffix):
     assert not marker.exists()
 
 
+@needs_zoo
 def test_zoo_config_fifo_is_refused(tmp_path, monkeypatch):
     from sb3_hfql.zoo import UntrustedConfigError
 
@@ -83,6 +89,7 @@ def test_zoo_config_fifo_is_refused(tmp_path, monkeypatch):
         _zoo_train(tmp_path, fifo)
 
 
+@needs_zoo
 def test_zoo_literal_strings_are_read_as_data(tmp_path, monkeypatch):
     from sb3_hfql.zoo import data_only_hyperparameters
 
@@ -99,6 +106,7 @@ def test_zoo_literal_strings_are_read_as_data(tmp_path, monkeypatch):
     assert data_only_hyperparameters({"env_wrapper": "sb3_hfql.wrappers.AngleObservation"}, "t")
 
 
+@needs_zoo
 def test_zoo_trust_config_lets_rl_zoo3_run_it(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     marker = tmp_path / "ran"
@@ -107,6 +115,7 @@ def test_zoo_trust_config_lets_rl_zoo3_run_it(tmp_path, monkeypatch):
     assert marker.exists()
 
 
+@needs_zoo
 def test_zoo_packaged_config_and_its_wrappers_still_train(tmp_path, monkeypatch):
     from sb3_hfql import zoo
 
@@ -117,6 +126,7 @@ def test_zoo_packaged_config_and_its_wrappers_still_train(tmp_path, monkeypatch)
     zoo.enjoy_main(["--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "--no-render", "-n", "5"])
 
 
+@needs_zoo
 def test_zoo_enjoy_refuses_python_objects_in_the_run_folder(tmp_path, monkeypatch):
     from sb3_hfql import zoo
 
@@ -133,3 +143,118 @@ def test_zoo_enjoy_refuses_python_objects_in_the_run_folder(tmp_path, monkeypatc
     with pytest.raises(zoo.UntrustedConfigError, match="vecnormalize.pkl"):
         zoo.enjoy_main(["--env", "MountainCar-v0", "-f", str(logs), "--no-render", "-n", "5"])
     assert not marker.exists()
+
+
+# -- 2. temporaries in shared folders ------------------------------------------------------------
+NOBODY = 65534
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return (
+        HFQL("MountainCarContinuous-v0", grid=5, q_init=1.0, seed=0),
+        HFQL("MountainCarContinuous-v0", grid=5, q_init=2.0, seed=0),
+    )
+
+
+def _q(model) -> float:
+    return float(model.policy.q.numpy().flat[0])
+
+
+def _sticky_folder(tmp_path: Path) -> Path:
+    folder = tmp_path / "shared"
+    folder.mkdir()
+    folder.chmod(0o1777)
+    return folder
+
+
+def _plant(folder: Path, source: Path, victim: Path, uid: int | None) -> Path:
+    """A JSON temporary beside ``victim`` with its export id (as another user can write it)."""
+    planted = folder / f".{victim.name}.999999.0123456789abcdef.tmp"
+    planted.write_bytes(source.read_bytes())
+    if uid is not None:
+        try:
+            os.chown(planted, uid, uid)
+        except (PermissionError, AttributeError):
+            pytest.skip("cannot create a file of another user here (needs root)")
+    return planted
+
+
+def _export_with_id_of(pair, folder: Path) -> tuple[Path, Path]:
+    """victim.json (pair[0]) and an attacker's JSON with the victim's export id and pair[1]'s q."""
+    import json
+
+    from sb3_hfql.files.export import _canonical
+
+    pair[0].export(folder / "victim")
+    pair[1].export(folder / "attacker")
+    victim_doc = json.loads((folder / "victim.json").read_text())
+    document = json.loads((folder / "attacker.json").read_text())
+    document["export_id"] = victim_doc["export_id"]
+    document.pop("checksum")
+    import hashlib
+
+    document["checksum"] = hashlib.sha256(_canonical(document)).hexdigest()
+    crafted = folder / "crafted.json"
+    crafted.write_text(json.dumps(document))
+    return folder / "victim.json", crafted
+
+
+@pytest.mark.parametrize("sticky", [True, False])
+def test_planted_temporary_of_another_user_never_replaces_an_export(pair, tmp_path, sticky):
+    folder = _sticky_folder(tmp_path) if sticky else tmp_path
+    victim, crafted = _export_with_id_of(pair, folder)
+    before = victim.read_bytes()
+    planted = _plant(folder, crafted, victim, NOBODY)
+    pair[0].export(folder / "unrelated")  # the owner's next export cleans up the folder
+    pair[0].save(folder / "unrelated.zip")
+    assert victim.read_bytes() == before
+    assert planted.exists()  # another user's file is not ours to remove either
+    assert _q(HFQL.from_export(folder / "victim")) == _q(pair[0])
+
+
+def test_own_temporary_with_other_arrays_is_not_renamed_into_place(pair, tmp_path):
+    """Same owner, same export id, but the NPZ in place does not hold the manifest's arrays."""
+    victim, crafted = _export_with_id_of(pair, tmp_path)
+    before = victim.read_bytes()
+    planted = _plant(tmp_path, crafted, victim, None)
+    pair[0].save(tmp_path / "unrelated.zip")
+    assert victim.read_bytes() == before
+    assert not planted.exists()  # a dead writer's leftover of this user: removed
+
+
+def test_nothing_is_renamed_into_place_in_a_sticky_shared_folder(pair, tmp_path):
+    import json
+
+    folder = _sticky_folder(tmp_path)
+    pair[0].export(folder / "model")
+    finished = folder / "finished.json"
+    finished.write_bytes((folder / "model.json").read_bytes())
+    pair[1].export(folder / "model")  # a newer export: its JSON is what a killed writer leaves
+    newer = (folder / "model.json").read_bytes()
+    (folder / "model.json").write_bytes(finished.read_bytes())  # the old JSON, the new NPZ
+    planted = _plant(folder, folder / "finished.json", folder / "model.json", None)
+    planted.write_bytes(newer)
+    pair[0].save(folder / "other.zip")
+    assert planted.exists()  # kept for readers, not renamed into place
+    assert json.loads((folder / "model.json").read_text())["export_id"] != json.loads(newer)["export_id"]
+    assert _q(HFQL.from_export(folder / "model")) == _q(pair[1])  # the reader finds it (same owner)
+
+
+def test_folder_lock_wait_times_out_with_a_clear_error(pair, tmp_path, monkeypatch):
+    import fcntl
+
+    from sb3_hfql.files import atomic
+
+    pair[0].export(tmp_path / "model")
+    monkeypatch.setattr(atomic, "LOCK_TIMEOUT", 0.05)
+    fd = os.open(tmp_path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # as any user who can read the folder can
+        with pytest.raises(TimeoutError, match=r"could not lock the folder .* within 0.05 s"):
+            HFQL.from_export(tmp_path / "model")
+        with pytest.raises(TimeoutError, match="another process holds its lock"):
+            pair[1].export(tmp_path / "model")
+    finally:
+        os.close(fd)
+    assert _q(HFQL.from_export(tmp_path / "model")) == _q(pair[0])

@@ -300,9 +300,13 @@ def export_model(model: Any, path: str | os.PathLike, key: bytes | str | None = 
     try:
         with atomic_files.written_temporary(json_path) as (json_temporary, file):
             file.write(text.encode("ascii"))
-        _commit_pair(npz_temporary, npz_path, json_temporary, json_path)
+        try:
+            _commit_pair(npz_temporary, npz_path, json_temporary, json_path)
+        finally:
+            atomic_files.release(json_temporary)
     finally:
         npz_temporary.unlink(missing_ok=True)
+        atomic_files.release(npz_temporary)
     return json_path, npz_path
 
 
@@ -327,19 +331,54 @@ def _commit_pair(npz_temporary: Path, npz_path: Path, json_temporary: Path, json
 
 def finish_interrupted_export(temporary: Path, target: Path) -> bool:
     """Cleanup hook of :func:`atomic_files.remove_stale_temporaries`: a dead exporter's JSON whose
-    NPZ is already in place (it was killed between its two renames) is renamed into place too."""
+    NPZ is already in place (it was killed between its two renames) is renamed into place too,
+    if this user owns both files, the JSON's checksum holds, and the NPZ in place carries its
+    export id and every array's SHA-256 from its manifest."""
     if target.suffix != ".json":
         return False
     try:
         document = _parse_document(_read_capped(temporary, MAX_JSON_BYTES), temporary, verify_checksum=True)
+        uid = os.geteuid() if hasattr(os, "geteuid") else -1
         with _open_regular(target.with_suffix(".npz")) as file:
-            found = _npz_export_id(file)
+            if os.fstat(file.fileno()).st_uid != uid or os.lstat(temporary).st_uid != uid:
+                return False
+            if document.get("export_id") is None or document["export_id"] != _npz_export_id(file):
+                return False
+            if not _npz_matches_manifest(file, document.get("arrays"), os.fstat(file.fileno()).st_size):
+                return False
     except (ValueError, OSError):
-        return False
-    if document.get("export_id") is None or document["export_id"] != found:
         return False
     os.replace(temporary, target)
     return True
+
+
+def _npz_matches_manifest(file: IO[bytes], manifest: Any, size: int) -> bool:
+    """Whether the open NPZ holds exactly the manifest's arrays, each with its SHA-256."""
+    if not isinstance(manifest, Mapping):
+        return False
+    expected: dict[str, tuple[tuple[int, ...], Any]] = {
+        EXPORT_ID_ARRAY: ((EXPORT_ID_BYTES,), np.dtype(np.uint8))
+    }
+    total = 0
+    for name, entry in manifest.items():
+        shape = entry.get("shape") if isinstance(entry, Mapping) else None
+        dtype = entry.get("dtype") if isinstance(entry, Mapping) else None
+        if (
+            dtype not in _ARRAY_DTYPES
+            or not isinstance(shape, list)
+            or not all(isinstance(n, int) and 0 <= n <= size for n in shape)
+        ):
+            return False
+        total += math.prod(shape) * np.dtype(dtype).itemsize
+        if total > size:  # np.savez stores uncompressed: more data than bytes is a lie
+            return False
+        expected[name] = (tuple(shape), np.dtype(dtype))
+    try:
+        file.seek(0)
+        arrays = bounded_npz.read_members(file, expected)
+    except bounded_npz.NpzError:
+        return False
+    return all(_array_digest(arrays[name]) == manifest[name].get("sha256") for name in manifest)
 
 
 # -- signing ----------------------------------------------------------------------------------
@@ -516,7 +555,11 @@ def _read_pair(
             file.close()
             raise
         file.close()
-    for temporary, target in atomic_files.stale_temporaries(json_path.parent):
+    try:  # only a temporary of the NPZ's owner can be its JSON (no one else could plant it)
+        npz_owner = npz_path.stat().st_uid
+    except OSError:
+        npz_owner = -1
+    for temporary, target in atomic_files.stale_temporaries(json_path.parent, owner=npz_owner):
         if target == json_path and found is not None:
             try:
                 document = _parse_document(
