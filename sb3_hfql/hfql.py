@@ -59,6 +59,7 @@ from sb3_hfql.files import bounded_npz
 from sb3_hfql.files import export as serialization
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise, specialise_matched
 from sb3_hfql.learning.kernels import Settings, act_batch, compiled, make_workspace, update_batch
+from sb3_hfql.learning.locking import rule_base_lock
 from sb3_hfql.policies import FuzzyQPolicy
 from sb3_hfql.rulebase.geometry import N_RULES, check_memory
 from sb3_hfql.rules import spec as rule_spec
@@ -521,7 +522,8 @@ class HFQL(BaseAlgorithm):
         if n_splits is not None:
             growth = self.growth_settings(check_int("n_splits", n_splits, 0))
         ws = self._workspace if self._workspace is not None else self._workspace_for(1)
-        return int(specialise(self.policy.rulebase, self.policy.learner, growth, ws))
+        with rule_base_lock(self):
+            return int(specialise(self.policy.rulebase, self.policy.learner, growth, ws))
 
     # -- training -----------------------------------------------------------------------------
     def learn(
@@ -546,10 +548,12 @@ class HFQL(BaseAlgorithm):
         )
         callback.on_training_start(locals(), globals())
         rollout = self._start_rollout()
+        lock = rule_base_lock(self)  # save/export/get_parameters in another thread snapshot under it
         while self.num_timesteps < total_timesteps:
             alpha, epsilon = self._current_rates()
             step = self._collect_step(rollout, epsilon)
-            self._train_step(rollout, step, alpha)
+            with lock:
+                self._train_step(rollout, step, alpha)
             self._update_info_buffer(step.infos, step.dones)
             self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
             # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them
@@ -557,7 +561,8 @@ class HFQL(BaseAlgorithm):
             callback.update_locals(step.callback_locals())
             keep_going = callback.on_step()
             if step.n_finished:
-                self._end_episodes(rollout, step.n_finished, log_interval)
+                with lock:
+                    self._end_episodes(rollout, step.n_finished, log_interval)
             if not keep_going:
                 break
         callback.on_training_end()
@@ -772,7 +777,8 @@ class HFQL(BaseAlgorithm):
         over ``path`` (``os.replace``), so an interrupted save leaves the previous file intact.
         Temporaries that killed saves and exports left in that folder are removed first."""
         if not isinstance(path, (str, pathlib.Path)):
-            super().save(path, exclude=exclude, include=include)
+            with rule_base_lock(self):
+                super().save(path, exclude=exclude, include=include)
             return
         target = pathlib.Path(path)
         if target.suffix == "":  # as SB3's open_path: "model" -> "model.zip"
@@ -782,7 +788,7 @@ class HFQL(BaseAlgorithm):
             target = pathlib.Path(f"{target}_2")
         target.parent.mkdir(parents=True, exist_ok=True)
         atomic_files.remove_stale_temporaries(target.parent, finish=serialization.finish_interrupted_export)
-        with atomic_files.written_temporary(target) as (temporary, file):
+        with atomic_files.written_temporary(target) as (temporary, file), rule_base_lock(self):
             super().save(file, exclude=exclude, include=include)
         try:
             os.replace(temporary, target)
@@ -831,6 +837,18 @@ class HFQL(BaseAlgorithm):
         finally:
             _LOADING.reset(token)
 
+    def get_parameters(self) -> dict[str, dict]:
+        """SB3's ``get_parameters``, copied under the rule-base lock: consistent while ``learn`` runs
+        in another thread."""
+        with rule_base_lock(self):
+            return {
+                name: {
+                    key: value.clone() if isinstance(value, th.Tensor) else value
+                    for key, value in state.items()
+                }
+                for name, state in super().get_parameters().items()
+            }
+
     def set_parameters(
         self,
         load_path_or_dict: str | dict[str, th.Tensor],
@@ -839,7 +857,8 @@ class HFQL(BaseAlgorithm):
     ) -> None:
         """SB3's ``set_parameters``; the policy validates the rule base before anything is copied."""
         try:
-            super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
+            with rule_base_lock(self):
+                super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
         except ValueError as error:
             if _LOADING.get():  # SB3's load catches ValueErrors (its old-DQN patch): carry ours past it
                 raise _RejectedParameters() from error

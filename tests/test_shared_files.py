@@ -258,3 +258,86 @@ def test_folder_lock_wait_times_out_with_a_clear_error(pair, tmp_path, monkeypat
     finally:
         os.close(fd)
     assert _q(HFQL.from_export(tmp_path / "model")) == _q(pair[0])
+
+
+# -- 3. saves and exports from another thread while learn runs -----------------------------------
+def test_saves_and_exports_during_learn_in_another_thread_are_whole(tmp_path, monkeypatch):
+    """A save from another thread is a snapshot of one instant of learn (in the main thread): its
+    first writes wait a moment for learn to change q, which it cannot while the save holds the
+    lock, so the file holds the q of the moment the save began. Without the lock, the q the file
+    holds is from later steps than its other parts (a torn snapshot)."""
+    import threading
+
+    import numpy as np
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    model = HFQL("MountainCarContinuous-v0", max_rules=400, seed=0)
+    model.learn(200)  # compiled before the race starts
+    real_save = torch.save
+    began: dict[Path, np.ndarray] = {}
+
+    class WaitingFile:
+        """SB3's policy.pth stream; each of its first writes waits a moment for q to change."""
+
+        def __init__(self, file, q):
+            self.file, self.q, self.calls = file, q, 0
+
+        def write(self, data):
+            self.calls += 1
+            pause = threading.Event()
+            for _ in range(10 if self.calls <= 20 else 0):
+                if not np.array_equal(model.policy.q.numpy(), self.q) or pause.wait(0.002):
+                    break
+            return self.file.write(data)
+
+        def __getattr__(self, name):
+            return getattr(self.file, name)
+
+    def save_while_learning(obj, file, *args, **kwargs):
+        q = model.policy.q.numpy().copy()
+        began[current[0]] = q
+        return real_save(obj, WaitingFile(file, q), *args, **kwargs)
+
+    monkeypatch.setattr(torch, "save", save_while_learning)
+    done = threading.Event()
+    current: list[Path] = [tmp_path]
+    written: list[tuple[str, Path]] = []
+    errors: list[BaseException] = []
+
+    def snapshot_until_done():
+        try:
+            for k in range(8):
+                path = tmp_path / f"m{k}"
+                if k % 2:
+                    model.export(path)
+                    written.append(("export", path))
+                else:
+                    current[0] = path.with_suffix(".zip")
+                    model.save(current[0])
+                    written.append(("save", current[0]))
+        except BaseException as error:  # noqa: BLE001 - reported below
+            errors.append(error)
+        finally:
+            done.set()
+
+    class Until(BaseCallback):
+        def _on_step(self) -> bool:
+            return not done.is_set()
+
+    thread = threading.Thread(target=snapshot_until_done)
+    thread.start()
+    try:
+        model.learn(10**7, reset_num_timesteps=False, callback=Until())
+    finally:
+        done.set()
+        thread.join()
+    monkeypatch.undo()
+    assert errors == []
+    assert len(written) == 8
+    for kind, path in written:
+        loaded = HFQL.load(path) if kind == "save" else HFQL.from_export(path)  # validates the rule base
+        action, _ = loaded.predict(np.zeros(2, dtype=np.float32), deterministic=True)
+        assert np.isfinite(action).all()
+        if kind == "save":
+            assert np.array_equal(loaded.policy.q.numpy(), began[path]), f"{path.name} is torn"

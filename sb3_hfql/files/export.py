@@ -54,6 +54,7 @@ from gymnasium import spaces
 from sb3_hfql.config import hyperparameter_names
 from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.files import bounded_npz
+from sb3_hfql.learning.locking import rule_base_lock
 from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
 from sb3_hfql.version import __version__
 
@@ -232,6 +233,31 @@ def export_model(model: Any, path: str | os.PathLike, key: bytes | str | None = 
     """
     json_path, npz_path = export_paths(path)
     secret = None if key is None else signing_key(key)
+    with rule_base_lock(model):  # learn in another thread changes the rule base only under it
+        document, arrays = _snapshot(model, secret)
+    text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+    folder = json_path.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_files.remove_stale_temporaries(folder, finish=finish_interrupted_export)
+    with atomic_files.written_temporary(npz_path) as (npz_temporary, file):
+        members: dict[str, Any] = {EXPORT_ID_ARRAY: _id_array(document["export_id"]), **arrays}
+        np.savez(file, **members)
+    try:
+        with atomic_files.written_temporary(json_path) as (json_temporary, file):
+            file.write(text.encode("ascii"))
+        try:
+            _commit_pair(npz_temporary, npz_path, json_temporary, json_path)
+        finally:
+            atomic_files.release(json_temporary)
+    finally:
+        npz_temporary.unlink(missing_ok=True)
+        atomic_files.release(npz_temporary)
+    return json_path, npz_path
+
+
+def _snapshot(model: Any, secret: bytes | None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The export's JSON document and its arrays (copies), as the model is now."""
     policy = model.policy
     hyperparameters: dict[str, Any] = {}
     notes = []
@@ -289,25 +315,7 @@ def export_model(model: Any, path: str | os.PathLike, key: bytes | str | None = 
     if secret is not None:
         document["signature"] = {"algorithm": SIGNATURE_ALGORITHM, "value": _signature(document, secret)}
     document["checksum"] = hashlib.sha256(_canonical(document)).hexdigest()
-    text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
-
-    folder = json_path.parent
-    folder.mkdir(parents=True, exist_ok=True)
-    atomic_files.remove_stale_temporaries(folder, finish=finish_interrupted_export)
-    with atomic_files.written_temporary(npz_path) as (npz_temporary, file):
-        members: dict[str, Any] = {EXPORT_ID_ARRAY: _id_array(export_id), **arrays}
-        np.savez(file, **members)
-    try:
-        with atomic_files.written_temporary(json_path) as (json_temporary, file):
-            file.write(text.encode("ascii"))
-        try:
-            _commit_pair(npz_temporary, npz_path, json_temporary, json_path)
-        finally:
-            atomic_files.release(json_temporary)
-    finally:
-        npz_temporary.unlink(missing_ok=True)
-        atomic_files.release(npz_temporary)
-    return json_path, npz_path
+    return document, arrays
 
 
 def _commit_pair(npz_temporary: Path, npz_path: Path, json_temporary: Path, json_path: Path) -> None:
