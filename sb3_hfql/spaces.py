@@ -20,6 +20,15 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
+# Sane magnitudes (issue 20): beyond these, the kernels' arithmetic leaves the floats.
+# Box action bounds: candidates come from linspace(low, high), whose high - low must be finite;
+# 1e15 keeps every bound, and steps between them, exact to well below one unit.
+MAX_ACTION_BOUND = 1e15
+# Discrete actions are float64 candidates start .. start + n - 1: exact only below 2**53.
+MAX_DISCRETE_END = 2**53
+# Observation widths: the lattice scale lattice_high / width must stay a finite normal float.
+MIN_OBSERVATION_WIDTH = 1e-100
+
 
 def observation_bounds_of(
     observation_space: spaces.Space, observation_bounds: tuple | None
@@ -77,6 +86,14 @@ def observation_bounds_of(
             f"{source} has zero or negative width on dimension(s) {dims} (low={low[flat].tolist()}, "
             f"high={high[flat].tolist()}); each input needs low < high. Drop constant inputs or widen the bounds."
         )
+    narrow = (high - low) < MIN_OBSERVATION_WIDTH
+    if narrow.any():
+        dims = np.flatnonzero(narrow).tolist()
+        raise ValueError(
+            f"{source} on dimension(s) {dims} is narrower than {MIN_OBSERVATION_WIDTH:g} (low="
+            f"{low[narrow].tolist()}, high={high[narrow].tolist()}); the lattice scale would overflow. "
+            f"Rescale the input (e.g. multiply it by a constant in a wrapper) or widen the bounds."
+        )
     return low, high
 
 
@@ -93,6 +110,13 @@ def _centres_per_dimension(action_space: spaces.Space, action_centres: int | Seq
     Raises the ValueErrors for unsupported spaces and for action_centres that do not fit them.
     """
     if isinstance(action_space, spaces.Discrete):
+        start, n = int(action_space.start), int(action_space.n)
+        if max(abs(start), abs(start + n - 1)) >= MAX_DISCRETE_END:
+            raise ValueError(
+                f"the Discrete action space's actions {start} .. {start + n - 1} are beyond +-2**53, "
+                f"where neighbouring actions are the same float; use Discrete({n}) (start 0) and "
+                f"shift the actions in a wrapper"
+            )
         if action_centres is not None:
             raise ValueError(
                 "action_centres applies to Box action spaces only; a Discrete space's actions are the centres"
@@ -105,6 +129,18 @@ def _centres_per_dimension(action_space: spaces.Space, action_centres: int | Seq
         )
     if not (np.isfinite(action_space.low).all() and np.isfinite(action_space.high).all()):
         raise ValueError(f"the action space {action_space} must be bounded for HFQL's action centres")
+    low, high = (
+        np.asarray(action_space.low, dtype=np.float64),
+        np.asarray(action_space.high, dtype=np.float64),
+    )
+    if (np.abs(low) > MAX_ACTION_BOUND).any() or (np.abs(high) > MAX_ACTION_BOUND).any():
+        raise ValueError(
+            f"the action space's bounds (low={low.tolist()}, high={high.tolist()}) exceed +-{MAX_ACTION_BOUND:g}, "
+            f"where the action centres stop being finite, exact numbers; rescale the actions in a wrapper "
+            f"(gymnasium.wrappers.RescaleAction) to the range they really take"
+        )
+    if (low > high).any():
+        raise ValueError(f"the action space's low {low.tolist()} exceeds its high {high.tolist()}")
     dim = action_space.shape[0]
     spec = 3 if action_centres is None else action_centres
     per_dim = [spec] * dim if isinstance(spec, (int, np.integer)) else list(spec)
@@ -205,4 +241,12 @@ def measure_bounds(
     return low - widen, high + widen
 
 
-__all__ = ["MARGIN", "WARMUP_STEPS", "measure_bounds", "normalised_bounds"]
+__all__ = [
+    "MARGIN",
+    "MAX_ACTION_BOUND",
+    "MAX_DISCRETE_END",
+    "MIN_OBSERVATION_WIDTH",
+    "WARMUP_STEPS",
+    "measure_bounds",
+    "normalised_bounds",
+]

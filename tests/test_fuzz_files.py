@@ -104,7 +104,9 @@ INT_VALUES = st.one_of(
 )
 FLOAT_VALUES = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
-    st.sampled_from([0.0, -0.0, 0.5, 1.0, 3.0, -1.0, 2.0**18, 2.0**19, 2.0**20, 2.0**21, 1e308, 5e-324]),
+    st.sampled_from(
+        [0.0, -0.0, 0.5, 1.0, 3.0, -1.0, 2.0**18, 2.0**19, 2.0**20, 2.0**21, 1e308, 5e-324, 1e-310, 1e-300]
+    ),
 )
 HYPERPARAMETERS = {
     "max_rules": [None, 0, 4, 9, 19, 20, 25, 30, 31, 100, 10**7, 2.5, "25"],
@@ -112,7 +114,7 @@ HYPERPARAMETERS = {
     "membership": ["crisp", "triangular", "fuzzy"],
     "q_init": [0.0, -1e308, 1e308, 100.0],
     "action_centres": [None, 2, 3, 5, [[-1.0, 1.0]], [[0.0]], 10**6],
-    "observation_bounds": [None, [-1.0, 1.0], [[0.0, 0.0], [1.0, 1.0]], [1.0, -1.0]],
+    "observation_bounds": [None, [-1.0, 1.0], [[0.0, 0.0], [1.0, 1.0]], [1.0, -1.0], [0.0, 5e-324]],
     "gamma": [0.0, 0.99, 1.0, -0.1],
     "split_dims": ["all", "widest", "diagonal"],
 }

@@ -306,8 +306,14 @@ CRAFTED = [
     ("width-zero", _set("width", (12, 0), 0.0), r"'width' breaks 'powers of two"),
     ("support-outside-parent", _stick_out, r"'centre' breaks 'a child's support inside its parent's'"),
     ("not-narrower", _as_wide_as_parent, r"'centre' breaks 'a child narrower than its parent'"),
-    ("weight-zero", _set("weight", 12, 0.0), r"'weight' breaks 'positive for every node': node 12"),
-    ("weight-negative-internal", _on_internal("weight", -1.0), r"'weight' breaks 'positive for every node'"),
+    (
+        "weight-zero",
+        _set("weight", 12, 0.0),
+        r"'weight' breaks 'within \[1e-200, 1e\+200\] for every node .*': node 12",
+    ),
+    ("weight-negative-internal", _on_internal("weight", -1.0), r"'weight' breaks 'within .* \(positive"),
+    ("weight-subnormal", _set("weight", 12, 1e-310), r"'weight' breaks 'within .*not subnormal\)': node 12"),
+    ("weight-huge", _set("weight", 12, 1e300), r"'weight' breaks 'within .*': node 12 has weight 1e\+300"),
     ("negative-visits", _set("rule_stats", (3, 0), -1.0), r"'rule_stats' breaks 'counts non-negative'"),
     ("negative-activation", _set("rule_stats", (3, 1), -0.5), r"'rule_stats' breaks 'counts non-negative'"),
     ("negative-samples", _set("raw_scores", (3, 1, 0), -1.0), r"'raw_scores' breaks 'counts non-negative'"),
@@ -458,7 +464,7 @@ def test_load_state_dict_refuses_before_copying(grown):
 def test_set_parameters_partial_update_is_validated(grown):
     model = grown
     q = model.policy.q.clone()
-    with pytest.raises(ValueError, match=r"'weight' breaks 'positive for every node'"):
+    with pytest.raises(ValueError, match=r"'weight' breaks 'within .* \(positive, not subnormal\)'"):
         model.set_parameters({"policy": {"weight": th.zeros_like(model.policy.weight)}}, exact_match=False)
     assert th.equal(model.policy.q, q)
     model.set_parameters({"policy": {"q": q + 1.0}}, exact_match=False)  # a valid partial update lands

@@ -28,8 +28,10 @@ internal node, and marks popped nodes with a stamp so that a node reached twice 
   are powers of two in [1, root width], so a descent is at most ``LATTICE_LEVELS`` steps deep
   per input. A merged twin legitimately has two parents and may have a lower index than one of
   them, so acyclicity is proven by a topological sort, not by index order.
-- Arithmetic: every float is finite; weights are positive (0 would hide a whole subtree, a
-  negative weight would make mu negative); centres and widths lie on the integer lattice, so
+- Arithmetic: every float is finite; weights lie in [MIN_WEIGHT, MAX_WEIGHT] (0 would hide a
+  whole subtree, a negative weight would make mu negative, a subnormal one underflows mu to 0
+  where a rule covers a point, so a Box action would be 0/0; a grown rule base's weights are
+  products and sums of halves, far inside those bounds); centres and widths lie on the integer lattice, so
   splits stay exact; counts (raw-score samples, visits, activation mass, sums of squares) are
   non-negative, which ``raw_score_sd`` and the expansion scores rely on.
 - The static arrays (bounds, lattice, candidate actions, root grid) and the roots' geometry
@@ -59,6 +61,10 @@ STATIC_ARRAYS = ("obs_low", "obs_high", "lattice_high", "candidate_actions", "ro
 # kernels.ACTIVATION of rule_stats, kernels.RAW_N and kernels.RAW_SUM_SQ of raw_scores
 # (a test checks these against the kernels; this module does not import numba).
 RULE_STAT_COUNT_COLUMNS = (0, 1)
+# Rule weights: mu = weight * (memberships in [0, 1], at least 2**-n_inputs somewhere in a
+# partition), so these keep every mu, and mu times a candidate action, a normal float.
+MIN_WEIGHT = 1e-200
+MAX_WEIGHT = 1e200
 RAW_SCORE_COUNT_COLUMNS = (0, 2)
 
 
@@ -105,9 +111,15 @@ def validate_rule_base(
     _check_children(children, owners, layout.n_roots, n_nodes)
     _check_acyclic_and_reachable(arrays, children, owners, layout, n_nodes)
     _check_geometry(arrays, reference, children, owners, layout, n_nodes)
-    if (arrays["weight"][used] <= 0).any():
-        node = _first(arrays["weight"][used] <= 0)
-        raise _fail("weight", "positive for every node", f"node {node} has weight {arrays['weight'][node]}")
+    weights = arrays["weight"][used]
+    outside = ~((weights >= MIN_WEIGHT) & (weights <= MAX_WEIGHT))
+    if outside.any():
+        node = _first(outside)
+        raise _fail(
+            "weight",
+            f"within [{MIN_WEIGHT:g}, {MAX_WEIGHT:g}] for every node (positive, not subnormal)",
+            f"node {node} has weight {float(arrays['weight'][node])!r}",
+        )
     for name, columns in (("rule_stats", RULE_STAT_COUNT_COLUMNS), ("raw_scores", RAW_SCORE_COUNT_COLUMNS)):
         if name in arrays:
             counts = arrays[name][..., list(columns)]
