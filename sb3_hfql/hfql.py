@@ -6,6 +6,7 @@ import contextvars
 import io
 import os
 import pathlib
+import stat
 import sys
 import time
 import warnings
@@ -17,9 +18,9 @@ from typing import Any, ClassVar, NamedTuple, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common import base_class as _sb3_base_class
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
 from stable_baselines3.common.vec_env import VecEnv
@@ -817,11 +818,13 @@ class HFQL(BaseAlgorithm):
         ``policy.pth`` is proven by :func:`~sb3_hfql.rulebase.validate.validate_rule_base`
         before it is copied into the policy.
         """
-        _check_hfql_file(path, custom_objects)
+        source = _model_file(path)
+        checked = _check_hfql_file(path, custom_objects, source)
         token = _LOADING.set(True)
+        once = _CHECKED_ZIP.set((source, checked))  # SB3's load takes these instead of unpickling again
         try:
             return super().load(
-                path,
+                source,
                 env=env,
                 device=device,
                 custom_objects=custom_objects,
@@ -835,6 +838,7 @@ class HFQL(BaseAlgorithm):
                 f"settings: {error.__cause__} (save it again from the original model)"
             ) from error.__cause__
         finally:
+            _CHECKED_ZIP.reset(once)
             _LOADING.reset(token)
 
     def get_parameters(self) -> dict[str, dict]:
@@ -923,18 +927,70 @@ class _RejectedParameters(Exception):
     """The ValueError of set_parameters inside HFQL.load (its ``__cause__``)."""
 
 
-def _check_zip_sizes(path: Any) -> None:
-    """Refuse a zip whose directory or members are larger than an HFQL save can be (the memory
-    cap), before SB3 reads it: a member that inflates without bound never reaches torch."""
+# The zip HFQL.load has just read and checked, and what load_from_zip_file gave for it: SB3's
+# load (which calls load_from_zip_file through its module) takes it rather than unpickle twice.
+_CHECKED_ZIP: contextvars.ContextVar[tuple[Any, tuple] | None] = contextvars.ContextVar(
+    "sb3_hfql_checked_zip", default=None
+)
+_sb3_load_from_zip_file = _sb3_base_class.load_from_zip_file
+
+
+def _load_checked_zip(load_path: Any, *args: Any, **kwargs: Any) -> tuple:
+    checked = _CHECKED_ZIP.get()
+    if checked is not None and checked[0] is load_path:
+        return checked[1]
+    return _sb3_load_from_zip_file(load_path, *args, **kwargs)
+
+
+_sb3_base_class.load_from_zip_file = _load_checked_zip
+
+
+def _model_file(path: Any) -> Any:
+    """The bytes of the model file at ``path`` (a BytesIO, read once; a file object is returned as
+    it is): refused with a ValueError, before anything is read, unless it is a regular file (a FIFO
+    would block for ever, /dev/zero would fill memory); its zip sizes are checked
+    (:func:`_check_zip_sizes`) before it is read whole."""
     if not isinstance(path, (str, pathlib.Path)):
-        return
+        return path
     target = pathlib.Path(path)
-    if target.suffix == "" and not target.exists():
+    if target.suffix == "" and not target.exists():  # as SB3's open_path: "model" -> "model.zip"
         target = pathlib.Path(f"{target}.zip")
-    if not target.is_file():
-        return  # SB3's own error names what is missing
+    fd = os.open(target, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # FileNotFoundError as SB3's
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise ValueError(f"{path!r} is not an HFQL model: it could not be read (Is a directory)")
+        if not stat.S_ISREG(mode):
+            raise ValueError(
+                f"{path!r} is not an HFQL model: it is not a regular file (a FIFO, device or socket?); "
+                f"give the path of a .zip that HFQL.save wrote"
+            )
+        # members at most the cap together, plus the zip's own records (headers, directory)
+        limit = memory_limit() + 2 * bounded_npz.MAX_DIRECTORY_ENTRY * MAX_SAVE_MEMBERS
+        with os.fdopen(os.dup(fd), "rb") as file:
+            _check_zip_sizes(path, file)
+            file.seek(0)
+            data = file.read(limit + 1)
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise ValueError(
+            f"{path!r} is not an HFQL model: it is larger than {format_bytes(limit)}, more than a save "
+            f"within the memory limit can be"
+        )
+    return io.BytesIO(data)
+
+
+def _check_zip_sizes(path: Any, source: Any = None) -> None:
+    """Refuse a zip whose directory or members are larger than an HFQL save can be (the memory
+    cap, for each member and for all of them together), before SB3 reads it: a member that
+    inflates without bound never reaches torch."""
+    file = _model_file(path) if source is None else source
+    if not (hasattr(file, "seekable") and file.seekable()):
+        return
     limit = memory_limit()
-    with open(target, "rb") as file:
+    position = file.tell()
+    try:
         try:
             entries, directory = bounded_npz.directory_size(file)
         except ValueError:
@@ -945,24 +1001,36 @@ def _check_zip_sizes(path: Any) -> None:
                 f"{directory:,} bytes; an HFQL save holds at most {MAX_SAVE_MEMBERS}"
             )
         try:
-            file.seek(0)
+            file.seek(position)
             with zipfile.ZipFile(file) as archive:
-                large = [info for info in archive.infolist() if info.file_size > limit]
+                infos = archive.infolist()
         except (zipfile.BadZipFile, OSError, EOFError, ValueError):
             return
+    finally:
+        file.seek(position)
+    large = [info for info in infos if info.file_size > limit]
     if large:
         raise ValueError(
             f"{path!r} is not an HFQL model: its member {large[0].filename!r} declares "
             f"{format_bytes(large[0].file_size)}, above the memory limit of {format_bytes(limit)}"
         )
+    total = sum(info.file_size for info in infos)
+    if total > limit:
+        raise ValueError(
+            f"{path!r} is not an HFQL model: its {len(infos)} members declare {format_bytes(total)} "
+            f"together, above the memory limit of {format_bytes(limit)}"
+        )
 
 
-def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
-    """Raise a ValueError naming ``path`` unless it is an SB3 zip holding an HFQL model."""
-    _check_zip_sizes(path)
-    position = path.tell() if isinstance(path, io.IOBase) else None
+def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None, source: Any = None) -> tuple:
+    """Raise a ValueError naming ``path`` unless it is an SB3 zip holding an HFQL model; returns
+    what ``load_from_zip_file`` read from it (``source``: its bytes, from :func:`_model_file`)."""
+    source = _model_file(path) if source is None else source  # zip sizes checked
+    if source is path:
+        _check_zip_sizes(path, source)
+    position = source.tell() if isinstance(source, io.IOBase) else None
     try:
-        data, params, _ = load_from_zip_file(path, custom_objects=custom_objects, device="cpu")
+        data, params, variables = _sb3_load_from_zip_file(source, custom_objects=custom_objects, device="cpu")
     except FileNotFoundError:
         raise
     except Exception as error:
@@ -971,7 +1039,7 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
         ) from error
     finally:
         if position is not None:
-            path.seek(position)
+            source.seek(position)
     if not data:
         raise ValueError(
             f"{path!r} is not an HFQL model: it holds no model data (no 'data' entry); "
@@ -990,6 +1058,7 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
             f"{path!r} is not an HFQL model: its policy is {name}, not a FuzzyQPolicy "
             f"(was it saved by another algorithm? load it with that algorithm's class)"
         )
+    return data, params, variables
 
 
 class _Step(NamedTuple):

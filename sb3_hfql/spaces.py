@@ -79,20 +79,14 @@ def observation_bounds_of(
             f"{source} on dimension(s) {dims} spans a width that does not fit in a float (low="
             f"{low[huge].tolist()}, high={high[huge].tolist()}); give the range the inputs really take"
         )
-    flat = ~(high > low)
+    flat = ~(high - low >= MIN_OBSERVATION_WIDTH)
     if flat.any():
         dims = np.flatnonzero(flat).tolist()
         raise ValueError(
             f"{source} has zero or negative width on dimension(s) {dims} (low={low[flat].tolist()}, "
-            f"high={high[flat].tolist()}); each input needs low < high. Drop constant inputs or widen the bounds."
-        )
-    narrow = (high - low) < MIN_OBSERVATION_WIDTH
-    if narrow.any():
-        dims = np.flatnonzero(narrow).tolist()
-        raise ValueError(
-            f"{source} on dimension(s) {dims} is narrower than {MIN_OBSERVATION_WIDTH:g} (low="
-            f"{low[narrow].tolist()}, high={high[narrow].tolist()}); the lattice scale would overflow. "
-            f"Rescale the input (e.g. multiply it by a constant in a wrapper) or widen the bounds."
+            f"high={high[flat].tolist()}), or one narrower than {MIN_OBSERVATION_WIDTH:g} (the lattice "
+            f"scale would overflow); each input needs low < high. Drop constant inputs, widen the bounds "
+            f"or rescale the input in a wrapper."
         )
     return low, high
 

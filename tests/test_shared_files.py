@@ -341,3 +341,113 @@ def test_saves_and_exports_during_learn_in_another_thread_are_whole(tmp_path, mo
         assert np.isfinite(action).all()
         if kind == "save":
             assert np.array_equal(loaded.policy.q.numpy(), began[path]), f"{path.name} is torn"
+
+
+# -- 4. every accepted file acts finitely -----------------------------------------------------------
+class _SpacesEnv:
+    """A one-step env with the given action space (and a 2-D unit-box observation)."""
+
+    def __new__(cls, action_space):
+        import gymnasium as gym
+        import numpy as np
+
+        class Env(gym.Env):
+            observation_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+            def __init__(self):
+                self.action_space = action_space
+
+            def reset(self, *, seed=None, options=None):
+                super().reset(seed=seed)
+                return np.zeros(2, dtype=np.float32), {}
+
+            def step(self, action):
+                return np.zeros(2, dtype=np.float32), 0.0, True, False, {}
+
+        return Env()
+
+
+@pytest.mark.parametrize("bound", [1e308, 1e16])
+def test_box_actions_of_insane_magnitude_are_refused_at_construction(bound):
+    import gymnasium as gym
+    import numpy as np
+
+    env = _SpacesEnv(gym.spaces.Box(-bound, bound, (1,), dtype=np.float64))
+    with pytest.raises(ValueError, match=r"exceed \+-1e\+15.*RescaleAction"):
+        HFQL(env, grid=3)
+
+
+def test_discrete_start_beyond_2_53_is_refused():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"beyond \+-2\*\*53.*Discrete\(3\)"):
+        HFQL(_SpacesEnv(gym.spaces.Discrete(3, start=2**62)), grid=3)
+    HFQL(_SpacesEnv(gym.spaces.Discrete(3, start=-(2**40))), grid=3)  # large but exact: fine
+
+
+def test_denormal_observation_width_is_refused():
+    with pytest.raises(ValueError, match=r"narrower than 1e-100.*rescale the input"):
+        HFQL("MountainCarContinuous-v0", grid=3, observation_bounds=(0.0, 5e-324))
+
+
+def test_subnormal_rule_weight_in_an_export_is_refused(tmp_path):
+    from tests.crafting import export_arrays, resign
+
+    model = HFQL("MountainCarContinuous-v0", grid=4, seed=0)
+    json_path, npz_path = model.export(tmp_path / "m")
+    arrays = export_arrays(npz_path)
+    arrays["weight"][0] = 1e-310  # passed "positive, finite"; a Box predict then gave NaN
+    resign(json_path, npz_path, arrays)
+    with pytest.raises(ValueError, match="not subnormal"):
+        HFQL.from_export(tmp_path / "m")
+
+
+# -- 5. HFQL.load: non-regular files, total sizes, one unpickling ---------------------------------
+def test_load_refuses_a_fifo_without_blocking(tmp_path):
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this OS")
+    fifo = tmp_path / "model.zip"
+    os.mkfifo(fifo)
+    with pytest.raises(ValueError, match="not a regular file"):
+        HFQL.load(fifo)  # blocked for ever in open() before
+
+
+def test_load_refuses_dev_zero():
+    if not os.path.exists("/dev/zero"):
+        pytest.skip("no /dev/zero on this OS")
+    with pytest.raises(ValueError, match="not a regular file"):
+        HFQL.load("/dev/zero")  # read until memory ran out before
+
+
+def test_zip_members_are_capped_together(tmp_path, monkeypatch):
+    """Members that inflate below the cap each but far above it together (16 x 2 GiB before)."""
+    import zipfile
+
+    model = HFQL("MountainCarContinuous-v0", grid=4, seed=0)
+    model.save(tmp_path / "m.zip")
+    bomb = tmp_path / "bomb.zip"
+    with (
+        zipfile.ZipFile(tmp_path / "m.zip") as source,
+        zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as out,
+    ):
+        for info in source.infolist():
+            out.writestr(info.filename, source.read(info.filename))
+        for k in range(8):
+            out.writestr(f"junk{k}", bytes(900_000))
+    assert bomb.stat().st_size < 100_000
+    monkeypatch.setenv("SB3_HFQL_MEMORY_LIMIT", "1000000")
+    with pytest.raises(ValueError, match=r"bomb\.zip.*members declare .* together, above the memory limit"):
+        HFQL.load(bomb)
+
+
+def test_load_unpickles_the_data_once(tmp_path, monkeypatch):
+    from stable_baselines3.common import save_util
+
+    model = HFQL("MountainCarContinuous-v0", grid=4, seed=0)
+    model.save(tmp_path / "m.zip")
+    calls = []
+    real = save_util.json_to_data
+    monkeypatch.setattr(save_util, "json_to_data", lambda *a, **k: calls.append(1) or real(*a, **k))
+    loaded = HFQL.load(tmp_path / "m.zip")
+    assert calls == [1]
+    assert loaded.policy.n_rules == model.policy.n_rules
