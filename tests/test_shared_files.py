@@ -451,3 +451,37 @@ def test_load_unpickles_the_data_once(tmp_path, monkeypatch):
     loaded = HFQL.load(tmp_path / "m.zip")
     assert calls == [1]
     assert loaded.policy.n_rules == model.policy.n_rules
+
+
+# -- 6. alias fan-out -----------------------------------------------------------------------------
+def _fan_out(levels: int) -> str:
+    """Each level an alias list of two aliases of the level below: 2**levels leaves, in a few bytes."""
+    lines = ["a0: &a0 [1, 2]"]
+    for k in range(1, levels + 1):
+        lines.append(f"a{k}: &a{k} [*a{k - 1}, *a{k - 1}]")
+    return "\n".join(lines) + "\n"
+
+
+def test_alias_fan_out_is_bounded_by_the_expanded_node_count():
+    from sb3_hfql.files.safe_yaml import load_yaml
+
+    text = _fan_out(21)  # 42 aliases, ~500 bytes: 2**21 leaves once expanded
+    assert text.count("*") == 42 and len(text) < 800
+    with pytest.raises(ValueError, match=r"aliases expand it to more than [\d,]+ nodes"):
+        load_yaml(text, "the rule spec")
+    assert len(load_yaml(_fan_out(5))["a5"]) == 2  # a little sharing is fine
+
+
+def test_alias_fan_out_in_a_rule_spec_is_refused_fast():
+    text = "rules:\n" + "".join(
+        f"  - &r{k} [*r{k - 1}, *r{k - 1}]\n" if k else "  - &r0 [x, y]\n" for k in range(22)
+    )
+    with pytest.raises(ValueError, match="aliases expand it"):
+        HFQL.from_rules("MountainCar-v0", text)
+
+
+def test_recursive_alias_is_refused():
+    from sb3_hfql.files.safe_yaml import load_yaml
+
+    with pytest.raises(ValueError, match="recursive alias"):
+        load_yaml("a: &a [1, *a]\n")

@@ -3,8 +3,10 @@
 PyYAML's ``safe_load`` constructs no Python objects beyond plain data, but it still follows
 any number of aliases (a few hundred bytes can expand into an exponential amount of work for
 whoever walks the result) and nests as deep as the text asks. :func:`load_yaml` refuses a
-document larger than ``max_bytes``, with more than ``max_aliases`` aliases or nested deeper
-than ``max_depth``, with a ValueError that names the limit, before building the data.
+document larger than ``max_bytes``, with more than ``max_aliases`` aliases, nested deeper
+than ``max_depth``, or whose aliases add more than ``max_alias_nodes`` nodes when expanded
+(counted on the node graph, without expanding it; a recursive alias is refused too), with a
+ValueError that names the limit, before building the data.
 """
 
 from __future__ import annotations
@@ -18,6 +20,9 @@ import yaml
 MAX_YAML_BYTES = 1_000_000
 MAX_YAML_ALIASES = 64
 MAX_YAML_DEPTH = 64
+# Nodes that expanding the aliases adds to a document: aliases of aliases multiply (42 aliases in
+# 707 bytes took 20 s to walk); 100,000 is far more than writing out a few shared lists needs.
+MAX_YAML_ALIAS_NODES = 100_000
 
 
 class _LimitedSafeLoader(yaml.SafeLoader):
@@ -54,12 +59,67 @@ _LimitedSafeLoader.add_implicit_resolver(
 )
 
 
+def expanded_size(node: yaml.Node, limit: int) -> int:
+    """How many nodes the graph under ``node`` has once every alias is expanded (a shared node
+    counts each time it is reached), computed once per node; stops past ``limit``.
+
+    :raises _LimitExceeded: a recursive alias (a node inside itself), or more than ``limit`` nodes
+    """
+    sizes: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(node, False)]
+    while stack:
+        current, done = stack.pop()
+        key = id(current)
+        children = _children(current)
+        if done:
+            on_path.discard(key)
+            size = 1 + sum(sizes[id(child)] for child in children)
+            if size > limit:
+                raise _LimitExceeded(f"its aliases expand it to more than {limit:,} nodes")
+            sizes[key] = size
+            continue
+        if key in sizes:
+            continue
+        if key in on_path:
+            raise _LimitExceeded("a recursive alias (a node that contains itself)")
+        on_path.add(key)
+        stack.append((current, True))
+        for child in children:
+            if id(child) in on_path:
+                raise _LimitExceeded("a recursive alias (a node that contains itself)")
+            if id(child) not in sizes:
+                stack.append((child, False))
+    return sizes[id(node)]
+
+
+def _distinct_nodes(node: yaml.Node) -> int:
+    """How many distinct nodes the graph under ``node`` has (each shared node once)."""
+    seen = {id(node)}
+    stack = [node]
+    while stack:
+        for child in _children(stack.pop()):
+            if id(child) not in seen:
+                seen.add(id(child))
+                stack.append(child)
+    return len(seen)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [part for pair in node.value for part in pair]
+    return []
+
+
 def load_yaml(
     text: str,
     what: str = "the YAML document",
     max_bytes: int = MAX_YAML_BYTES,
     max_aliases: int = MAX_YAML_ALIASES,
     max_depth: int = MAX_YAML_DEPTH,
+    max_alias_nodes: int = MAX_YAML_ALIAS_NODES,
 ) -> Any:
     """Plain data (dicts, lists, strings, numbers, booleans, None) from YAML or JSON text.
 
@@ -72,7 +132,11 @@ def load_yaml(
         raise ValueError(f"{what} is {size:,} bytes; the limit is {max_bytes:,} (is it the right file?)")
     loader = _LimitedSafeLoader(text, max_aliases, max_depth)
     try:
-        return loader.get_single_data()
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        expanded_size(node, _distinct_nodes(node) + max_alias_nodes)
+        return loader.construct_document(node)
     except _LimitExceeded as error:
         raise ValueError(f"{what} is refused: {error}; write the values out instead") from None
     except yaml.YAMLError as error:
@@ -107,4 +171,12 @@ def read_yaml_file(path: str | Path, what: str | None = None, max_bytes: int = M
     return load_yaml(text, what=what, max_bytes=max_bytes)
 
 
-__all__ = ["MAX_YAML_ALIASES", "MAX_YAML_BYTES", "MAX_YAML_DEPTH", "load_yaml", "read_yaml_file"]
+__all__ = [
+    "MAX_YAML_ALIASES",
+    "MAX_YAML_BYTES",
+    "MAX_YAML_DEPTH",
+    "MAX_YAML_ALIAS_NODES",
+    "expanded_size",
+    "load_yaml",
+    "read_yaml_file",
+]
