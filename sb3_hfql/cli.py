@@ -520,7 +520,7 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
     steps = config.pop("n_timesteps", None)
     if steps is not None:
         steps = check_real("n_timesteps", steps, 1.0)
-    n_envs = check_int("n_envs", config.pop("n_envs", 1), 1)
+    n_envs = check_int("n_envs", config.pop("n_envs", 1), 1, MAX_N_ENVS, hint="environments, as for --n-envs")
     policy = config.pop("policy", "FuzzyPolicy")
     if policy not in ("FuzzyPolicy", "FuzzyQPolicy"):
         raise CLIError(f"config: policy must be FuzzyPolicy, got {policy!r}")
@@ -597,8 +597,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         model.learn(steps, callback=callbacks or None, progress_bar=args.progress_bar)
     except KeyboardInterrupt:
         interrupted = True
-    output.parent.mkdir(parents=True, exist_ok=True)
-    model.save(output)
+    _save_or_rescue(model, output)
     rewards = [info["r"] for info in model.ep_info_buffer or []]
     summary = (
         f"mean episode reward of the last {len(rewards)}: {sum(rewards) / len(rewards):.2f}"
@@ -610,6 +609,33 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"{model.n_rules} rules, {summary}; Monitor logs in {monitor_dir}"
     )
     return 130 if interrupted else 0
+
+
+def _save_or_rescue(model: Any, output: Path) -> None:
+    """Save the trained model to ``output``; if that fails (a full disk, a folder gone), save it
+    to a fallback file instead and raise a CLIError that names both, so the run is not lost."""
+    import tempfile
+    import time
+
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        model.save(output)
+        return
+    except OSError as error:
+        failure = f"could not save {output}.zip ({error.strerror or error})"
+    name = f"{output.name}-rescued-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.zip"
+    for folder in (Path(tempfile.gettempdir()), Path.home(), Path.cwd()):
+        fallback = folder / name
+        try:
+            model.save(fallback)
+        except OSError:
+            continue
+        raise CLIError(
+            f"{failure}; the trained model was saved to {fallback} instead: move it where it belongs"
+        )
+    raise CLIError(
+        f"{failure}, nor to {name} in the temporary folder, the home folder or here; the run is lost"
+    )
 
 
 def _check_settings(env_id: str, rules_spec: str | None, kwargs: dict[str, Any]) -> None:
@@ -748,15 +774,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return COMMANDS[args.command](args)
     except SystemExit as exit_:  # --help, --version
         return int(exit_.code or 0) if not isinstance(exit_.code, str) else 2
-    except (CLIError, ValueError, FileNotFoundError, ImportError) as error:
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        prefix = "" if message.startswith(PROG) else f"{PROG}: error: "
-        print(f"{prefix}{message}", file=sys.stderr)
-        return 2
     except BrokenPipeError:  # `sb3-hfql rules ... | head`: the reader left; say nothing more
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except (CLIError, ValueError, ImportError, OverflowError, OSError, MemoryError) as error:
+        # OSError: FileNotFoundError, PermissionError, a full disk (ENOSPC), ...
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        if isinstance(error, OverflowError):
+            message = f"a number is too large ({message}); give a smaller value"
+        elif isinstance(error, MemoryError):
+            message = "out of memory; choose smaller settings (grid, max_rules, n_envs)"
+        prefix = "" if message.startswith(PROG) else f"{PROG}: error: "
+        print(f"{prefix}{message}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -485,3 +485,89 @@ def test_recursive_alias_is_refused():
 
     with pytest.raises(ValueError, match="recursive alias"):
         load_yaml("a: &a [1, *a]\n")
+
+
+# -- 7. the command line ------------------------------------------------------------------------
+def _cli(capsys, *argv: str) -> tuple[int, str]:
+    from sb3_hfql.cli import main
+
+    code = main(list(argv))
+    _, err = capsys.readouterr()
+    return code, err
+
+
+def test_set_n_envs_goes_through_the_flag_cap(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, err = _cli(capsys, "train", "MountainCar-v0", "--set", "n_envs=100000", "--steps", "10")
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "n_envs must be a whole number in [1, 256]" in err and "100000" in err
+    assert not any(tmp_path.rglob("*.monitor.csv"))  # 19,995 Monitor files before
+
+
+@pytest.mark.parametrize(
+    "error",
+    [
+        OverflowError("int too large to convert"),
+        PermissionError(13, "Permission denied"),
+        OSError(28, "No space left on device"),
+    ],
+)
+def test_every_cli_error_is_one_line_and_exit_2(capsys, tmp_path, monkeypatch, error):
+    from sb3_hfql import cli
+
+    def fail(args):
+        raise error
+
+    monkeypatch.setitem(cli.COMMANDS, "rules", fail)
+    code, err = _cli(capsys, "rules", str(tmp_path / "m.zip"))
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and err.startswith("sb3-hfql: error: ")
+
+
+def test_huge_integer_in_set_is_one_line(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, err = _cli(capsys, "train", "MountainCar-v0", "--set", f"max_rules={10**400}", "--steps", "10")
+    assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+def test_a_failed_final_save_keeps_the_trained_model(capsys, tmp_path, monkeypatch):
+    import tempfile
+
+    fallback = tmp_path / "fallback"
+    fallback.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(fallback))
+    monkeypatch.chdir(tmp_path)
+    real_save = HFQL.save
+    output = tmp_path / "full" / "run"
+
+    def save(self, path, *args, **kwargs):
+        if str(path).startswith(str(tmp_path / "full")):
+            raise OSError(28, "No space left on device")
+        return real_save(self, path, *args, **kwargs)
+
+    monkeypatch.setattr(HFQL, "save", save)
+    code, err = _cli(
+        capsys, "train", "MountainCar-v0", "--grid", "4", "--steps", "300", "--output", str(output)
+    )
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "No space left on device" in err and "the trained model was saved to" in err
+    rescued = list(fallback.glob("run-rescued-*.zip"))
+    assert len(rescued) == 1 and str(rescued[0]) in err
+    assert HFQL.load(rescued[0]).num_timesteps == 300
+
+
+def test_rules_spec_fifo_and_unreadable_say_so(capsys, tmp_path):
+    from sb3_hfql.rules.spec import load_rule_spec
+
+    if hasattr(os, "mkfifo"):
+        fifo = tmp_path / "spec.yml"
+        os.mkfifo(fifo)
+        with pytest.raises(ValueError, match=r"spec\.yml is not a regular file \(a FIFO"):
+            load_rule_spec(str(fifo))
+    if os.geteuid() == 0:
+        pytest.skip("root reads any file: an unreadable file cannot be made here")
+    locked = tmp_path / "locked.yml"
+    locked.write_text("grid: 3\n")
+    locked.chmod(0)
+    with pytest.raises(ValueError, match="cannot be read .*permissions"):
+        load_rule_spec(str(locked))

@@ -11,7 +11,9 @@ ValueError that names the limit, before building the data.
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -156,12 +158,21 @@ def read_yaml_file(path: str | Path, what: str | None = None, max_bytes: int = M
     """
     file = Path(path)
     what = what or str(file)
-    if not file.exists():
-        raise FileNotFoundError(f"{what} does not exist")
-    if not file.is_file():
-        raise ValueError(f"{what} is not a regular file")
-    with open(file, "rb") as stream:
-        raw = stream.read(max_bytes + 1)
+    try:  # non-blocking, so that a FIFO is refused rather than waited on
+        fd = os.open(file, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} does not exist") from None
+    except OSError as error:
+        raise ValueError(f"{what} cannot be read ({error.strerror}); check its permissions") from None
+    with os.fdopen(fd, "rb") as stream:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = "a folder" if stat.S_ISDIR(mode) else "a FIFO, device or socket"
+            raise ValueError(f"{what} is not a regular file ({kind}); give the path of a YAML file")
+        try:
+            raw = stream.read(max_bytes + 1)
+        except OSError as error:
+            raise ValueError(f"{what} cannot be read ({error.strerror})") from None
     if len(raw) > max_bytes:
         raise ValueError(f"{what} is larger than {max_bytes:,} bytes (is it the right file?)")
     try:

@@ -67,8 +67,6 @@ def load_rule_spec(spec: Any) -> dict:
         what = "the rule spec"
         if text.endswith((".yml", ".yaml", ".json")):
             path = Path(text)
-            if not path.is_file():
-                raise FileNotFoundError(f"rule spec file {path} does not exist")
             loaded = read_yaml_file(path, what=f"rule spec file {path}", max_bytes=MAX_SPEC_BYTES)
         else:
             loaded = load_yaml(text, what=what, max_bytes=MAX_SPEC_BYTES)
