@@ -597,6 +597,12 @@ def cmd_train(args: argparse.Namespace) -> int:
         model.learn(steps, callback=callbacks or None, progress_bar=args.progress_bar)
     except KeyboardInterrupt:
         interrupted = True
+    except OSError as error:  # a checkpoint that could not be written (a full disk): keep the model
+        _save_or_rescue(model, output)
+        raise CLIError(
+            f"training stopped after {model.num_timesteps:,} steps: {error}; the model so far was saved "
+            f"to {output}.zip"
+        ) from None
     _save_or_rescue(model, output)
     rewards = [info["r"] for info in model.ep_info_buffer or []]
     summary = (

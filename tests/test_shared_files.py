@@ -571,3 +571,23 @@ def test_rules_spec_fifo_and_unreadable_say_so(capsys, tmp_path):
     locked.chmod(0)
     with pytest.raises(ValueError, match="cannot be read .*permissions"):
         load_rule_spec(str(locked))
+
+
+def test_a_failed_checkpoint_keeps_the_model_so_far(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    real_save = HFQL.save
+    output = tmp_path / "run"
+
+    def save(self, path, *args, **kwargs):
+        if "_checkpoints" in str(path):
+            raise OSError(28, "No space left on device")
+        return real_save(self, path, *args, **kwargs)
+
+    monkeypatch.setattr(HFQL, "save", save)
+    code, err = _cli(
+        capsys, "train", "MountainCar-v0", "--grid", "4", "--steps", "400", "--checkpoint-freq", "100",
+        "--output", str(output),
+    )  # fmt: skip
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "training stopped after" in err and "No space left" in err
+    assert 0 < HFQL.load(tmp_path / "run.zip").num_timesteps < 400
