@@ -144,6 +144,15 @@ EVALUATED_KEYS = ("policy_kwargs", "replay_buffer_kwargs", "monitor_kwargs", "no
 IMPORTED_KEYS = ("callback", "env_wrapper", "vec_env_wrapper", "replay_buffer_class")
 
 
+# How each evaluated key is written as data instead, for the error messages.
+_DATA_EXAMPLES = {
+    "policy_kwargs": "{net_arch: [64, 64]}",
+    "replay_buffer_kwargs": "{handle_timeout_termination: true}",
+    "monitor_kwargs": "{info_keywords: [is_success]}",
+    "normalize": "{norm_obs: true, norm_reward: false}",
+}
+
+
 class UntrustedConfigError(ValueError):
     """A hyperparameter file asks rl_zoo3 to run code, and ``--trust-config`` was not given."""
 
@@ -188,7 +197,7 @@ def data_only_hyperparameters(
                     key,
                     value,
                     "run it with eval()",
-                    f"write {key} as YAML data (e.g. {key}: {{norm_obs: true}})",
+                    f"write {key} as YAML data (e.g. {key}: {_DATA_EXAMPLES[key]})",
                 ) from None
             if key == "normalize" and isinstance(literal, bool):
                 checked[key] = literal

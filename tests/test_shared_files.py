@@ -591,3 +591,36 @@ def test_a_failed_checkpoint_keeps_the_model_so_far(capsys, tmp_path, monkeypatc
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "training stopped after" in err and "No space left" in err
     assert 0 < HFQL.load(tmp_path / "run.zip").num_timesteps < 400
+
+
+@needs_zoo
+def test_zoo_trial_from_a_shared_optuna_study_is_data_too(tmp_path, monkeypatch):
+    """A trial in a shared --storage whose params hold a string rl_zoo3 would eval (trial 1:
+    rl_zoo3 2.x reads no trial for --trial-id 0)."""
+    import optuna
+
+    from sb3_hfql import zoo
+
+    monkeypatch.chdir(tmp_path)
+    marker = tmp_path / "ran"
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = optuna.create_study(storage=storage, study_name="shared")
+    code = f"__import__('pathlib').Path({str(marker)!r}).touch() or dict()"
+    grid = optuna.distributions.IntDistribution(3, 12)
+    study.add_trial(optuna.trial.create_trial(params={"grid": 4}, distributions={"grid": grid}, value=0.0))
+    study.add_trial(
+        optuna.trial.create_trial(
+            params={"policy_kwargs": code, "grid": 4},
+            distributions={
+                "policy_kwargs": optuna.distributions.CategoricalDistribution([code]),
+                "grid": grid,
+            },
+            value=0.0,
+        )
+    )
+    with pytest.raises(zoo.UntrustedConfigError, match=r"Optuna trial.*policy_kwargs=.*net_arch"):
+        zoo.main(
+            ["--env", "MountainCar-v0", "-n", "100", "-f", str(tmp_path / "logs"), "--eval-freq", "-1"]
+            + ["--verbose", "0", "--storage", storage, "--study-name", "shared", "--trial-id", "1"]
+        )
+    assert not marker.exists()
