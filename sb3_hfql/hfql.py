@@ -859,7 +859,10 @@ class HFQL(BaseAlgorithm):
         exact_match: bool = True,
         device: th.device | str = "auto",
     ) -> None:
-        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied."""
+        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied. A
+        path must be a regular file whose zip sizes pass the checks of ``load``."""
+        if isinstance(load_path_or_dict, (str, pathlib.Path)):
+            load_path_or_dict = _model_file(load_path_or_dict)
         try:
             with rule_base_lock(self):
                 super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)

@@ -624,3 +624,15 @@ def test_zoo_trial_from_a_shared_optuna_study_is_data_too(tmp_path, monkeypatch)
             + ["--verbose", "0", "--storage", storage, "--study-name", "shared", "--trial-id", "1"]
         )
     assert not marker.exists()
+
+
+def test_set_parameters_refuses_a_fifo(tmp_path):
+    if not hasattr(os, "mkfifo"):
+        pytest.skip("no FIFOs on this OS")
+    fifo = tmp_path / "params.zip"
+    os.mkfifo(fifo)
+    model = HFQL("MountainCarContinuous-v0", grid=4, seed=0)
+    with pytest.raises(ValueError, match="not a regular file"):
+        model.set_parameters(str(fifo))
+    model.save(tmp_path / "m.zip")
+    model.set_parameters(str(tmp_path / "m.zip"))  # a real save still loads
