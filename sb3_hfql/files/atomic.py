@@ -76,7 +76,12 @@ def shared_sticky_folder(folder: Path) -> bool:
     return bool(mode & stat.S_ISVTX) and bool(mode & (stat.S_IWOTH | stat.S_IWGRP))
 
 
-def _locked_if_gone(path: Path, owner: int) -> int | None:
+def current_user() -> int | None:
+    """This process's effective user id; None where the OS has none (Windows: no owner checks)."""
+    return os.geteuid() if hasattr(os, "geteuid") else None
+
+
+def _locked_if_gone(path: Path, owner: int | None) -> int | None:
     """A descriptor holding the lock of ``path`` if it is a regular file of ``owner`` whose writer
     no longer holds that lock (close it once the file is dealt with); None if it is live or not
     this owner's."""
@@ -86,7 +91,7 @@ def _locked_if_gone(path: Path, owner: int) -> int | None:
         return None
     try:
         info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or info.st_uid != owner:
+        if not stat.S_ISREG(info.st_mode) or (owner is not None and info.st_uid != owner):
             os.close(fd)
             return None
         if fcntl is None:  # pragma: no cover - Windows: the process id is all there is
@@ -104,7 +109,7 @@ def _locked_if_gone(path: Path, owner: int) -> int | None:
 
 def _stale(folder: Path, owner: int | None) -> list[tuple[Path, Path, int]]:
     if owner is None:
-        owner = os.geteuid() if hasattr(os, "geteuid") else -1
+        owner = current_user()
     try:
         names = os.listdir(folder)
     except OSError:
@@ -327,6 +332,7 @@ __all__ = [
     "TEMPORARY_LOCK_WAIT",
     "check_output_file",
     "check_output_folder",
+    "current_user",
     "folder_lock",
     "process_exists",
     "release",

@@ -346,9 +346,10 @@ def finish_interrupted_export(temporary: Path, target: Path) -> bool:
         return False
     try:
         document = _parse_document(_read_capped(temporary, MAX_JSON_BYTES), temporary, verify_checksum=True)
-        uid = os.geteuid() if hasattr(os, "geteuid") else -1
+        uid = atomic_files.current_user()
         with _open_regular(target.with_suffix(".npz")) as file:
-            if os.fstat(file.fileno()).st_uid != uid or os.lstat(temporary).st_uid != uid:
+            owners = {os.fstat(file.fileno()).st_uid, os.lstat(temporary).st_uid}
+            if uid is not None and owners != {uid}:
                 return False
             if document.get("export_id") is None or document["export_id"] != _npz_export_id(file):
                 return False
