@@ -35,6 +35,7 @@ from __future__ import annotations
 import ast
 import contextlib
 import os
+import stat
 import sys
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -242,8 +243,6 @@ def check_config_path(config: Any) -> None:
             f"--conf-file {name!r}: rl_zoo3 would {does}; give a .yml/.yaml file, or pass "
             f"{TRUST_FLAG} if you trust this code"
         )
-    import stat
-
     try:
         mode = os.stat(name).st_mode
     except FileNotFoundError:
