@@ -556,7 +556,7 @@ def test_a_failed_final_save_keeps_the_trained_model(capsys, tmp_path, monkeypat
     assert HFQL.load(rescued[0]).num_timesteps == 300
 
 
-def test_rules_spec_fifo_and_unreadable_say_so(capsys, tmp_path):
+def test_rules_spec_fifo_and_unreadable_say_so(capsys, tmp_path, monkeypatch):
     from sb3_hfql.rules.spec import load_rule_spec
 
     if hasattr(os, "mkfifo"):
@@ -564,11 +564,20 @@ def test_rules_spec_fifo_and_unreadable_say_so(capsys, tmp_path):
         os.mkfifo(fifo)
         with pytest.raises(ValueError, match=r"spec\.yml is not a regular file \(a FIFO"):
             load_rule_spec(str(fifo))
-    if os.geteuid() == 0:
-        pytest.skip("root reads any file: an unreadable file cannot be made here")
     locked = tmp_path / "locked.yml"
     locked.write_text("grid: 3\n")
     locked.chmod(0)
+    if os.geteuid() == 0:  # root reads any file: refuse this one's open as the OS would for others
+        from sb3_hfql.files import safe_yaml
+
+        real_open = os.open
+
+        def refusing_open(path, *args, **kwargs):
+            if Path(path) == locked:
+                raise PermissionError(13, "Permission denied", str(path))
+            return real_open(path, *args, **kwargs)
+
+        monkeypatch.setattr(safe_yaml.os, "open", refusing_open)
     with pytest.raises(ValueError, match="cannot be read .*permissions"):
         load_rule_spec(str(locked))
 
