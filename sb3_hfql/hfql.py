@@ -6,6 +6,7 @@ import contextvars
 import io
 import os
 import pathlib
+import stat
 import sys
 import time
 import warnings
@@ -15,9 +16,9 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from stable_baselines3.common import base_class as _sb3_base_class
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
 
@@ -42,6 +43,7 @@ from sb3_hfql.files import bounded_npz
 from sb3_hfql.files import export as serialization
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise
 from sb3_hfql.learning.kernels import Settings, make_workspace
+from sb3_hfql.learning.locking import rule_base_lock
 from sb3_hfql.policies import FuzzyQPolicy, checked_layout, kernel_device
 from sb3_hfql.rollout import Rollout, RolloutSteps
 from sb3_hfql.rulebase.geometry import check_memory
@@ -403,7 +405,8 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         if n_splits is not None:
             growth = self.growth_settings(check_int("n_splits", n_splits, 0))
         ws = self._workspace if self._workspace is not None else self._workspace_for(1)
-        return int(specialise(self.policy.rulebase, self.policy.learner, growth, ws))
+        with rule_base_lock(self):
+            return int(specialise(self.policy.rulebase, self.policy.learner, growth, ws))
 
     # -- training -----------------------------------------------------------------------------
     def learn(
@@ -430,10 +433,12 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         rollout = self._start_rollout()
         # What DQN's collect_rollouts also hands its callbacks (they stay in callback.locals).
         callback.update_locals({"env": rollout.env, "callback": callback, "log_interval": log_interval})
+        lock = rule_base_lock(self)  # save/export/get_parameters in another thread snapshot under it
         while self.num_timesteps < total_timesteps:
             alpha, epsilon = self._current_rates()
             step = self._collect_step(rollout, epsilon)
-            self._train_step(rollout, step, alpha)
+            with lock:
+                self._train_step(rollout, step, alpha)
             self._update_info_buffer(step.infos, step.dones)
             self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
             # What SB3's collect_rollouts hands its callbacks each step (on_training_start gave them
@@ -441,7 +446,8 @@ class HFQL(RolloutSteps, BaseAlgorithm):
             callback.update_locals(step.callback_locals(rollout))
             keep_going = callback.on_step()
             if step.n_finished:
-                self._end_episodes(rollout, step.n_finished, log_interval)
+                with lock:
+                    self._end_episodes(rollout, step.n_finished, log_interval)
             if not keep_going:
                 break
         self._record_progress()  # as DQN's, the logger holds these even before the first dump
@@ -516,7 +522,8 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         over ``path`` (``os.replace``), so an interrupted save leaves the previous file intact.
         Temporaries that killed saves and exports left in that folder are removed first."""
         if not isinstance(path, (str, pathlib.Path)):
-            super().save(path, exclude=exclude, include=include)
+            with rule_base_lock(self):
+                super().save(path, exclude=exclude, include=include)
             return
         target = pathlib.Path(path)
         if target.suffix == "":  # as SB3's open_path: "model" -> "model.zip"
@@ -526,13 +533,15 @@ class HFQL(RolloutSteps, BaseAlgorithm):
             target = pathlib.Path(f"{target}_2")
         target.parent.mkdir(parents=True, exist_ok=True)
         atomic_files.remove_stale_temporaries(target.parent, finish=serialization.finish_interrupted_export)
-        with atomic_files.written_temporary(target) as (temporary, file):
+        with atomic_files.written_temporary(target) as (temporary, file), rule_base_lock(self):
             super().save(file, exclude=exclude, include=include)
         try:
             os.replace(temporary, target)
         except BaseException:
             temporary.unlink(missing_ok=True)
             raise
+        finally:
+            atomic_files.release(temporary)
         atomic_files.sync_folder(target.parent)
 
     @classmethod
@@ -557,11 +566,13 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         before it is copied into the policy.
         """
         kernel_device(device)
-        _check_hfql_file(path, custom_objects)
+        source = _model_file(path)
+        checked = _check_hfql_file(path, custom_objects, source)
         token = _LOADING.set(True)
+        once = _CHECKED_ZIP.set((source, checked))  # SB3's load takes these instead of unpickling again
         try:
             return super().load(
-                path,
+                source,
                 env=env,
                 device="cpu",
                 custom_objects=custom_objects,
@@ -575,7 +586,20 @@ class HFQL(RolloutSteps, BaseAlgorithm):
                 f"settings: {error.__cause__} (save it again from the original model)"
             ) from error.__cause__
         finally:
+            _CHECKED_ZIP.reset(once)
             _LOADING.reset(token)
+
+    def get_parameters(self) -> dict[str, dict]:
+        """SB3's ``get_parameters``, copied under the rule-base lock: consistent while ``learn`` runs
+        in another thread."""
+        with rule_base_lock(self):
+            return {
+                name: {
+                    key: value.clone() if isinstance(value, th.Tensor) else value
+                    for key, value in state.items()
+                }
+                for name, state in super().get_parameters().items()
+            }
 
     def set_parameters(
         self,
@@ -583,12 +607,16 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         exact_match: bool = True,
         device: th.device | str = "auto",
     ) -> None:
-        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied.
+        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied. A
+        path must be a regular file whose zip sizes pass the checks of ``load``.
 
         The tensors are read onto the CPU (``device`` is accepted as SB3's, and not used). With
         ``exact_match``, missing or unexpected buffers raise a RuntimeError, as torch's."""
+        if isinstance(load_path_or_dict, (str, pathlib.Path)):
+            load_path_or_dict = _model_file(load_path_or_dict)
         try:
-            super().set_parameters(load_path_or_dict, exact_match=exact_match, device="cpu")
+            with rule_base_lock(self):
+                super().set_parameters(load_path_or_dict, exact_match=exact_match, device="cpu")
         except ValueError as error:
             if _LOADING.get():  # SB3's load catches ValueErrors (its old-DQN patch): carry ours past it
                 raise _RejectedParameters() from error
@@ -669,18 +697,70 @@ class _RejectedParameters(Exception):
     """The ValueError of set_parameters inside HFQL.load (its ``__cause__``)."""
 
 
-def _check_zip_sizes(path: Any) -> None:
-    """Refuse a zip whose directory or members are larger than an HFQL save can be (the memory
-    cap), before SB3 reads it: a member that inflates without bound never reaches torch."""
+# The zip HFQL.load has just read and checked, and what load_from_zip_file gave for it: SB3's
+# load (which calls load_from_zip_file through its module) takes it rather than unpickle twice.
+_CHECKED_ZIP: contextvars.ContextVar[tuple[Any, tuple] | None] = contextvars.ContextVar(
+    "sb3_hfql_checked_zip", default=None
+)
+_sb3_load_from_zip_file = _sb3_base_class.load_from_zip_file
+
+
+def _load_checked_zip(load_path: Any, *args: Any, **kwargs: Any) -> tuple:
+    checked = _CHECKED_ZIP.get()
+    if checked is not None and checked[0] is load_path:
+        return checked[1]
+    return _sb3_load_from_zip_file(load_path, *args, **kwargs)
+
+
+_sb3_base_class.load_from_zip_file = _load_checked_zip
+
+
+def _model_file(path: Any) -> Any:
+    """The bytes of the model file at ``path`` (a BytesIO, read once; a file object is returned as
+    it is): refused with a ValueError, before anything is read, unless it is a regular file (a FIFO
+    would block for ever, /dev/zero would fill memory); its zip sizes are checked
+    (:func:`_check_zip_sizes`) before it is read whole."""
     if not isinstance(path, (str, pathlib.Path)):
-        return
+        return path
     target = pathlib.Path(path)
-    if target.suffix == "" and not target.exists():
+    if target.suffix == "" and not target.exists():  # as SB3's open_path: "model" -> "model.zip"
         target = pathlib.Path(f"{target}.zip")
-    if not target.is_file():
-        return  # SB3's own error names what is missing
+    fd = os.open(target, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # FileNotFoundError as SB3's
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise ValueError(f"{path!r} is not an HFQL model: it could not be read (Is a directory)")
+        if not stat.S_ISREG(mode):
+            raise ValueError(
+                f"{path!r} is not an HFQL model: it is not a regular file (a FIFO, device or socket?); "
+                f"give the path of a .zip that HFQL.save wrote"
+            )
+        # members at most the cap together, plus the zip's own records (headers, directory)
+        limit = memory_limit() + 2 * bounded_npz.MAX_DIRECTORY_ENTRY * MAX_SAVE_MEMBERS
+        with os.fdopen(os.dup(fd), "rb") as file:
+            _check_zip_sizes(path, file)
+            file.seek(0)
+            data = file.read(limit + 1)
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise ValueError(
+            f"{path!r} is not an HFQL model: it is larger than {format_bytes(limit)}, more than a save "
+            f"within the memory limit can be"
+        )
+    return io.BytesIO(data)
+
+
+def _check_zip_sizes(path: Any, source: Any = None) -> None:
+    """Refuse a zip whose directory or members are larger than an HFQL save can be (the memory
+    cap, for each member and for all of them together), before SB3 reads it: a member that
+    inflates without bound never reaches torch."""
+    file = _model_file(path) if source is None else source
+    if not (hasattr(file, "seekable") and file.seekable()):
+        return
     limit = memory_limit()
-    with open(target, "rb") as file:
+    position = file.tell()
+    try:
         try:
             entries, directory = bounded_npz.directory_size(file)
         except ValueError:
@@ -691,24 +771,36 @@ def _check_zip_sizes(path: Any) -> None:
                 f"{directory:,} bytes; an HFQL save holds at most {MAX_SAVE_MEMBERS}"
             )
         try:
-            file.seek(0)
+            file.seek(position)
             with zipfile.ZipFile(file) as archive:
-                large = [info for info in archive.infolist() if info.file_size > limit]
+                infos = archive.infolist()
         except (zipfile.BadZipFile, OSError, EOFError, ValueError):
             return
+    finally:
+        file.seek(position)
+    large = [info for info in infos if info.file_size > limit]
     if large:
         raise ValueError(
             f"{path!r} is not an HFQL model: its member {large[0].filename!r} declares "
             f"{format_bytes(large[0].file_size)}, above the memory limit of {format_bytes(limit)}"
         )
+    total = sum(info.file_size for info in infos)
+    if total > limit:
+        raise ValueError(
+            f"{path!r} is not an HFQL model: its {len(infos)} members declare {format_bytes(total)} "
+            f"together, above the memory limit of {format_bytes(limit)}"
+        )
 
 
-def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
-    """Raise a ValueError naming ``path`` unless it is an SB3 zip holding an HFQL model."""
-    _check_zip_sizes(path)
-    position = path.tell() if isinstance(path, io.IOBase) else None
+def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None, source: Any = None) -> tuple:
+    """Raise a ValueError naming ``path`` unless it is an SB3 zip holding an HFQL model; returns
+    what ``load_from_zip_file`` read from it (``source``: its bytes, from :func:`_model_file`)."""
+    source = _model_file(path) if source is None else source  # zip sizes checked
+    if source is path:
+        _check_zip_sizes(path, source)
+    position = source.tell() if isinstance(source, io.IOBase) else None
     try:
-        data, params, _ = load_from_zip_file(path, custom_objects=custom_objects, device="cpu")
+        data, params, variables = _sb3_load_from_zip_file(source, custom_objects=custom_objects, device="cpu")
     except FileNotFoundError:
         raise
     except Exception as error:
@@ -717,7 +809,7 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
         ) from error
     finally:
         if position is not None:
-            path.seek(position)
+            source.seek(position)
     if not data:
         raise ValueError(
             f"{path!r} is not an HFQL model: it holds no model data (no 'data' entry); "
@@ -736,6 +828,7 @@ def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None) -> None:
             f"{path!r} is not an HFQL model: its policy is {name}, not a FuzzyQPolicy "
             f"(was it saved by another algorithm? load it with that algorithm's class)"
         )
+    return data, params, variables
 
 
 def exploration_schedule(initial: float, final: float, fraction: float) -> Schedule:

@@ -23,6 +23,15 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, unwrap_vec_normalize
 
+# Sane magnitudes (issue 20): beyond these, the kernels' arithmetic leaves the floats.
+# Box action bounds: candidates come from linspace(low, high), whose high - low must be finite;
+# 1e15 keeps every bound, and steps between them, exact to well below one unit.
+MAX_ACTION_BOUND = 1e15
+# Discrete actions are float64 candidates start .. start + n - 1: exact only below 2**53.
+MAX_DISCRETE_END = 2**53
+# Observation widths: the lattice scale lattice_high / width must stay a finite normal float.
+MIN_OBSERVATION_WIDTH = 1e-100
+
 
 # -- tabular observation spaces: Discrete, MultiDiscrete, MultiBinary and Tuples of them --
 def tabular_values(space: spaces.Space) -> tuple[tuple[int, int], ...] | None:
@@ -218,12 +227,14 @@ def observation_bounds_of(
             f"{source} on dimension(s) {dims} spans a width that does not fit in a float (low="
             f"{low[huge].tolist()}, high={high[huge].tolist()}); give the range the inputs really take"
         )
-    flat = ~(high > low)
+    flat = ~(high - low >= MIN_OBSERVATION_WIDTH)
     if flat.any():
         dims = np.flatnonzero(flat).tolist()
         raise ValueError(
             f"{source} has zero or negative width on dimension(s) {dims} (low={low[flat].tolist()}, "
-            f"high={high[flat].tolist()}); each input needs low < high. Drop constant inputs or widen the bounds."
+            f"high={high[flat].tolist()}), or one narrower than {MIN_OBSERVATION_WIDTH:g} (the lattice "
+            f"scale would overflow); each input needs low < high. Drop constant inputs, widen the bounds "
+            f"or rescale the input in a wrapper."
         )
     return low, high
 
@@ -241,6 +252,13 @@ def _centres_per_dimension(action_space: spaces.Space, action_centres: int | Seq
     Raises the ValueErrors for unsupported spaces and for action_centres that do not fit them.
     """
     if isinstance(action_space, spaces.Discrete):
+        start, n = int(action_space.start), int(action_space.n)
+        if max(abs(start), abs(start + n - 1)) >= MAX_DISCRETE_END:
+            raise ValueError(
+                f"the Discrete action space's actions {start} .. {start + n - 1} are beyond +-2**53, "
+                f"where neighbouring actions are the same float; use Discrete({n}) (start 0) and "
+                f"shift the actions in a wrapper"
+            )
         if action_centres is not None:
             raise ValueError(
                 "action_centres applies to Box action spaces only; a Discrete space's actions are the centres"
@@ -253,6 +271,18 @@ def _centres_per_dimension(action_space: spaces.Space, action_centres: int | Seq
         )
     if not (np.isfinite(action_space.low).all() and np.isfinite(action_space.high).all()):
         raise ValueError(f"the action space {action_space} must be bounded for HFQL's action centres")
+    low, high = (
+        np.asarray(action_space.low, dtype=np.float64),
+        np.asarray(action_space.high, dtype=np.float64),
+    )
+    if (np.abs(low) > MAX_ACTION_BOUND).any() or (np.abs(high) > MAX_ACTION_BOUND).any():
+        raise ValueError(
+            f"the action space's bounds (low={low.tolist()}, high={high.tolist()}) exceed +-{MAX_ACTION_BOUND:g}, "
+            f"where the action centres stop being finite, exact numbers; rescale the actions in a wrapper "
+            f"(gymnasium.wrappers.RescaleAction) to the range they really take"
+        )
+    if (low > high).any():
+        raise ValueError(f"the action space's low {low.tolist()} exceeds its high {high.tolist()}")
     dim = action_space.shape[0]
     spec = 3 if action_centres is None else action_centres
     per_dim = [spec] * dim if isinstance(spec, (int, np.integer)) else list(spec)
@@ -367,7 +397,11 @@ def measure_bounds(
 
 __all__ = [
     "MARGIN",
+    "MAX_ACTION_BOUND",
+    "MAX_DISCRETE_END",
+    "MIN_OBSERVATION_WIDTH",
     "WARMUP_STEPS",
+    "bounds_to_partition",
     "check_tabular_rows",
     "measure_bounds",
     "normalised_bounds",

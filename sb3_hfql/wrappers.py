@@ -74,6 +74,25 @@ class AngleObservation(gym.ObservationWrapper):
         return np.asarray(out, dtype=np.float32)
 
 
+# The modules a config file's env_wrapper may name: this package's wrappers and Gymnasium's own
+# (importing any other module would run code the file chose).
+IMPORTABLE_WRAPPER_MODULES = ("sb3_hfql.wrappers", "gymnasium.wrappers")
+
+
+def names_only_own_wrappers(value: Any) -> bool:
+    """Whether an ``env_wrapper`` value names only sb3_hfql's own wrappers (with data arguments)."""
+    own = {f"sb3_hfql.wrappers.{name}" for name in WRAPPERS}
+    for item in value if isinstance(value, list) else [value]:
+        if isinstance(item, dict) and len(item) == 1:
+            name, kwargs = next(iter(item.items()))
+            if not isinstance(kwargs, dict):
+                return False
+            item = name
+        if item not in own:
+            return False
+    return True
+
+
 def wrapper_from_config(spec: Any) -> Callable[[gym.Env], gym.Env] | None:
     """The env wrapper an RL Zoo section's ``env_wrapper`` names, as the zoo's ``get_wrapper_class``
     reads it: ``"module.Class"``, ``{"module.Class": {kwargs}}``, or a list of these (applied in
@@ -92,6 +111,12 @@ def wrapper_from_config(spec: Any) -> Callable[[gym.Env], gym.Env] | None:
                 f"got {entry!r}"
             )
         module, _, name = entry.rpartition(".")
+        if module not in IMPORTABLE_WRAPPER_MODULES:
+            raise ValueError(
+                f"env_wrapper {entry!r} names a module a config file may not import (importing runs "
+                f"its code); use a wrapper of {' or '.join(IMPORTABLE_WRAPPER_MODULES)}, or wrap the env "
+                f"in your own script"
+            )
         try:
             cls = getattr(importlib.import_module(module), name)
         except (ImportError, AttributeError) as error:
@@ -108,4 +133,12 @@ def wrapper_from_config(spec: Any) -> Callable[[gym.Env], gym.Env] | None:
     return wrap
 
 
-__all__ = ["AngleObservation", "wrapper_from_config"]
+WRAPPERS = ("AngleObservation",)  # the gymnasium.Wrapper subclasses defined here
+
+__all__ = [
+    "IMPORTABLE_WRAPPER_MODULES",
+    "WRAPPERS",
+    *WRAPPERS,
+    "names_only_own_wrappers",
+    "wrapper_from_config",
+]

@@ -344,9 +344,11 @@ def test_zoo_record_video_of_the_trained_model(tmp_path, monkeypatch):
     logs = str(tmp_path / "logs")
     zoo.main(["--env", "MountainCar-v0", "-n", "300", "-f", logs, "--eval-freq", "-1", "--verbose", "0"])
     videos = tmp_path / "videos"
-    zoo.record_video_main(
-        ["--env", "MountainCar-v0", "-f", logs, "-n", "20", "--exp-id", "1", "-o", str(videos)]
-    )
+    arguments = ["--env", "MountainCar-v0", "-f", logs, "-n", "20", "--exp-id", "1", "-o", str(videos)]
+    with pytest.raises(SystemExit, match="UnsafeLoader.*--trust-config"):  # it reads the folder unsafely
+        zoo.record_video_main(arguments)
+    assert not videos.exists()
+    zoo.record_video_main([*arguments, "--trust-config"])
     assert [path.suffix for path in videos.iterdir()] == [".mp4"]
 
 

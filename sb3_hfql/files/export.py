@@ -55,6 +55,7 @@ from gymnasium import spaces
 from sb3_hfql.config import hyperparameter_names
 from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.files import bounded_npz
+from sb3_hfql.learning.locking import rule_base_lock
 from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
 from sb3_hfql.version import __version__
 
@@ -336,6 +337,31 @@ def export_model(model: Any, path: str | os.PathLike, key: bytes | str | None = 
     """
     json_path, npz_path = export_paths(path)
     secret = None if key is None else signing_key(key)
+    with rule_base_lock(model):  # learn in another thread changes the rule base only under it
+        document, arrays = _snapshot(model, secret)
+    text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+    folder = json_path.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_files.remove_stale_temporaries(folder, finish=finish_interrupted_export)
+    with atomic_files.written_temporary(npz_path) as (npz_temporary, file):
+        members: dict[str, Any] = {EXPORT_ID_ARRAY: _id_array(document["export_id"]), **arrays}
+        np.savez(file, **members)
+    try:
+        with atomic_files.written_temporary(json_path) as (json_temporary, file):
+            file.write(text.encode("ascii"))
+        try:
+            _commit_pair(npz_temporary, npz_path, json_temporary, json_path)
+        finally:
+            atomic_files.release(json_temporary)
+    finally:
+        npz_temporary.unlink(missing_ok=True)
+        atomic_files.release(npz_temporary)
+    return json_path, npz_path
+
+
+def _snapshot(model: Any, secret: bytes | None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The export's JSON document and its arrays (copies), as the model is now."""
     policy = model.policy
     hyperparameters: dict[str, Any] = {}
     notes = []
@@ -393,21 +419,7 @@ def export_model(model: Any, path: str | os.PathLike, key: bytes | str | None = 
     if secret is not None:
         document["signature"] = {"algorithm": SIGNATURE_ALGORITHM, "value": _signature(document, secret)}
     document["checksum"] = hashlib.sha256(_canonical(document)).hexdigest()
-    text = json.dumps(document, indent=2, sort_keys=True, allow_nan=False) + "\n"
-
-    folder = json_path.parent
-    folder.mkdir(parents=True, exist_ok=True)
-    atomic_files.remove_stale_temporaries(folder, finish=finish_interrupted_export)
-    with atomic_files.written_temporary(npz_path) as (npz_temporary, file):
-        members: dict[str, Any] = {EXPORT_ID_ARRAY: _id_array(export_id), **arrays}
-        np.savez(file, **members)
-    try:
-        with atomic_files.written_temporary(json_path) as (json_temporary, file):
-            file.write(text.encode("ascii"))
-        _commit_pair(npz_temporary, npz_path, json_temporary, json_path)
-    finally:
-        npz_temporary.unlink(missing_ok=True)
-    return json_path, npz_path
+    return document, arrays
 
 
 def _commit_pair(npz_temporary: Path, npz_path: Path, json_temporary: Path, json_path: Path) -> None:
@@ -431,19 +443,55 @@ def _commit_pair(npz_temporary: Path, npz_path: Path, json_temporary: Path, json
 
 def finish_interrupted_export(temporary: Path, target: Path) -> bool:
     """Cleanup hook of :func:`atomic_files.remove_stale_temporaries`: a dead exporter's JSON whose
-    NPZ is already in place (it was killed between its two renames) is renamed into place too."""
+    NPZ is already in place (it was killed between its two renames) is renamed into place too,
+    if this user owns both files, the JSON's checksum holds, and the NPZ in place carries its
+    export id and every array's SHA-256 from its manifest."""
     if target.suffix != ".json":
         return False
     try:
         document = _parse_document(_read_capped(temporary, MAX_JSON_BYTES), temporary, verify_checksum=True)
+        uid = atomic_files.current_user()
         with _open_regular(target.with_suffix(".npz")) as file:
-            found = _npz_export_id(file)
+            owners = {os.fstat(file.fileno()).st_uid, os.lstat(temporary).st_uid}
+            if uid is not None and owners != {uid}:
+                return False
+            if document.get("export_id") is None or document["export_id"] != _npz_export_id(file):
+                return False
+            if not _npz_matches_manifest(file, document.get("arrays"), os.fstat(file.fileno()).st_size):
+                return False
     except (ValueError, OSError):
-        return False
-    if document.get("export_id") is None or document["export_id"] != found:
         return False
     os.replace(temporary, target)
     return True
+
+
+def _npz_matches_manifest(file: IO[bytes], manifest: Any, size: int) -> bool:
+    """Whether the open NPZ holds exactly the manifest's arrays, each with its SHA-256."""
+    if not isinstance(manifest, Mapping):
+        return False
+    expected: dict[str, tuple[tuple[int, ...], Any]] = {
+        EXPORT_ID_ARRAY: ((EXPORT_ID_BYTES,), np.dtype(np.uint8))
+    }
+    total = 0
+    for name, entry in manifest.items():
+        shape = entry.get("shape") if isinstance(entry, Mapping) else None
+        dtype = entry.get("dtype") if isinstance(entry, Mapping) else None
+        if (
+            dtype not in _ARRAY_DTYPES
+            or not isinstance(shape, list)
+            or not all(isinstance(n, int) and 0 <= n <= size for n in shape)
+        ):
+            return False
+        total += math.prod(shape) * np.dtype(dtype).itemsize
+        if total > size:  # np.savez stores uncompressed: more data than bytes is a lie
+            return False
+        expected[name] = (tuple(shape), np.dtype(dtype))
+    try:
+        file.seek(0)
+        arrays = bounded_npz.read_members(file, expected)
+    except bounded_npz.NpzError:
+        return False
+    return all(_array_digest(arrays[name]) == manifest[name].get("sha256") for name in manifest)
 
 
 # -- signing ----------------------------------------------------------------------------------
@@ -620,7 +668,11 @@ def _read_pair(
             file.close()
             raise
         file.close()
-    for temporary, target in atomic_files.stale_temporaries(json_path.parent):
+    try:  # only a temporary of the NPZ's owner can be its JSON (no one else could plant it)
+        npz_owner = npz_path.stat().st_uid
+    except OSError:
+        npz_owner = -1
+    for temporary, target in atomic_files.stale_temporaries(json_path.parent, owner=npz_owner):
         if target == json_path and found is not None:
             try:
                 document = _parse_document(
