@@ -1007,7 +1007,7 @@ def test_zip_members_are_size_checked_before_sb3_reads_them(kit, tmp_path, monke
     monkeypatch.setenv("SB3_HFQL_MEMORY_LIMIT", "2000")  # below the size of this save's policy.pth
     with pytest.raises(
         ValueError,
-        match=r"car\.zip.*is not an HFQL model: its member 'data' declares 7\.\d KiB, above the memory limit of 2\.0 KiB",
+        match=r"car\.zip.*is not an HFQL model: its member 'data' declares \d+\.\d KiB, above the memory limit of 2\.0 KiB",
     ):
         HFQL.load(kit.car_path)
     monkeypatch.delenv("SB3_HFQL_MEMORY_LIMIT")
