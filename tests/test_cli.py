@@ -523,8 +523,10 @@ def test_train_tuned_applies_the_sections_env_wrapper(tmp_path, capsys):
 @pytest.mark.parametrize(
     "wrapper,message",
     [
-        ("os.system", "not a gymnasium.Wrapper subclass"),
-        ("no_such_module.Wrapper", "could not be imported"),
+        ("os.system", "names a module a config file may not import"),  # importing runs its code
+        ("no_such_module.Wrapper", "names a module a config file may not import"),
+        ("gymnasium.wrappers.FlattenObservationX", "could not be imported"),
+        ("gymnasium.wrappers.vector", "not a gymnasium.Wrapper subclass"),
         ("AngleObservation", "must be 'module.Class'"),
         ({"sb3_hfql.wrappers.AngleObservation": [1]}, "must be 'module.Class'"),
     ],

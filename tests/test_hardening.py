@@ -892,7 +892,10 @@ CLI_CASES = [
         ["train", MCC, "--set", "seed=-1"],
         "sb3-hfql: error: seed must be a whole number in [0, 4294967295], got -1",
     ),
-    (["train", MCC, "--set", "n_envs=0"], "sb3-hfql: error: n_envs must be a whole number >= 1, got 0"),
+    (
+        ["train", MCC, "--set", "n_envs=0"],
+        "sb3-hfql: error: n_envs must be a whole number in [1, 256] (environments, as for --n-envs), got 0",
+    ),
     (
         ["export", "model.zip", "afile/out"],
         f"sb3-hfql: error: the folder of OUT afile/out.json: afile {BELOW_A_FILE}",

@@ -412,6 +412,8 @@ def _snapshot(model: Any, secret: bytes | None) -> tuple[dict[str, Any], dict[st
             "episode_num": int(getattr(model, "_episode_num", 0)),
             "n_rules": int(policy.n_rules),
             "n_envs": int(getattr(model, "n_envs", 1) or 1),
+            # predict(deterministic=False) explores at this rate, as the model it was exported from
+            "exploration_rate": float(model.exploration_rate),
         },
         "arrays": manifest,
         "notes": notes,
@@ -813,6 +815,11 @@ def load_export(cls, path: str | os.PathLike, env: Any = None, verify_checksum: 
     training = document["training"]
     model.num_timesteps = _counter(training, "num_timesteps", 0)
     model._episode_num = _counter(training, "episode_num", 0)
+    rate = training.get("exploration_rate", model.exploration_rate)  # absent from older exports
+    if not isinstance(rate, (int, float)) or isinstance(rate, bool) or not 0.0 <= rate <= 1.0:
+        raise ValueError(f"training.exploration_rate must be a number in [0, 1], got {rate!r}")
+    model.exploration_rate = float(rate)
+    model.policy.exploration_rate = float(rate)
     return model
 
 
