@@ -2,26 +2,15 @@
 
 from __future__ import annotations
 
-import contextvars
-import io
-import os
-import pathlib
-import stat
-import sys
-import time
-import warnings
-import zipfile
-from collections.abc import Iterable, Sequence
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
-from stable_baselines3.common import base_class as _sb3_base_class
-from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule, safe_mean
+from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 
+from sb3_hfql.base import RuleBaseAlgorithm
 from sb3_hfql.config import (
     SPLIT_MODES,
     VARIANTS,
@@ -33,22 +22,15 @@ from sb3_hfql.config import (
     check_policy_kwargs,
     check_seed,
     checked_learning_rate,
-    format_bytes,
-    memory_limit,
     policy_and_env,
     rule_base_config_of,
 )
-from sb3_hfql.files import atomic as atomic_files
-from sb3_hfql.files import bounded_npz
-from sb3_hfql.files import export as serialization
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise
 from sb3_hfql.learning.kernels import Settings, make_workspace
 from sb3_hfql.learning.locking import rule_base_lock
 from sb3_hfql.policies import FuzzyQPolicy, checked_layout, kernel_device
 from sb3_hfql.rollout import Rollout, RolloutSteps
 from sb3_hfql.rulebase.geometry import check_memory
-from sb3_hfql.rules import spec as rule_spec
-from sb3_hfql.rules.extract import RuleList, extract_rules
 from sb3_hfql.spaces import (
     bounds_to_partition,
     observation_inputs,
@@ -59,7 +41,7 @@ SelfHFQL = TypeVar("SelfHFQL", bound="HFQL")
 NOTICE_AFTER_SECONDS = 2.0  # a bounds warm-up still running after this long says so on stderr
 
 
-class HFQL(RolloutSteps, BaseAlgorithm):
+class HFQL(RolloutSteps, RuleBaseAlgorithm):
     """
     Hierarchical Fuzzy Q-Learning: Waldock, Carse & Melhuish, "Learning Hierarchical Fuzzy
     Rule-based Systems for a Mobile Robot Controller", ICMI 2005. The paper's QL, FQL, HQL and
@@ -67,8 +49,11 @@ class HFQL(RolloutSteps, BaseAlgorithm):
     describes the algorithm, which choices are the paper's and which are ours, and the defaults
     that scale with the number of inputs. Call forms: ``HFQL("MountainCarContinuous-v0")`` and
     SB3's ``HFQL("FuzzyPolicy", env)``. A tabular observation (Discrete, MultiDiscrete,
-    MultiBinary, or a Tuple of them) is a QL table, one crisp rule per state. Every argument is checked when the model is built and
-    again when it is loaded: a bad value raises a ValueError that names the argument.
+    MultiBinary, or a Tuple of them) is a QL table, one crisp rule per state. Every argument is
+    checked when the model is built and again when it is loaded: a bad value raises a ValueError
+    that names the argument. ``save``/``load``, the logs and the rule base in and out come from
+    :class:`~sb3_hfql.base.RuleBaseAlgorithm`; the steps of ``learn`` from
+    :class:`~sb3_hfql.rollout.RolloutSteps`.
 
     :param policy: ``"FuzzyPolicy"`` (or the class ``FuzzyQPolicy``); an env or env id here
         is taken as ``env`` with the default policy
@@ -389,11 +374,6 @@ class HFQL(RolloutSteps, BaseAlgorithm):
             self._workspace = ws
         return ws
 
-    @property
-    def n_rules(self) -> int:
-        """Number of rules in the rule base now."""
-        return self.policy.n_rules
-
     def specialise(self, n_splits: int | None = None) -> int:
         """Split up to ``n_splits`` rules (default ``splits_per_episode``) now; returns how many.
 
@@ -482,146 +462,6 @@ class HFQL(RolloutSteps, BaseAlgorithm):
                 rollout.td_sum, rollout.td_count = 0.0, 0
                 self.dump_logs()
 
-    def dump_logs(self) -> None:
-        """Write the rollout, train and time logs (the keys SB3's DQN writes, plus the rule base)."""
-        assert self.ep_info_buffer is not None and self.ep_success_buffer is not None
-        time_elapsed = max((time.time_ns() - self.start_time) / 1e9, sys.float_info.epsilon)
-        fps = int((self.num_timesteps - self._num_timesteps_at_start) / time_elapsed)
-        self.logger.record("time/episodes", self._episode_num, exclude="tensorboard")
-        if len(self.ep_info_buffer) > 0 and len(self.ep_info_buffer[0]) > 0:
-            self.logger.record("rollout/ep_rew_mean", safe_mean([info["r"] for info in self.ep_info_buffer]))
-            self.logger.record("rollout/ep_len_mean", safe_mean([info["l"] for info in self.ep_info_buffer]))
-        if len(self.ep_success_buffer) > 0:
-            self.logger.record("rollout/success_rate", safe_mean(self.ep_success_buffer))
-        self._record_progress()
-        self.logger.record("train/td_error", getattr(self, "_td_error", 0.0))
-        self.logger.record("train/clipped_fraction", self._clipped_fraction)
-        self.logger.record("train/learning_rate", float(self.lr_schedule(self._current_progress_remaining)))
-        self.logger.record("time/fps", fps)
-        self.logger.record("time/time_elapsed", int(time_elapsed), exclude="tensorboard")
-        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
-        self.logger.dump(step=self.num_timesteps)
-
-    def _record_progress(self) -> None:
-        """The values DQN keeps recorded between dumps (the exploration rate, the update count),
-        and the rule base's size."""
-        self.logger.record("rollout/exploration_rate", self.exploration_rate)
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-        self.logger.record("train/n_rules", self.n_rules)
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        return ["policy"], []
-
-    def save(
-        self,
-        path: str | pathlib.Path | io.BufferedIOBase,
-        exclude: Iterable[str] | None = None,
-        include: Iterable[str] | None = None,
-    ) -> None:
-        """SB3's ``save``; to a path it writes a temporary file in the same folder and renames it
-        over ``path`` (``os.replace``), so an interrupted save leaves the previous file intact.
-        Temporaries that killed saves and exports left in that folder are removed first."""
-        if not isinstance(path, (str, pathlib.Path)):
-            with rule_base_lock(self):
-                super().save(path, exclude=exclude, include=include)
-            return
-        target = pathlib.Path(path)
-        if target.suffix == "":  # as SB3's open_path: "model" -> "model.zip"
-            target = pathlib.Path(f"{target}.zip")
-        if target.is_dir():
-            warnings.warn(f"Path '{target}' is a folder. Will save instead to {target}_2", stacklevel=2)
-            target = pathlib.Path(f"{target}_2")
-        target.parent.mkdir(parents=True, exist_ok=True)
-        atomic_files.remove_stale_temporaries(target.parent, finish=serialization.finish_interrupted_export)
-        with atomic_files.written_temporary(target) as (temporary, file), rule_base_lock(self):
-            super().save(file, exclude=exclude, include=include)
-        try:
-            os.replace(temporary, target)
-        except BaseException:
-            temporary.unlink(missing_ok=True)
-            raise
-        finally:
-            atomic_files.release(temporary)
-        atomic_files.sync_folder(target.parent)
-
-    @classmethod
-    def load(
-        cls: type[SelfHFQL],
-        path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs,
-    ) -> SelfHFQL:
-        """SB3's ``load``, with a clear ValueError when ``path`` is not an HFQL model.
-
-        The model runs on the CPU whatever ``device`` says (one warning where SB3 would have
-        chosen another device, as the constructor).
-
-        The settings unpickled from the zip are checked as the constructor checks them
-        (``_setup_model`` runs ``_validate`` and the memory cap), and the rule base in
-        ``policy.pth`` is proven by :func:`~sb3_hfql.rulebase.validate.validate_rule_base`
-        before it is copied into the policy.
-        """
-        kernel_device(device)
-        source = _model_file(path)
-        checked = _check_hfql_file(path, custom_objects, source)
-        token = _LOADING.set(True)
-        once = _CHECKED_ZIP.set((source, checked))  # SB3's load takes these instead of unpickling again
-        try:
-            return super().load(
-                source,
-                env=env,
-                device="cpu",
-                custom_objects=custom_objects,
-                print_system_info=print_system_info,
-                force_reset=force_reset,
-                **kwargs,
-            )
-        except _RejectedParameters as error:
-            raise ValueError(
-                f"{path!r} is a corrupted HFQL model: its saved rule base does not fit its saved "
-                f"settings: {error.__cause__} (save it again from the original model)"
-            ) from error.__cause__
-        finally:
-            _CHECKED_ZIP.reset(once)
-            _LOADING.reset(token)
-
-    def get_parameters(self) -> dict[str, dict]:
-        """SB3's ``get_parameters``, copied under the rule-base lock: consistent while ``learn`` runs
-        in another thread."""
-        with rule_base_lock(self):
-            return {
-                name: {
-                    key: value.clone() if isinstance(value, th.Tensor) else value
-                    for key, value in state.items()
-                }
-                for name, state in super().get_parameters().items()
-            }
-
-    def set_parameters(
-        self,
-        load_path_or_dict: str | dict[str, th.Tensor],
-        exact_match: bool = True,
-        device: th.device | str = "auto",
-    ) -> None:
-        """SB3's ``set_parameters``; the policy validates the rule base before anything is copied. A
-        path must be a regular file whose zip sizes pass the checks of ``load``.
-
-        The tensors are read onto the CPU (``device`` is accepted as SB3's, and not used). With
-        ``exact_match``, missing or unexpected buffers raise a RuntimeError, as torch's."""
-        if isinstance(load_path_or_dict, (str, pathlib.Path)):
-            load_path_or_dict = _model_file(load_path_or_dict)
-        try:
-            with rule_base_lock(self):
-                super().set_parameters(load_path_or_dict, exact_match=exact_match, device="cpu")
-        except ValueError as error:
-            if _LOADING.get():  # SB3's load catches ValueErrors (its old-DQN patch): carry ours past it
-                raise _RejectedParameters() from error
-            raise
-
     def predict(
         self,
         observation: np.ndarray | dict[str, np.ndarray],
@@ -635,200 +475,6 @@ class HFQL(RolloutSteps, BaseAlgorithm):
         return self.policy.predict(observation, state, episode_start, deterministic)
 
     # -- rules and export (sb3_hfql.rules, sb3_hfql.export) --
-    def rules(
-        self,
-        input_names: Sequence[str] | None = None,
-        action_names: Sequence[str] | None = None,
-        labels: dict | None = None,
-        sort_by: str = "index",
-        min_visits: int = 0,
-        top: int | None = None,
-        label_style: str = "words",
-    ) -> RuleList:
-        """The alive rules as a ``sb3_hfql.rules.RuleList`` (prints as text; ``.to_markdown()``)."""
-        return extract_rules(self, input_names, action_names, labels, sort_by, min_visits, top, label_style)
-
-    def export(
-        self, path: str | pathlib.Path, key: bytes | str | None = None
-    ) -> tuple[pathlib.Path, pathlib.Path]:
-        """Write ``<path>.json`` + ``<path>.npz`` (no pickle), atomically as a pair; with ``key``,
-        signed with HMAC-SHA256. See :mod:`sb3_hfql.files.export`."""
-        return serialization.export_model(self, path, key=key)
-
-    @classmethod
-    def from_export(
-        cls: type[SelfHFQL],
-        path: str | pathlib.Path,
-        env: GymEnv | None = None,
-        verify_checksum: bool = True,
-        key: bytes | str | None = None,
-    ) -> SelfHFQL:
-        """Load a model written by ``export``, unpickling nothing; a ValueError if the files are
-        damaged, too large or inconsistent, or (given ``key``) unsigned or signed otherwise."""
-        return serialization.load_export(cls, path, env=env, verify_checksum=verify_checksum, key=key)
-
-    @classmethod
-    def from_rules(cls: type[SelfHFQL], env: GymEnv | str, spec: Any, **kwargs: Any) -> SelfHFQL:
-        """A model whose initial q makes a hand-written rule base greedy; see :mod:`sb3_hfql.rules.spec`."""
-        return rule_spec.rules_from_spec(spec, env, cls, **kwargs)
-
-    @classmethod
-    def from_fll(cls: type[SelfHFQL], path: str | pathlib.Path, env: GymEnv | str, **kwargs: Any) -> SelfHFQL:
-        """A model whose greedy policy is a fuzzylite FLL controller; see :mod:`sb3_hfql.deploy.importers`."""
-        from sb3_hfql.deploy import importers
-
-        return importers.from_fll(cls, path, env, **kwargs)
-
-    @classmethod
-    def from_fis(cls: type[SelfHFQL], path: str | pathlib.Path, env: GymEnv | str, **kwargs: Any) -> SelfHFQL:
-        """A model whose greedy policy is a MATLAB FIS controller; see :mod:`sb3_hfql.deploy.importers`."""
-        from sb3_hfql.deploy import importers
-
-        return importers.from_fis(cls, path, env, **kwargs)
-
-
-MAX_SAVE_MEMBERS = 16  # an SB3 save holds data, policy.pth, pytorch_variables.pth and two text files
-
-# True while HFQL.load runs: set_parameters then hands its ValueError on as _RejectedParameters.
-_LOADING: contextvars.ContextVar[bool] = contextvars.ContextVar("sb3_hfql_loading", default=False)
-
-
-class _RejectedParameters(Exception):
-    """The ValueError of set_parameters inside HFQL.load (its ``__cause__``)."""
-
-
-# The zip HFQL.load has just read and checked, and what load_from_zip_file gave for it: SB3's
-# load (which calls load_from_zip_file through its module) takes it rather than unpickle twice.
-_CHECKED_ZIP: contextvars.ContextVar[tuple[Any, tuple] | None] = contextvars.ContextVar(
-    "sb3_hfql_checked_zip", default=None
-)
-_sb3_load_from_zip_file = _sb3_base_class.load_from_zip_file
-
-
-def _load_checked_zip(load_path: Any, *args: Any, **kwargs: Any) -> tuple:
-    checked = _CHECKED_ZIP.get()
-    if checked is not None and checked[0] is load_path:
-        return checked[1]
-    return _sb3_load_from_zip_file(load_path, *args, **kwargs)
-
-
-_sb3_base_class.load_from_zip_file = _load_checked_zip
-
-
-def _model_file(path: Any) -> Any:
-    """The bytes of the model file at ``path`` (a BytesIO, read once; a file object is returned as
-    it is): refused with a ValueError, before anything is read, unless it is a regular file (a FIFO
-    would block for ever, /dev/zero would fill memory); its zip sizes are checked
-    (:func:`_check_zip_sizes`) before it is read whole."""
-    if not isinstance(path, (str, pathlib.Path)):
-        return path
-    target = pathlib.Path(path)
-    if target.suffix == "" and not target.exists():  # as SB3's open_path: "model" -> "model.zip"
-        target = pathlib.Path(f"{target}.zip")
-    fd = os.open(target, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))  # FileNotFoundError as SB3's
-    try:
-        mode = os.fstat(fd).st_mode
-        if stat.S_ISDIR(mode):
-            raise ValueError(f"{path!r} is not an HFQL model: it could not be read (Is a directory)")
-        if not stat.S_ISREG(mode):
-            raise ValueError(
-                f"{path!r} is not an HFQL model: it is not a regular file (a FIFO, device or socket?); "
-                f"give the path of a .zip that HFQL.save wrote"
-            )
-        # members at most the cap together, plus the zip's own records (headers, directory)
-        limit = memory_limit() + 2 * bounded_npz.MAX_DIRECTORY_ENTRY * MAX_SAVE_MEMBERS
-        with os.fdopen(os.dup(fd), "rb") as file:
-            _check_zip_sizes(path, file)
-            file.seek(0)
-            data = file.read(limit + 1)
-    finally:
-        os.close(fd)
-    if len(data) > limit:
-        raise ValueError(
-            f"{path!r} is not an HFQL model: it is larger than {format_bytes(limit)}, more than a save "
-            f"within the memory limit can be"
-        )
-    return io.BytesIO(data)
-
-
-def _check_zip_sizes(path: Any, source: Any = None) -> None:
-    """Refuse a zip whose directory or members are larger than an HFQL save can be (the memory
-    cap, for each member and for all of them together), before SB3 reads it: a member that
-    inflates without bound never reaches torch."""
-    file = _model_file(path) if source is None else source
-    if not (hasattr(file, "seekable") and file.seekable()):
-        return
-    limit = memory_limit()
-    position = file.tell()
-    try:
-        try:
-            entries, directory = bounded_npz.directory_size(file)
-        except ValueError:
-            return  # damaged: the checks below name it as SB3 sees it
-        if entries > MAX_SAVE_MEMBERS or directory > bounded_npz.MAX_DIRECTORY_ENTRY * MAX_SAVE_MEMBERS:
-            raise ValueError(
-                f"{path!r} is not an HFQL model: its zip directory lists {entries:,} entries in "
-                f"{directory:,} bytes; an HFQL save holds at most {MAX_SAVE_MEMBERS}"
-            )
-        try:
-            file.seek(position)
-            with zipfile.ZipFile(file) as archive:
-                infos = archive.infolist()
-        except (zipfile.BadZipFile, OSError, EOFError, ValueError):
-            return
-    finally:
-        file.seek(position)
-    large = [info for info in infos if info.file_size > limit]
-    if large:
-        raise ValueError(
-            f"{path!r} is not an HFQL model: its member {large[0].filename!r} declares "
-            f"{format_bytes(large[0].file_size)}, above the memory limit of {format_bytes(limit)}"
-        )
-    total = sum(info.file_size for info in infos)
-    if total > limit:
-        raise ValueError(
-            f"{path!r} is not an HFQL model: its {len(infos)} members declare {format_bytes(total)} "
-            f"together, above the memory limit of {format_bytes(limit)}"
-        )
-
-
-def _check_hfql_file(path: Any, custom_objects: dict[str, Any] | None, source: Any = None) -> tuple:
-    """Raise a ValueError naming ``path`` unless it is an SB3 zip holding an HFQL model; returns
-    what ``load_from_zip_file`` read from it (``source``: its bytes, from :func:`_model_file`)."""
-    source = _model_file(path) if source is None else source  # zip sizes checked
-    if source is path:
-        _check_zip_sizes(path, source)
-    position = source.tell() if isinstance(source, io.IOBase) else None
-    try:
-        data, params, variables = _sb3_load_from_zip_file(source, custom_objects=custom_objects, device="cpu")
-    except FileNotFoundError:
-        raise
-    except Exception as error:
-        raise ValueError(
-            f"{path!r} is not an HFQL model: it could not be read as a Stable-Baselines3 zip file ({error})"
-        ) from error
-    finally:
-        if position is not None:
-            source.seek(position)
-    if not data:
-        raise ValueError(
-            f"{path!r} is not an HFQL model: it holds no model data (no 'data' entry); "
-            f"the file is truncated or corrupted, or it is not a Stable-Baselines3 save"
-        )
-    policy_class = data.get("policy_class")
-    if isinstance(policy_class, type) and issubclass(policy_class, FuzzyQPolicy) and "policy" not in params:
-        raise ValueError(
-            f"{path!r} is a corrupted HFQL model: it holds no policy parameters ('policy.pth' is missing)"
-        )
-    if not (isinstance(policy_class, type) and issubclass(policy_class, FuzzyQPolicy)) or "policy" not in (
-        params or {}
-    ):
-        name = getattr(policy_class, "__name__", repr(policy_class))
-        raise ValueError(
-            f"{path!r} is not an HFQL model: its policy is {name}, not a FuzzyQPolicy "
-            f"(was it saved by another algorithm? load it with that algorithm's class)"
-        )
-    return data, params, variables
 
 
 def exploration_schedule(initial: float, final: float, fraction: float) -> Schedule:

@@ -34,7 +34,8 @@ FORBIDDEN = {
     "sb3_hfql.rules": ("sb3_hfql.policies", "sb3_hfql.rollout", "sb3_hfql.hfql", "sb3_hfql.cli"),
     "sb3_hfql.deploy": ("sb3_hfql.rollout", "sb3_hfql.hfql", "sb3_hfql.cli"),
     "sb3_hfql.policies": ("sb3_hfql.rollout", "sb3_hfql.hfql"),
-    "sb3_hfql.rollout": ("sb3_hfql.hfql",),
+    "sb3_hfql.rollout": ("sb3_hfql.hfql", "sb3_hfql.base"),
+    "sb3_hfql.base": ("sb3_hfql.hfql", "sb3_hfql.rollout"),
 }
 
 
