@@ -44,59 +44,32 @@ import os
 import platform
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from harness import (
-    Task,
     command_line,
-    evaluate,
     interval95,
     median_or_none,
     plot_curves,
     run,
     run_jobs,
-    zoo_hyperparameters,
+)
+from tasks import (
+    FINAL_EPISODES,
+    OUT_DIR,
+    TARGETS,
+    TUNED_FILE_VARIABLE,
+    random_score,
+    task_for,
+    tuned_section,
 )
 
-from sb3_hfql.hyperparams import load_hyperparameter_file, tuned_hyperparameters
+from sb3_hfql.hyperparams import tuned_hyperparameters
 
 CONFIGS = ("default", "tuned", "baseline")
-OUT_DIR = Path(__file__).resolve().parent / "results"
-FINAL_EPISODES = 50
-# Tuned sections that lost to the defaults on the reporting seeds and so are not in hfql.yml.
-NOT_SHIPPED = OUT_DIR / "tuning" / "not_shipped.yml"
-# --tuned-file: a candidate zoo-format file whose sections the "tuned" configuration runs first
-# (an environment variable, so that worker processes see it too).
-TUNED_FILE_VARIABLE = "CLASSIC_CONTROL_TUNED_FILE"
-
-
-@dataclass(frozen=True)
-class Target:
-    """One task: its SB3 baseline, the issue's goals, and the zoo's published score."""
-
-    env_id: str
-    baseline: str  # "dqn" or "sac"
-    goal: float  # the tuned HFQL's goal: mean final return at least this
-    zoo_score: float  # RL Baselines3 Zoo's published score (benchmark.md), for the default goal
-    zoo_note: str
-    default_share: float  # the default HFQL's goal: this share of the way from random to zoo_score
-    tuned_budget_cap: int | None = None  # None: the zoo's budget
-
-
-TARGETS = {
-    "CartPole": Target("CartPole-v1", "dqn", 500.0, 500.0, "DQN, 50k steps", 0.9),
-    "Acrobot": Target("Acrobot-v1", "dqn", -80.0, -76.6, "DQN, 100k steps", 0.5),
-    "MountainCar": Target("MountainCar-v0", "dqn", -101.0, -100.8, "DQN, 120k steps", 0.9),
-    "MountainCarContinuous": Target("MountainCarContinuous-v0", "sac", 94.0, 94.7, "SAC, 50k steps", 0.9),
-    "Pendulum": Target("Pendulum-v1", "sac", -180.0, -157.0, "SAC, 20k steps", 0.5),
-    "LunarLander": Target(
-        "LunarLander-v3", "dqn", 200.0, 154.0, "DQN, 100k steps (LunarLander-v2)", 0.5, 1_000_000
-    ),
-}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -145,50 +118,6 @@ def select(spec: str, known: tuple[str, ...] | list[str], what: str) -> list[str
     return chosen
 
 
-def task_for(name: str, quick: bool) -> tuple[Task, dict[str, int], dict[str, dict[str, Any]]]:
-    """The harness Task of ``name``, and per configuration its budget and hyperparameters."""
-    target = TARGETS[name]
-    baseline, zoo_budget = zoo_hyperparameters(target.baseline, target.env_id)
-    budgets = {"default": zoo_budget, "baseline": zoo_budget}
-    settings: dict[str, dict[str, Any]] = {"default": {}, "baseline": baseline}
-    tuned = tuned_section(target.env_id)  # None: run_job refuses the "tuned" configuration
-    if tuned is not None:
-        budgets["tuned"] = int(float(tuned.pop("n_timesteps", zoo_budget)))
-        for key in ("policy", "n_envs"):
-            tuned.pop(key, None)
-        settings["tuned"] = tuned
-        cap = target.tuned_budget_cap or zoo_budget
-        if budgets["tuned"] > cap:
-            raise SystemExit(
-                f"the tuned budget of {target.env_id} ({budgets['tuned']:,}) is above its cap ({cap:,})"
-            )
-    task = Task(
-        name=name,
-        env_id=target.env_id,
-        metric="return",
-        threshold=target.goal,
-        threshold_note="the issue's goal for the tuned HFQL",
-        budgets={},
-        hfql={},
-        dqn=baseline if target.baseline == "dqn" else {},
-        sac=baseline if target.baseline == "sac" else {},
-        eval_every=max(zoo_budget // 20, 1),
-        eval_episodes=10,
-        final_episodes=FINAL_EPISODES,
-        reports_success=False,
-    )
-    if quick:
-        budgets = {config: min(budget, 1_000) for config, budget in budgets.items()}
-        if target.baseline == "sac":
-            budgets["baseline"] = 300
-        small = {"learning_starts": 100, "buffer_size": 1_000}
-        settings["baseline"] = {**baseline, **small, "gradient_steps": 1, "train_freq": 1}
-        if target.baseline == "sac":
-            settings["baseline"]["batch_size"] = 64
-        task = replace(task, eval_every=250, eval_episodes=2, final_episodes=2, eval_max_steps=200)
-    return task, budgets, settings
-
-
 def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     """One (task, configuration, seed) training run; picklable for the worker processes."""
     name, config, seed, quick = job
@@ -212,22 +141,6 @@ def ships(name: str) -> bool:
     except KeyError:
         return False
     return True
-
-
-def tuned_section(env_id: str) -> dict[str, Any] | None:
-    """The tuned section (with its run keys): --tuned-file's, else hfql.yml's, else the rejected one
-    of not_shipped.yml."""
-    candidates = os.environ.get(TUNED_FILE_VARIABLE)
-    if candidates:
-        sections = load_hyperparameter_file(candidates)
-        if env_id in sections:
-            return dict(sections[env_id])
-    try:
-        return tuned_hyperparameters(env_id, with_run_keys=True)
-    except KeyError:
-        pass
-    rejected = load_hyperparameter_file(NOT_SHIPPED) if NOT_SHIPPED.exists() else {}
-    return dict(rejected[env_id]) if env_id in rejected else None
 
 
 def has_tuned_settings(name: str) -> bool:
@@ -261,25 +174,6 @@ def shipping_verdict(name: str, cells: dict[str, dict]) -> dict[str, Any] | None
         + f"; {kept}"
     )
     return dict(short=f"{short} ({kept})", text=text, broken=broken, shipped=shipped, beats=beats, same=same)
-
-
-def random_score(name: str, quick: bool) -> float:
-    """The mean return of uniformly random actions on the final evaluation episodes."""
-    task, _, _ = task_for(name, quick)
-
-    class Random:
-        def __init__(self, space: gym.Space):
-            self.space = space
-            self.space.seed(0)
-
-        def predict(self, obs, state=None, episode_start=None, deterministic=True):
-            return np.array([self.space.sample() for _ in range(len(obs))]), None
-
-    envs = [gym.make(task.env_id) for _ in range(task.final_episodes)]
-    if task.eval_max_steps:
-        envs = [gym.wrappers.TimeLimit(env, task.eval_max_steps) for env in envs]
-    mean, _, _ = evaluate(Random(envs[0].action_space), envs)
-    return mean
 
 
 # ---------------------------------------------------------------------------------------------

@@ -23,8 +23,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from classic_control import TARGETS, random_score, task_for
 from harness import command_line, interval95, run, run_jobs, write_report
+from tasks import TARGETS, random_score, task_for
 
 OUT_DIR = Path(__file__).resolve().parent / "results"
 NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating")

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 from harness import arguments_record
-from paper_table1 import BANG_BANG, OLD_GROWTH, RULE_BASES, Row, fmt, protocol_inputs
+from paper_protocol import BANG_BANG, OLD_GROWTH, RULE_BASES, Row, fmt, protocol_inputs
 
 from sb3_hfql.batched import run_batch, test_grid
 

@@ -14,7 +14,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,15 +69,40 @@ def zoo_hyperparameters(algo: str, env_id: str) -> tuple[dict[str, Any], int]:
     return params, budget
 
 
-DQN_ZOO_MOUNTAIN_CAR = zoo_hyperparameters("dqn", "MountainCar-v0")[0]
+class ZooSettings(Mapping):
+    """RL Baselines3 Zoo's tuned settings of ``algo`` on ``env_id`` (with ``overrides`` on top), read
+    from the installed zoo when first used, not when a script is imported."""
+
+    def __init__(self, algo: str, env_id: str, **overrides: Any):
+        self.algo, self.env_id, self.overrides = algo, env_id, overrides
+        self._settings: dict[str, Any] | None = None
+
+    def _resolved(self) -> dict[str, Any]:
+        if self._settings is None:
+            self._settings = {**zoo_hyperparameters(self.algo, self.env_id)[0], **self.overrides}
+        return self._settings
+
+    def __getitem__(self, key: str) -> Any:
+        return self._resolved()[key]
+
+    def __iter__(self):
+        return iter(self._resolved())
+
+    def __len__(self) -> int:
+        return len(self._resolved())
+
+    def __repr__(self) -> str:
+        extra = "".join(f", {key}={value!r}" for key, value in self.overrides.items())
+        return f"ZooSettings({self.algo!r}, {self.env_id!r}{extra})"
+
+
+DQN_ZOO_MOUNTAIN_CAR = ZooSettings("dqn", "MountainCar-v0")
 # For RobotNav and LaneKeeping, which the zoo does not tune: its LunarLander-v3 settings (the tuned
 # entry closest in size), with learning after 1,000 steps and half a gradient step per env step.
-DQN_ZOO_LUNAR_LANDER = dict(
-    zoo_hyperparameters("dqn", "LunarLander-v3")[0], learning_starts=1000, gradient_steps=2
-)
+DQN_ZOO_LUNAR_LANDER = ZooSettings("dqn", "LunarLander-v3", learning_starts=1000, gradient_steps=2)
 # SAC: the zoo's tuned MountainCarContinuous-v0 settings (gSDE) for the mountain cars; SB3's
 # defaults (with a 50k buffer) elsewhere.
-SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS = zoo_hyperparameters("sac", "MountainCarContinuous-v0")[0]
+SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS = ZooSettings("sac", "MountainCarContinuous-v0")
 SAC_DEFAULTS = dict(buffer_size=50_000, learning_starts=1000)
 
 
@@ -119,7 +144,7 @@ class Task:
 
             return tuned_hyperparameters(self.env_id)
         # A deep copy: SB3 writes into policy_kwargs (SAC adds use_sde), and the table is shared.
-        return copy.deepcopy(getattr(self, algo))
+        return copy.deepcopy(dict(getattr(self, algo)))
 
 
 class DiscretisedAction(gym.ActionWrapper):

@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 from harness import evaluation_interval, run
-from vs_baselines import TASKS
+from tasks import TASKS
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 

@@ -42,7 +42,6 @@ parser.add_argument("--workers", type=int, default=2)
 parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results")
 
 # MountainCar-v0: the tuned settings shipped in the package.
-MC_HFQL = tuned_hyperparameters("MountainCar-v0")
 
 
 def _one_thread() -> None:
@@ -165,7 +164,12 @@ def run_job(job: tuple) -> dict:
         result = train_hfql("MountainCarContinuous-v0", seed, args.mcc_steps, {}, 0, args.eval_episodes)
     elif kind == "mountaincar":
         result = train_hfql(
-            "MountainCar-v0", seed, args.mc_steps, MC_HFQL, args.curve_every, args.eval_episodes
+            "MountainCar-v0",
+            seed,
+            args.mc_steps,
+            tuned_hyperparameters("MountainCar-v0"),
+            args.curve_every,
+            args.eval_episodes,
         )
     else:
         result = train_dqn(seed, args.dqn_steps, args.curve_every)
@@ -221,7 +225,7 @@ def main() -> None:
         f"(bar: 9 of 10). Per seed: " + ", ".join(f"{r['seed']}: {r['eval']:.1f}" for r in mcc) + ".",
         f"Mean {np.mean([r['eval'] for r in mcc]):.1f}; training {np.mean([r['seconds'] for r in mcc]):.1f} s per seed.",
         "",
-        f"## MountainCar-v0, HFQL {MC_HFQL}, {args.mc_steps:,} steps",
+        f"## MountainCar-v0, HFQL {tuned_hyperparameters('MountainCar-v0')}, {args.mc_steps:,} steps",
         "",
         f">= -120: **{mc_solved} of {len(mc)} seeds** (bar: 8 of 10). Per seed: "
         + ", ".join(f"{r['seed']}: {r['eval']:.1f}" for r in mc)

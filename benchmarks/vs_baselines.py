@@ -40,10 +40,6 @@ from typing import Any
 import numpy as np
 from harness import (
     ALGOS,
-    DQN_ZOO_LUNAR_LANDER,
-    DQN_ZOO_MOUNTAIN_CAR,
-    SAC_DEFAULTS,
-    SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
     Task,
     command_line,
     interval95,
@@ -52,6 +48,7 @@ from harness import (
     run,
     run_jobs,
 )
+from tasks import TASKS, quick_task
 
 
 # ---------------------------------------------------------------------------------------------
@@ -84,104 +81,6 @@ class Args:
 # ---------------------------------------------------------------------------------------------
 # Tasks and hyperparameters
 # ---------------------------------------------------------------------------------------------
-# HFQL: the tuned settings shipped in the package (hfql=None) unless a task says otherwise.
-# DQN: RL Baselines3 Zoo's tuned MountainCar-v0 settings; the zoo has no DQN entry for the other
-# tasks, so the two other mountain cars take the same ones and RobotNav / LaneKeeping the zoo's
-# LunarLander-v3 settings (its tuned entry closest in size) with its gradient-step ratio halved.
-TASKS: dict[str, Task] = {
-    task.name: task
-    for task in [
-        Task(
-            name="MountainCar",
-            env_id="MountainCar-v0",
-            metric="return",
-            threshold=-110.0,
-            threshold_note="Gymnasium's reward_threshold",
-            budgets={"hfql": 150_000, "dqn": 100_000},
-            hfql=None,
-            dqn=DQN_ZOO_MOUNTAIN_CAR,
-            sac={},
-            eval_every=5_000,
-            eval_episodes=20,
-            final_episodes=100,
-            reports_success=False,
-        ),
-        Task(
-            name="MountainCarContinuous",
-            env_id="MountainCarContinuous-v0",
-            metric="return",
-            threshold=90.0,
-            threshold_note="Gymnasium's reward_threshold",
-            budgets={"hfql": 50_000, "dqn": 30_000, "sac": 5_000},
-            hfql=None,
-            dqn=DQN_ZOO_MOUNTAIN_CAR,
-            sac=SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
-            eval_every=2_500,
-            eval_episodes=10,
-            final_episodes=50,
-            reports_success=False,
-        ),
-        Task(
-            name="PaperMountainCar",
-            env_id="sb3_hfql/PaperMountainCar-v0",
-            metric="success",
-            threshold=0.9,
-            threshold_note="success rate (goal reached within 1000 steps) from random starts",
-            budgets={"hfql": 100_000, "dqn": 30_000, "sac": 5_000},
-            hfql=None,
-            dqn=DQN_ZOO_MOUNTAIN_CAR,
-            sac=SAC_ZOO_MOUNTAIN_CAR_CONTINUOUS,
-            eval_every=5_000,
-            eval_episodes=50,
-            final_episodes=200,
-            eval_max_steps=1000,
-        ),
-        Task(
-            name="RobotNav",
-            env_id="sb3_hfql/RobotNav-v0",
-            metric="success",
-            threshold=0.9,
-            threshold_note="success rate (goal reached without collision) on held-out layouts",
-            budgets={"hfql": 200_000, "dqn": 50_000, "sac": 5_000},
-            hfql=None,  # benchmarks/robot_nav_tuning.py
-            dqn=DQN_ZOO_LUNAR_LANDER,
-            sac=SAC_DEFAULTS,
-            eval_every=10_000,
-            eval_episodes=30,
-            final_episodes=200,
-        ),
-        Task(
-            name="LaneKeeping",
-            env_id="sb3_hfql/LaneKeeping-v0",
-            metric="return",
-            threshold=295.0,
-            threshold_note="the registered reward_threshold",
-            budgets={"hfql": 30_000, "dqn": 20_000, "sac": 5_000},
-            hfql=None,  # robot_nav_tuning.py --task LaneKeeping, row 11
-            dqn=DQN_ZOO_LUNAR_LANDER,
-            sac=SAC_DEFAULTS,
-            eval_every=500,  # episodes are 300 steps: the algorithms reach 295 within a few thousand
-            eval_episodes=5,
-            final_episodes=20,
-        ),
-    ]
-}
-
-
-def quick_task(task: Task) -> Task:
-    """The same task with tiny budgets and evaluations (the CI smoke)."""
-    return dataclasses.replace(
-        task,
-        budgets={algo: {"hfql": 1_000, "dqn": 500, "sac": 250}[algo] for algo in task.budgets},
-        eval_every=250,
-        eval_episodes=2,
-        final_episodes=2,
-        eval_max_steps=min(task.eval_max_steps or 200, 200),
-        dqn={**task.dqn, "learning_starts": 100, "buffer_size": 1000},
-        sac={**task.sac, "learning_starts": 50, "batch_size": 64, "train_freq": 1, "gradient_steps": 1},
-    )
-
-
 # ---------------------------------------------------------------------------------------------
 # Running many
 # ---------------------------------------------------------------------------------------------

@@ -90,8 +90,8 @@ def recheck(args: argparse.Namespace) -> list[dict]:
     """The K best trials of the stored study, each retrained on the tuning seeds 0-4 (never the
     reporting seeds 100+ of classic_control.py) at the base budget and scored on 50 held-out
     episodes of env seeds 500+ (the reporting runs evaluate on env seeds 1000+)."""
-    from classic_control import TARGETS, task_for
     from harness import interval95, run
+    from tasks import TARGETS, task_for
 
     name = args.env.replace("/", "-")
     stored = json.loads((args.out_dir / f"zoo_{name}.json").read_text())

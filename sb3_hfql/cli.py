@@ -643,19 +643,27 @@ def _save_or_rescue(model: Any, output: Path) -> None:
 def _check_settings(
     env_id: str, rules_spec: str | None, kwargs: dict[str, Any], wrapper: Callable | None = None
 ) -> None:
-    """Build the model once on a plain (wrapped) env, so that an unknown id, a bad hyperparameter or
-    rule spec is a one-line error before any file or folder is written."""
+    """Check the settings on a plain (wrapped) env, so that an unknown id, a bad hyperparameter or
+    rule spec is a one-line error before any file or folder is written. Without a rule spec no
+    model is built: the constructor's checks run without ``_setup_model`` (no bounds warm-up, no
+    arrays), then the rule base's layout and memory cap are checked from the spaces."""
     from sb3_hfql import HFQL
+    from sb3_hfql.policies import checked_layout
+    from sb3_hfql.spaces import observation_bounds_of, observation_inputs
 
     env = make_env(env_id)
     if wrapper is not None:
         env = wrapper(env)
     try:
         settings = {**kwargs, "verbose": 0}
-        if rules_spec:
+        if rules_spec:  # the spec is resolved against a built rule base
             HFQL.from_rules(env, rules_spec, **settings)
         else:
-            HFQL("FuzzyPolicy", env, **settings)
+            model = HFQL("FuzzyPolicy", env, _init_setup_model=False, **settings)
+            rule_base = model.rule_base_config
+            if rule_base.observation_bounds is not None:  # a given box: checked as the policy will
+                observation_bounds_of(env.observation_space, rule_base.observation_bounds)
+            checked_layout(observation_inputs(env.observation_space), env.action_space, rule_base)
     finally:
         env.close()
 

@@ -261,3 +261,39 @@ def test_a_candidate_file_comes_before_the_packaged_sections(tmp_path, monkeypat
     assert not classic_control.ships("CartPole")  # a candidate is not shipped
     with pytest.raises(SystemExit, match="--tuned-file .*: no such file"):
         classic_control.main(["--tuned-file", str(tmp_path / "none.yml")])
+
+
+def test_no_script_imports_another_and_importing_reads_no_yaml():
+    """The scripts share benchmarks/harness.py, tasks.py and paper_protocol.py only, and importing
+    any of them reads no hyperparameter file (the zoo's settings are read when a run needs them)."""
+    import ast
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parent.parent / "benchmarks"
+    shared = {"harness", "tasks", "paper_protocol"}
+    scripts = sorted(path.stem for path in folder.glob("*.py") if path.stem not in shared)
+    for name in scripts:
+        tree = ast.parse((folder / f"{name}.py").read_text())
+        imported = {
+            node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module
+        }
+        imported |= {
+            alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names
+        }
+        assert not imported & set(scripts), (
+            f"{name}.py imports the script(s) {sorted(imported & set(scripts))}"
+        )
+    code = (
+        "import sys, yaml\n"
+        "reads = []\n"
+        "for name in ('safe_load', 'load'):\n"
+        "    real = getattr(yaml, name)\n"
+        "    setattr(yaml, name, lambda *a, _real=real, **k: reads.append(1) or _real(*a, **k))\n"
+        f"sys.path.insert(0, {str(folder)!r})\n"
+        f"for name in {scripts + sorted(shared)!r}:\n"
+        "    __import__(name)\n"
+        "assert not reads, f'{len(reads)} YAML reads at import time'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
