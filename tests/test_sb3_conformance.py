@@ -8,8 +8,9 @@ what and why. The steps and test environments follow Stable-Baselines3's test co
 The SB3 tests that do not apply to HFQL, by design:
 
 test_save_load.py
-  - the ``IdentityEnv(10)`` (Discrete observation) cases: tabular observations (issue 19, item 7)
-    are built in another worktree; the ``IdentityEnvBox`` cases run here.
+  - the ``IdentityEnv(10)`` variants: the ``IdentityEnvBox`` cases run the same steps here, and
+    Discrete observations run in ``test_identity_discrete``, ``test_identity_spaces`` and
+    ``test_discrete_obs_space`` below (save/load of tables: tests/test_tabular.py).
   - randomising every tensor of the state dict: a rule base's structure (centres, widths,
     hierarchy, counts) is not free; the validator refuses a random one by design. ``q``, the
     learned values, is randomised instead.
@@ -27,15 +28,15 @@ test_callbacks.py
     (``IdentityEnv``: Discrete observations, see above), the replay-buffer file of
     ``test_checkpoint_additional_info`` (no replay buffer; its VecNormalize file is checked).
 test_predict.py
-  - ``test_dqn_epsilon_greedy`` (``IdentityEnv(2)``: Discrete observations, see above).
+  - ``test_dqn_epsilon_greedy`` (DQN's own epsilon schedule; HFQL's exploration rate is tested in
+    tests/test_dropin.py).
 test_run.py
   - ``test_deterministic_pg``, ``test_a2c``, ``test_advantage_normalization``, ``test_ppo``,
     ``test_sac``, ``test_n_critics`` (other algorithms' options), ``test_train_freq`` and
     ``test_train_freq_fail`` (HFQL updates on every transition: no train_freq),
     ``test_warn_dqn_multi_env``, ``test_ppo_warnings`` (warnings about their own settings).
 test_spaces.py
-  - ``test_identity_spaces`` (MultiDiscrete/MultiBinary observations) and
-    ``test_discrete_obs_space`` (Taxi): tabular observations, see above; ``test_sde_multi_dim``
+  - ``test_sde_multi_dim``
     (gSDE); the Dict observation cases of ``test_float64_action_space``;
     ``test_multidim_binary_not_supported`` (A2C's assertion); the unsupported (2, 2) Box action of
     ``test_action_spaces``: HFQL refuses it with a ValueError that names the space (our error
@@ -938,3 +939,57 @@ def test_deterministic_training_common(env_id):
             rewards[i].append(reward)
     assert sum(results[0]) == sum(results[1]), results
     assert sum(rewards[0]) == sum(rewards[1]), rewards
+
+
+# -- Discrete and other tabular observations (issue 19, item 7) --------------------------------------
+# Patterned after SB3's test_identity.py (an identity task solved to its reward threshold) and
+# test_spaces.py (MultiDiscrete/MultiBinary observations, Taxi and FrozenLake), with HFQL's QL.
+TABULAR_SETTINGS = dict(
+    gamma=0.5, q_init=0.0, exploration_fraction=0.5, exploration_initial_eps=1.0, exploration_final_eps=0.0
+)
+
+
+def test_identity_discrete():
+    """test_identity.py::test_discrete: IdentityEnv(10) learned to SB3's reward threshold of 90."""
+    from stable_baselines3.common.envs import IdentityEnv
+
+    env = DummyVecEnv([lambda: IdentityEnv(10)])
+    model = HFQL("FuzzyPolicy", env, seed=0, **TABULAR_SETTINGS).learn(3000)
+    evaluate_policy(model, env, n_eval_episodes=20, reward_threshold=90, warn=False)
+    obs = env.reset()
+    assert np.shape(model.predict(obs)[0]) == np.shape(obs)
+
+
+class _RandomObservations(gym.Env):
+    """An env with the given observation space and a 2-D Box action (as SB3's Dummy*Space envs)."""
+
+    def __init__(self, observation_space: spaces.Space):
+        self.observation_space = observation_space
+        self.action_space = spaces.Box(low=-1, high=1, shape=(2,), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        return self.observation_space.sample(), 0.0, False, False, {}
+
+
+@pytest.mark.parametrize(
+    "observation_space",
+    [spaces.MultiDiscrete([4, 3]), spaces.MultiBinary(8)],
+    ids=["multidiscrete", "multibinary"],
+)
+def test_identity_spaces(observation_space):
+    """test_spaces.py::test_identity_spaces: MultiDiscrete and MultiBinary observations learn."""
+    env = gym.wrappers.TimeLimit(_RandomObservations(observation_space), 100)
+    model = HFQL("FuzzyPolicy", env, gamma=0.5, seed=1).learn(total_timesteps=500)
+    evaluate_policy(model, model.get_env(), n_eval_episodes=5, warn=False)
+
+
+@pytest.mark.parametrize("env_id", ["Taxi-v4", "FrozenLake-v1"])
+def test_discrete_obs_space(env_id):
+    """test_spaces.py::test_discrete_obs_space: Discrete observations learn, predict and evaluate."""
+    env = make_vec_env(env_id, n_envs=2, seed=0)
+    model = HFQL("FuzzyPolicy", env, seed=0).learn(100)
+    evaluate_policy(model, env, n_eval_episodes=2, warn=False)
