@@ -28,11 +28,12 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from harness import arguments_record
+from harness import arguments_record, command_line
 from paper_protocol import (
     BANG_BANG,
     GOAL_REGION,
@@ -67,6 +68,13 @@ parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "
 parser.add_argument("--no-sensitivity", action="store_true")
 parser.add_argument("--no-figures", action="store_true")
 parser.add_argument("--only-paper-rows", action="store_true", help="Table I's 8 rows only (a timing run)")
+parser.add_argument(
+    "--start-grid",
+    type=int,
+    default=None,
+    help="grow the hierarchical rows from N sets per input (default: START_GRID's); results get a "
+    "_start<N>_seed<S> suffix",
+)
 
 # The paper's Table I: (steps taken, % completed).
 PAPER = {
@@ -224,6 +232,8 @@ def main() -> None:
     out = args.output_dir
     out.mkdir(parents=True, exist_ok=True)
     suffix = "_quick" if args.quick else ""
+    if args.start_grid is not None:
+        suffix += f"_start{args.start_grid}_seed{args.seed}"
     base = dict(learning_rate=args.alpha, gamma=args.gamma, q_init=0.0)
     starts, seeds = protocol_inputs(args.trials, args.runs, args.episodes, args.seed)
 
@@ -234,7 +244,10 @@ def main() -> None:
 
     # --- Table I, the paper's settings (q starts at zero) ----------------------------------------------
     wall = time.perf_counter()
-    paper_specs = [(algorithm, budget, rule_base) for (algorithm, budget), rule_base in RULE_BASES.items()]
+    paper_specs = [
+        (algorithm, budget, start_grid(rule_base, args.start_grid))
+        for (algorithm, budget), rule_base in RULE_BASES.items()
+    ]
     rows = run_rows(paper_specs, base, starts, seeds, args)
     timing = dict(
         compile_seconds=compile_seconds,
@@ -265,6 +278,13 @@ def main() -> None:
         else make_figures(args, starts, seeds, sections, out, suffix)
     )
     write_report(args, sections, sensitivity, figures, out, suffix, timing)
+
+
+def start_grid(rule_base: dict, grid: int | None) -> dict:
+    """A Table I row's rule base, a hierarchical one grown from ``grid`` sets per input if given."""
+    if grid is None or "max_rules" not in rule_base:
+        return dict(rule_base)
+    return dict(rule_base, grid=grid)
 
 
 def run_sensitivity(args) -> list[dict]:
@@ -411,7 +431,7 @@ def write_report(args, sections, sensitivity, figures, out, suffix, timing: dict
     """table1.md and table1.json; timing: compile/protocol/engine seconds and training env steps."""
     compile_seconds, protocol_seconds = timing["compile_seconds"], timing["protocol_seconds"]
     engine_seconds, train_steps = timing["engine_seconds"], timing["train_steps"]
-    command = "python benchmarks/paper_table1.py" + (" --quick" if args.quick else "")
+    command = command_line("paper_table1.py", sys.argv[1:])
     defaults = default_growth()
     paper_rows = sections["paper"]
     lines = [

@@ -297,3 +297,15 @@ def test_no_script_imports_another_and_importing_reads_no_yaml():
         "assert not reads, f'{len(reads)} YAML reads at import time'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
+def test_paper_table1_start_grid_changes_only_the_hierarchical_rows():
+    import paper_table1
+
+    grown = paper_table1.start_grid(dict(paper_table1.RULE_BASES[("HFQL", 25)]), 2)
+    assert grown["grid"] == 2 and grown["max_rules"] == 25
+    assert paper_table1.start_grid(dict(paper_table1.RULE_BASES[("QL", 25)]), 2)["grid"] == 5
+    assert (
+        paper_table1.start_grid(dict(paper_table1.RULE_BASES[("HQL", 100)]), None)["grid"]
+        == (paper_table1.START_GRID[("HQL", 100)])
+    )
