@@ -20,8 +20,11 @@ $(STAMP): pyproject.toml Makefile
 install: $(STAMP)
 
 # The README's test command (CI runs exactly this): the unit tests, the docs (warnings are errors),
-# the examples, and the built wheel in a fresh virtualenv outside the repository.
-test: unit-tests docs examples wheel-check
+# the examples, and the built wheel in a fresh virtualenv outside the repository. The wheel check
+# (mostly installing into its own virtualenv) runs beside the unit tests.
+test: $(STAMP)
+	$(MAKE) -j2 --output-sync=target unit-tests wheel-check
+	$(MAKE) docs examples
 
 unit-tests: $(STAMP)
 	$(BIN)/python -m pytest tests -n 2
