@@ -7,34 +7,7 @@
   as the starting rule base).
 """
 
-from sb3_hfql.rules.extract import (
-    SORT_KEYS,
-    FuzzySet,
-    Rule,
-    RuleList,
-    candidate_labels,
-    default_words,
-    extract_rules,
-    format_rules,
-    policy_of,
-    resolve_input_names,
-    resolve_words,
-    root_labels,
-    set_label,
-)
+from sb3_hfql.rules import extract
+from sb3_hfql.rules.extract import *  # noqa: F403  (the names extract.__all__ lists)
 
-__all__ = [
-    "SORT_KEYS",
-    "FuzzySet",
-    "Rule",
-    "RuleList",
-    "candidate_labels",
-    "default_words",
-    "extract_rules",
-    "format_rules",
-    "policy_of",
-    "resolve_input_names",
-    "resolve_words",
-    "root_labels",
-    "set_label",
-]
+__all__ = list(extract.__all__)

@@ -535,6 +535,7 @@ __all__ = [
     "default_words",
     "extract_rules",
     "format_rules",
+    "policy_of",
     "resolve_input_names",
     "resolve_words",
     "root_labels",
