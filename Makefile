@@ -50,6 +50,11 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/sb3_quality.py
 	$(BIN)/python benchmarks/classic_control.py --workers 1
 	$(BIN)/python benchmarks/vs_baselines.py --workers 1
+	$(BIN)/python benchmarks/tabular.py
+	$(BIN)/python benchmarks/first_use.py
+	$(BIN)/python benchmarks/lane_keeping_holdout.py
+	$(BIN)/python benchmarks/levers.py --workers 1
+	$(BIN)/python benchmarks/external_tasks.py --workers 1
 
 demo: $(STAMP)
 	$(BIN)/python -m sb3_hfql.demo

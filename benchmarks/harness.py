@@ -442,6 +442,20 @@ def interval95(values: list[float] | np.ndarray) -> tuple[float, float]:
     return float(array.mean()), float(half)
 
 
+def seed_summary(rows: list[dict]) -> dict[str, Any]:
+    """The final returns of one cell's runs (one per training seed): mean, 95 % half-width, worst
+    seed, the returns in seed order, and the mean training seconds per run."""
+    finals = [r["final_return"] for r in sorted(rows, key=lambda r: r["seed"])]
+    mean, half = interval95(finals)
+    return dict(
+        mean=mean,
+        half=half,
+        worst=min(finals),
+        per_seed=finals,
+        seconds=float(np.mean([r["train_seconds"] for r in rows])),
+    )
+
+
 def median_or_none(values: list[float | None]) -> float | None:
     """Median with unreached (None) counted as infinite: None if half or more did not reach."""
     finite = sorted(math.inf if v is None else float(v) for v in values)

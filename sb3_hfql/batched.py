@@ -18,6 +18,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from sb3_hfql.config import format_bytes, memory_limit
 from sb3_hfql.envs.mountain_car import POSITION_HIGH, POSITION_LOW, mountain_car_step
 from sb3_hfql.hfql import HFQL
 from sb3_hfql.learning.expansion import (
@@ -27,7 +28,18 @@ from sb3_hfql.learning.expansion import (
     specialise_matched,
     split_cost,
 )
-from sb3_hfql.learning.kernels import HOT, Learner, act_next, act_one, make_workspace, seed_state, update_one
+from sb3_hfql.learning.kernels import (
+    HOT,
+    Learner,
+    act_next,
+    act_one,
+    make_replay,
+    make_workspace,
+    remember_and_replay,
+    replay_bytes,
+    seed_state,
+    update_one,
+)
 from sb3_hfql.policies import TRAINED_BUFFERS as LEARNER_BUFFERS
 from sb3_hfql.rulebase.geometry import INDEX_FIELDS, N_CHILD_SLOTS, N_NODES, N_RULES, RuleBase
 
@@ -57,7 +69,7 @@ def greedy_test(rulebase, learner, ws, centres, test_points, max_steps, obs, act
         summed = 0.0
         for step in range(max_steps):
             _clip_observation(position, velocity, obs)
-            act_one(obs, rulebase, learner, ws, 0, 0.0, centres, False, action)
+            act_one(obs, rulebase, learner, ws, 0, 0.0, 0.0, centres, False, action)
             position, velocity, reward, terminated = mountain_car_step(position, velocity, action[0])
             summed += reward
             if terminated:
@@ -87,6 +99,7 @@ def run_episode(
     action,
     growth,
     grow_each_step,
+    replay,
 ):
     """One training episode from start (position, velocity); returns the steps taken.
 
@@ -95,7 +108,7 @@ def run_episode(
     """
     position, velocity = start[0], start[1]
     _clip_observation(position, velocity, obs)
-    act_one(obs, rulebase, learner, ws, 0, epsilon, centres, False, action)
+    act_one(obs, rulebase, learner, ws, 0, epsilon, settings.exploration_visits, centres, False, action)
     for step in range(max_steps):
         position, velocity, reward, terminated = mountain_car_step(position, velocity, action[0])
         # SB3's VecEnvs hand rewards over in float32; rounding alike keeps both paths identical.
@@ -103,6 +116,10 @@ def run_episode(
         _clip_observation(position, velocity, next_obs)
         done = terminated or step == max_steps - 1
         update_one(next_obs, reward, terminated, done, rulebase, learner, ws, 0, alpha, settings, centres)
+        remember_and_replay(
+            replay, obs, action, reward, next_obs, terminated, rulebase, learner, ws, alpha, settings, centres
+        )
+        obs[0], obs[1] = next_obs[0], next_obs[1]  # (no NRT here: element by element)
         split = (
             grow_each_step
             and may_split_matched(rulebase, learner, growth, ws)
@@ -111,9 +128,20 @@ def run_episode(
         if done:
             return step + 1
         if split:
-            act_one(next_obs, rulebase, learner, ws, 0, epsilon, centres, False, action)
+            act_one(
+                next_obs,
+                rulebase,
+                learner,
+                ws,
+                0,
+                epsilon,
+                settings.exploration_visits,
+                centres,
+                False,
+                action,
+            )
         else:
-            act_next(learner, ws, 0, epsilon, centres, False, action)
+            act_next(learner, ws, 0, epsilon, settings.exploration_visits, centres, False, action)
     return max_steps
 
 
@@ -135,6 +163,7 @@ def train_learner(
     test_max_steps,
     curve,
     growth_log,
+    replay,
 ):
     """One learner through len(starts) episodes; returns its env steps.
 
@@ -166,6 +195,7 @@ def train_learner(
             action,
             growth,
             due and growth.each_step,
+            replay,
         )
         if rulebase.counts[N_CHILD_SLOTS] != slots:
             if growth_log[0] < 0:
@@ -236,6 +266,7 @@ def _train_all(
     curves,
     env_steps,
     growth_logs,
+    replay_size,
 ):
     n_dims = obs_low.shape[0]
     for lane in numba.prange(q.shape[0]):
@@ -263,6 +294,7 @@ def _train_all(
         )
         learner = Learner(q[lane], raw_scores[lane], convergence[lane], rule_stats[lane], rng[lane])
         ws = make_workspace(1, n_dims, centre.shape[1], child_index.shape[1], q.shape[2], traces)
+        replay = make_replay(replay_size, n_dims, centres.shape[1])
         env_steps[lane] = train_learner(
             rulebase,
             learner,
@@ -280,6 +312,7 @@ def _train_all(
             test_max_steps,
             curves[lane],
             growth_logs[lane],
+            replay,
         )
 
 
@@ -345,6 +378,14 @@ def run_batch(
     policy = template.policy
     if policy.discrete:
         raise ValueError("run_batch runs the Box-action mountain car; drop the Discrete-action settings")
+    replay_size = int(template.replay_buffer_size)
+    needed = n_learners * replay_bytes(replay_size, 2, policy.centres_np.shape[1])
+    if needed > memory_limit():
+        raise ValueError(
+            f"{n_learners} learners with replay_buffer_size={replay_size:,} would need {format_bytes(needed)} "
+            f"for their buffers, above the limit of {format_bytes(memory_limit())}; run fewer learners at once "
+            f"or lower replay_buffer_size"
+        )
     arrays = {name: np.stack([getattr(policy, name).numpy()] * n_learners) for name in LEARNER_BUFFERS}
     arrays["rng_state"] = np.stack([seed_state(int(s) & 0x7FFFFFFF).view(np.int64) for s in seeds])
     rb = policy.rulebase
@@ -397,6 +438,7 @@ def run_batch(
         curves,
         env_steps,
         growth_logs,
+        replay_size,
     )
     seconds = time.perf_counter() - start
     final = np.array(

@@ -68,6 +68,9 @@ SPLIT_DIMS = (*SPLIT_MODES, "auto")
 SPLIT_GEOMETRIES: dict[str, int] = {"bspline": 0, "replace": 1}  # codes of rulebase.expansion
 SPLIT_TIMINGS = ("episode", "step")
 TRACE_KINDS = ("accumulating", "replacing")
+# Bounds of the replay lever: the buffer's transitions, and the replays per env step.
+MAX_REPLAY_BUFFER = 10_000_000
+MAX_REPLAY_STEPS = 64
 
 
 # -- the settings table: HFQL's own arguments, their defaults and their command-line flags ----------
@@ -169,6 +172,28 @@ SETTINGS: tuple[Setting, ...] = (
     ),
     Setting("exploration_initial_eps", 0.1, "real", "per-rule epsilon at the start", metavar="EPS"),
     Setting("exploration_final_eps", 0.0, "real", "per-rule epsilon at the end", metavar="EPS"),
+    Setting(
+        "step_size_decay",
+        0.0,
+        "real",
+        "kappa of per-rule step sizes alpha / n_i**kappa, in [0, 1]; 0 is the paper's one alpha",
+        metavar="KAPPA",
+    ),
+    Setting(
+        "exploration_visits",
+        0.0,
+        "real",
+        "c of per-rule exploration max(epsilon, c / (c + n_i)); 0: epsilon alone (the paper)",
+        metavar="C",
+    ),
+    Setting(
+        "replay_buffer_size",
+        0,
+        "whole",
+        "transitions kept for experience replay through the rule base; 0: no replay (the paper)",
+        metavar="N",
+    ),
+    Setting("replay_steps", 1, "whole", "transitions replayed after each env step's update", metavar="K"),
     Setting(
         "variant",
         None,
@@ -590,6 +615,33 @@ def check_hyperparameters(model: Any, n_dims: int | None, tabular: bool = False)
     model.exploration_fraction = check_real("exploration_fraction", model.exploration_fraction, 0.0, 1.0)
     for name in ("exploration_initial_eps", "exploration_final_eps"):
         setattr(model, name, check_real(name, getattr(model, name), 0.0, 1.0))
+    model.step_size_decay = check_real(
+        "step_size_decay",
+        model.step_size_decay,
+        0.0,
+        1.0,
+        hint="past 1 the steps sum to a finite total and q stops short of its values; 0 turns it off",
+    )
+    model.replay_buffer_size = check_int(
+        "replay_buffer_size", model.replay_buffer_size, 0, hint="transitions; 0 turns replay off"
+    )
+    if model.replay_buffer_size > MAX_REPLAY_BUFFER:
+        raise ValueError(
+            f"replay_buffer_size={model.replay_buffer_size:,} is above {MAX_REPLAY_BUFFER:,} transitions; "
+            f"a rule base needs far fewer (DQN's default is 1,000,000): lower it"
+        )
+    model.replay_steps = check_int("replay_steps", model.replay_steps, 1)
+    if model.replay_steps > MAX_REPLAY_STEPS:
+        raise ValueError(
+            f"replay_steps={model.replay_steps} replays more than {MAX_REPLAY_STEPS} transitions per env "
+            f"step, each as costly as a step's update; lower it"
+        )
+    model.exploration_visits = check_real(
+        "exploration_visits",
+        model.exploration_visits,
+        0.0,
+        hint="visits at which a rule still explores half the time; 0 turns it off",
+    )
 
 
 # -- the call forms and the paper's variants ------------------------------------------------

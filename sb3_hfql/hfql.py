@@ -22,11 +22,13 @@ from sb3_hfql.config import (
     check_policy_kwargs,
     check_seed,
     checked_learning_rate,
+    format_bytes,
+    memory_limit,
     policy_and_env,
     rule_base_config_of,
 )
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise
-from sb3_hfql.learning.kernels import Settings, make_workspace
+from sb3_hfql.learning.kernels import Settings, make_replay, make_workspace, replay_bytes
 from sb3_hfql.learning.locking import rule_base_lock
 from sb3_hfql.policies import FuzzyQPolicy, checked_layout, kernel_device
 from sb3_hfql.rollout import Rollout, RolloutSteps
@@ -112,6 +114,21 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         final epsilon from the start)
     :param exploration_initial_eps: epsilon at the start
     :param exploration_final_eps: epsilon at the end
+    :param step_size_decay: kappa of per-rule step sizes (ours, not the paper's): rule i learns
+        with ``learning_rate / n_i**kappa``, n_i its visits counting this one, so rules seen often
+        settle while new or rare ones still learn fast; in [0, 1], 0 (the default) is the paper's
+        one step size for every rule
+    :param exploration_visits: c of per-rule exploration (ours): a rule explores with probability
+        ``max(epsilon, c / (c + n_i))``, so a rule seen c times still explores half the time
+        whatever the time schedule says (Discrete actions: n is the match set's activation-weighted
+        visits); 0 (the default) is the paper's epsilon alone. ``predict`` never uses it
+    :param replay_buffer_size: experience replay through the rule base (ours): the last N
+        transitions are kept, and after each env step's update ``replay_steps`` of them, drawn
+        uniformly, are replayed by one-step FQL on the rule base as it is now (no traces; visits and
+        the growth statistics move only with new transitions; with fuzzy Box rules each rule is
+        credited with the candidate nearest the action taken). Like DQN's buffer it is not saved
+        with the model. 0 (the default): no replay, the paper's online learning
+    :param replay_steps: transitions replayed after each env step's update, in [1, 64]
     :param variant: one of ``"QL"``, ``"FQL"``, ``"HQL"``, ``"HFQL"`` to take that row's
         ``membership`` and growth (``max_rules`` still yours for HQL/HFQL; ``"auto"``: 25 up to
         two inputs, ``500 * d`` past two)
@@ -160,6 +177,10 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         exploration_fraction: float = 0.1,
         exploration_initial_eps: float = 0.1,
         exploration_final_eps: float = 0.0,
+        step_size_decay: float = 0.0,
+        exploration_visits: float = 0.0,
+        replay_buffer_size: int = 0,
+        replay_steps: int = 1,
         variant: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -209,6 +230,10 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         self.exploration_fraction = exploration_fraction
         self.exploration_initial_eps = exploration_initial_eps
         self.exploration_final_eps = exploration_final_eps
+        self.step_size_decay = step_size_decay
+        self.exploration_visits = exploration_visits
+        self.replay_buffer_size = replay_buffer_size
+        self.replay_steps = replay_steps
         self.variant = variant
         # The bounds "auto" (or an unbounded space) measured: saved with the model, so a loaded
         # or exported model partitions the same box without an env to measure.
@@ -298,6 +323,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         self.policy = self.policy.to(self.device)
         self.policy.exploration_rate = float(self.exploration_rate)  # a loaded model's too
         self._workspace = None
+        self._replay = None
         centres = self.policy.centres_np
         # Largest L1 distance between two candidates (they form a product grid): scales disagreement.
         scale = float((centres.max(axis=0) - centres.min(axis=0)).sum()) or 1.0
@@ -309,11 +335,15 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
             scale,
             self.trace_kind == "replacing",
             1.0 if self.raw_score_window is None else 1.0 - 1.0 / float(self.raw_score_window),
+            float(self.step_size_decay),
+            float(self.exploration_visits),
+            int(self.replay_steps) if self.replay_buffer_size > 0 else 0,
         )
         n_dims = self.policy.layout.n_dims
         mode = self.split_dims if self.split_dims != "auto" else ("all" if n_dims <= 2 else "widest")
         self._split_mode = SPLIT_MODES[mode]
         self._growth = self.growth_settings()
+        self._replay_buffer()  # allocated now, as DQN's buffer is, once its size is checked
 
     def growth_settings(self, n_splits: int | None = None) -> Growth:
         """The ``Growth`` tuple the kernels' specialise takes (rulebase.expansion), from this
@@ -336,6 +366,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         return [
             *super()._excluded_save_params(),
             "_workspace",
+            "_replay",
             "_kernel_settings",
             "_growth",
             "exploration_schedule",
@@ -356,6 +387,22 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
     def hierarchical(self) -> bool:
         """True when the rule base grows (``max_rules`` is set: HQL, HFQL)."""
         return isinstance(self.max_rules, int)
+
+    def _replay_buffer(self):
+        """The experience replay ring, allocated on first use once its size is checked (one empty
+        slot when replay is off)."""
+        if self._replay is None:
+            n_dims = self.policy.layout.n_dims
+            width = 1 if self.policy.discrete else self.policy.centres_np.shape[1]
+            needed = replay_bytes(int(self.replay_buffer_size), n_dims, width)
+            if needed > memory_limit():
+                raise ValueError(
+                    f"replay_buffer_size={self.replay_buffer_size:,} would need {format_bytes(needed)}, above "
+                    f"the limit of {format_bytes(memory_limit())}; lower replay_buffer_size or raise the "
+                    f"limit with the environment variable SB3_HFQL_MEMORY_LIMIT (bytes)"
+                )
+            self._replay = make_replay(int(self.replay_buffer_size), n_dims, width)
+        return self._replay
 
     def _workspace_for(self, n_envs: int):
         ws = self._workspace

@@ -91,6 +91,9 @@ class RolloutSteps:
     def hierarchical(self) -> bool:  # HFQL's: the rule base grows
         raise NotImplementedError
 
+    def _replay_buffer(self) -> Any:  # HFQL's: the experience replay ring (one empty slot when off)
+        raise NotImplementedError
+
     def _workspace_for(self, n_envs: int) -> Any:  # HFQL's: the kernels' scratch arrays
         raise NotImplementedError
 
@@ -126,10 +129,12 @@ class RolloutSteps:
             terminated=terminated,
             rewards=rewards,
             act=compiled(
-                act_batch, obs, *kernel_args, 0.0, policy.centres_np, policy.discrete, reuse, actions
+                act_batch, obs, *kernel_args, 0.0, 0.0, policy.centres_np, policy.discrete, reuse, actions
             ),
             update=compiled(
                 update_batch,
+                obs,
+                actions,
                 obs,
                 rewards,
                 terminated,
@@ -139,6 +144,7 @@ class RolloutSteps:
                 self._kernel_settings,
                 policy.centres_np,
                 np.zeros(1, dtype=np.int64),
+                self._replay_buffer(),
             ),
             # split_timing="step": specialise among the rules each update touched, in the episode
             grow=(
@@ -157,6 +163,7 @@ class RolloutSteps:
             policy.learner,
             rollout.workspace,
             epsilon,
+            self._kernel_settings.exploration_visits,
             policy.centres_np,
             policy.discrete,
             rollout.reuse,
@@ -182,6 +189,8 @@ class RolloutSteps:
         """Update the rule base on the step's transitions (eq. 4-7, 9), then move to the next observations."""
         policy = self.policy
         td = rollout.update(
+            rollout.obs,
+            rollout.actions,
             step.next_obs,
             rollout.rewards,
             rollout.terminated,
@@ -193,6 +202,7 @@ class RolloutSteps:
             self._kernel_settings,
             policy.centres_np,
             rollout.clipped,
+            self._replay_buffer(),
         )
         if td < 0.0:  # the kernel refused a non-finite input before updating anything
             self._raise_non_finite(rollout.rewards, step.next_obs)

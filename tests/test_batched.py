@@ -58,6 +58,26 @@ SETTINGS = {
         split_dims="widest",
     ),
     "HFQL each step": dict(membership="triangular", grid=2, max_rules=25, min_samples=3, split_timing="step"),
+    # issue 18's learner levers, through the same kernels
+    "FQL per-rule steps, visit exploration": dict(
+        membership="triangular", grid=5, step_size_decay=0.6, exploration_visits=30.0
+    ),
+    "HFQL(lambda) per-rule steps": dict(
+        membership="triangular", grid=2, max_rules=25, min_samples=3, trace_lambda=0.9, step_size_decay=0.5
+    ),
+    "FQL replay": dict(membership="triangular", grid=4, replay_buffer_size=300, replay_steps=3),
+    "HFQL(lambda) replay, per-rule steps": dict(
+        membership="triangular",
+        grid=2,
+        max_rules=25,
+        min_samples=3,
+        trace_lambda=0.9,
+        replay_buffer_size=50,
+        step_size_decay=0.5,
+    ),
+    "HQL visit exploration, 5 candidates": dict(
+        membership="crisp", grid=2, max_rules=25, min_samples=3, exploration_visits=10.0, action_centres=5
+    ),
     "HQL each step, interval 3": dict(
         membership="crisp", grid=2, max_rules=25, min_samples=3, split_timing="step", split_interval=3
     ),

@@ -309,3 +309,44 @@ def test_paper_table1_start_grid_changes_only_the_hierarchical_rows():
         paper_table1.start_grid(dict(paper_table1.RULE_BASES[("HQL", 100)]), None)["grid"]
         == (paper_table1.START_GRID[("HQL", 100)])
     )
+
+
+def test_levers_quick_tunes_then_reports_and_keeps_the_other_levers(tmp_path):
+    import levers
+
+    common = ["--quick", "--envs", "MountainCarContinuous", "--workers", "1", "--out-dir", str(tmp_path)]
+    levers.main([*common, "--levers", "step_size_decay"])
+    levers.main([*common, "--levers", "action_centres"])  # merges with the step-size runs
+    tuning = json.loads((tmp_path / "levers_tuning_quick.json").read_text())["rows"]
+    assert set(tuning["choices"]) == {"step_size_decay", "action_centres"}
+    assert {run["seed"] for run in tuning["runs"]} == set(levers.TUNE_SEEDS[:2])  # tuning seeds only
+    report = json.loads((tmp_path / "levers_quick.json").read_text())["rows"]
+    assert {run["seed"] for run in report["runs"]} <= set(levers.REPORT_SEEDS)
+    assert all(run["phase"] == "report" for run in report["runs"])
+    table = (tmp_path / "levers_quick.md").read_text()
+    assert "| shipped settings | - |" in table and "python benchmarks/levers.py --quick" in table
+    for lever, choice in tuning["choices"].items():
+        chosen_is_off = repr(choice["chosen"]) == repr(choice["off"])
+        assert (f"| {lever} | off (chosen" in table) == chosen_is_off
+
+
+def test_levers_refuses_unknown_names(tmp_path):
+    import levers
+
+    with pytest.raises(SystemExit):
+        levers.main(["--quick", "--levers", "warp_drive", "--out-dir", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        levers.main(["--quick", "--envs", "Pong", "--out-dir", str(tmp_path)])
+
+
+def test_external_tasks_quick_writes_table_and_json(tmp_path):
+    import external_tasks
+
+    external_tasks.main(
+        ["--quick", "--tasks", "InvertedPendulum", "--workers", "1", "--out-dir", str(tmp_path)]
+    )
+    data = json.loads((tmp_path / "external_tasks_quick.json").read_text())
+    assert {(run["algo"], run["seed"]) for run in data["rows"]["runs"]} == {("hfql", 100), ("sac", 100)}
+    table = (tmp_path / "external_tasks_quick.md").read_text()
+    assert "| InvertedPendulum-v5 | HFQL (defaults) | 600 |" in table
+    assert "chosen on 2026-12-18" in table

@@ -229,6 +229,9 @@ def settings_of(policy, gamma, trace_decay=0.0, converged_level=None, replacing=
         scale_of(policy.centres_np),
         bool(replacing),
         float(raw_decay),
+        0.0,  # step_size_decay: off
+        0.0,  # exploration_visits: off
+        0,  # replay_steps: off
     )
 
 
@@ -246,7 +249,16 @@ def chosen_dense(policy, ws):
 def act(policy, ws, x, epsilon):
     action = np.zeros(1 if policy.discrete else policy.centres_np.shape[1])
     act_one(
-        x, policy.rulebase, policy.learner, ws, 0, float(epsilon), policy.centres_np, policy.discrete, action
+        x,
+        policy.rulebase,
+        policy.learner,
+        ws,
+        0,
+        float(epsilon),
+        0.0,
+        policy.centres_np,
+        policy.discrete,
+        action,
     )
     return action
 

@@ -186,9 +186,9 @@ def kernel_values(x: np.ndarray, b: Built):
     blended_values(q, rules, mu, count, blended)
     value = state_value(q, rules, mu, count, False)
     box_action = np.zeros(b.centres.shape[1])
-    act_one(x, b.rulebase, b.learner, ws, 0, 0.0, b.centres, False, box_action)
+    act_one(x, b.rulebase, b.learner, ws, 0, 0.0, 0.0, b.centres, False, box_action)
     discrete_action = np.zeros(1)
-    act_one(x, b.rulebase, b.learner, ws, 0, 0.0, b.centres, True, discrete_action)
+    act_one(x, b.rulebase, b.learner, ws, 0, 0.0, 0.0, b.centres, True, discrete_action)
     return blended, value, box_action, int(discrete_action[0])
 
 
@@ -774,6 +774,7 @@ def test_blended_action_lies_inside_the_action_space(policy_space, seed, epsilon
         ),
         0,
         epsilon,
+        0.0,
         policy.centres_np,
         False,
         kernel_action,

@@ -42,7 +42,12 @@ Learner = namedtuple("Learner", ["q", "raw_scores", "convergence", "rule_stats",
 
 # Scalars that do not change during a run. discrete: 1 when the action space is Discrete;
 # replacing_traces: replacing rather than accumulating eligibility traces; raw_score_decay:
-# the weight the raw scores of eq. 7 keep per new sample (1: the paper's, no forgetting).
+# the weight the raw scores of eq. 7 keep per new sample (1: the paper's, no forgetting);
+# step_size_decay: kappa of the per-rule step size alpha / n_i**kappa, n_i the rule's visits
+# counting this one (0: the paper's one alpha for every rule); exploration_visits: c of the
+# per-rule exploration max(epsilon, c / (c + n_i)) (0: the paper's epsilon only). The last two
+# are ours (issue 18's learner levers), not the paper's, as is replay_steps: the transitions
+# replayed from the Replay buffer after each new one (0: no replay).
 Settings = namedtuple(
     "Settings",
     [
@@ -53,8 +58,16 @@ Settings = namedtuple(
         "disagreement_scale",
         "replacing_traces",
         "raw_score_decay",
+        "step_size_decay",
+        "exploration_visits",
+        "replay_steps",
     ],
 )
+
+# Experience replay through the rule base (ours): a ring of the last transitions, each stored
+# as its observations, the global action taken (Discrete: its index), reward and terminal flag.
+# cursor: (2,) int64, the next slot and the number of slots filled.
+Replay = namedtuple("Replay", ["obs", "next_obs", "action", "reward", "terminated", "cursor"])
 
 # Children a split can make at most when every dimension splits at once (3 per triangular
 # dimension); past this many dimensions only one-dimension-at-a-time splits fit the scratch.
@@ -91,6 +104,9 @@ Workspace = namedtuple(
         "probe_rules",  # (capacity,) int64 its match set (m1/m2 stay untouched for act_next)
         "probe_mu",  # (capacity,)
         "probe_votes",  # (2, J) share of the activation voting for each candidate, at two probes
+        "replay_rules",  # (2, capacity) int64 match sets of a replayed transition's x and y
+        "replay_mu",  # (2, capacity)
+        "replay_action",  # (capacity,) int64 candidate credited to each rule of the replayed x
     ],
 )
 
@@ -183,17 +199,36 @@ def state_value(q, rules, mu, count, discrete):
 
 
 @numba.njit(cache=True, inline="always")
-def choose_actions(rules, mu, chosen, count, learner, ws, epsilon, centres, discrete, action_out):
+def exploration_rate(epsilon, visit_scale, visits):
+    """epsilon, or more for a rule seen few times: max(epsilon, c / (c + n)) with c = visit_scale."""
+    if visit_scale > 0.0:
+        return max(epsilon, visit_scale / (visit_scale + visits))
+    return epsilon
+
+
+@numba.njit(cache=True, inline="always")
+def choose_actions(
+    rules, mu, chosen, count, learner, ws, epsilon, visit_scale, centres, discrete, action_out
+):
     """The exploration/exploitation policy and the global action for a match set.
 
     Box actions: each active rule picks its own candidate epsilon-greedily and the global
     action is their centre of sums (eq. 3). Discrete actions: one global epsilon-greedy
-    choice over the blended values Q(x, j), which every active rule takes.
+    choice over the blended values Q(x, j), which every active rule takes. With
+    visit_scale > 0 a rule explores with probability exploration_rate(epsilon, visit_scale, n_i)
+    (for Discrete actions: n the match set's activation-weighted visits).
     """
     q = learner.q
     n_actions = q.shape[1]
+    stats = learner.rule_stats
     if discrete:
-        if epsilon > 0.0 and next_uniform(learner.rng) < epsilon:
+        explore = epsilon
+        if visit_scale > 0.0:
+            visits = 0.0
+            for n in range(count):
+                visits += mu[n] * stats[rules[n], VISITS]
+            explore = exploration_rate(epsilon, visit_scale, visits)
+        if explore > 0.0 and next_uniform(learner.rng) < explore:
             j = min(int(next_uniform(learner.rng) * n_actions), n_actions - 1)
         else:
             values = ws.scratch[:n_actions]
@@ -206,7 +241,8 @@ def choose_actions(rules, mu, chosen, count, learner, ws, epsilon, centres, disc
     action_out[:] = 0.0
     for n in range(count):
         i = rules[n]
-        if epsilon > 0.0 and next_uniform(learner.rng) < epsilon:
+        explore = exploration_rate(epsilon, visit_scale, stats[i, VISITS])
+        if explore > 0.0 and next_uniform(learner.rng) < explore:
             j = min(int(next_uniform(learner.rng) * n_actions), n_actions - 1)
         else:
             j = greedy_index(q[i])
@@ -223,7 +259,7 @@ def choose_actions(rules, mu, chosen, count, learner, ws, epsilon, centres, disc
 
 
 @numba.njit(cache=True, inline="always")
-def _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out):
+def _choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out):
     """choose_actions for the match set M1 of env, which holds count rules."""
     ws.m1_count[env] = count
     choose_actions(
@@ -234,6 +270,7 @@ def _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, a
         learner,
         ws,
         epsilon,
+        visit_scale,
         centres,
         discrete,
         action_out,
@@ -241,14 +278,14 @@ def _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, a
 
 
 @numba.njit(cache=True, inline="always")
-def act_one(observation, rulebase, learner, ws, env, epsilon, centres, discrete, action_out):
+def act_one(observation, rulebase, learner, ws, env, epsilon, visit_scale, centres, discrete, action_out):
     """Match set of an observation, then choose_actions: the start of one learning step."""
     count = find_match_set(observation, rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
-    _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out)
+    _choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out)
 
 
 @numba.njit(cache=True, inline="always")
-def act_next(learner, ws, env, epsilon, centres, discrete, action_out):
+def act_next(learner, ws, env, epsilon, visit_scale, centres, discrete, action_out):
     """act_one for the observation update_one just matched, reusing that match set.
 
     Gives exactly act_one's result while the rule base is unchanged since the update
@@ -258,7 +295,7 @@ def act_next(learner, ws, env, epsilon, centres, discrete, action_out):
     for n in range(count):
         ws.m1_rules[env, n] = ws.m2_rules[env, n]
         ws.m1_mu[env, n] = ws.m2_mu[env, n]
-    _choose_for_match_set(learner, ws, env, count, epsilon, centres, discrete, action_out)
+    _choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out)
 
 
 @numba.njit(cache=True, inline="always")
@@ -339,6 +376,7 @@ def update_one(
         stats[i, TD_ERROR] += rate * (abs(delta) - stats[i, TD_ERROR])
         stats[i, DISAGREEMENT] += rate * (disagreement - stats[i, DISAGREEMENT])
 
+    kappa = settings.step_size_decay
     if settings.trace_decay > 0.0:
         _trace_update(
             q,
@@ -352,7 +390,13 @@ def update_one(
             settings.trace_decay,
             settings.replacing_traces,
             done,
+            stats,
+            kappa,
         )
+    elif kappa > 0.0:  # per-rule step sizes alpha / n_i**kappa (ours)
+        for n in range(count):
+            i = rules[n]
+            q[i, chosen[n]] += alpha * stats[i, VISITS] ** -kappa * mu[n] * delta
     else:
         for n in range(count):  # eq. 6
             q[rules[n], chosen[n]] += alpha * mu[n] * delta
@@ -387,8 +431,11 @@ def update_one(
 
 
 @numba.njit(cache=True, inline="always")
-def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, done):
+def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, done, stats, kappa):
     """FQL(lambda) (Glorennec & Jouffe) over a sparse list of rules.
+
+    With per-rule step sizes (kappa > 0) a rule's trace grows by its activation times
+    n_i**-kappa, so the rule's share of each later step is scaled as in the one-step update.
 
     Accumulating traces add a rule's activation to its chosen action's trace. Replacing traces
     (Singh & Sutton, 1996) set it to max(trace, activation) and clear the rule's other actions:
@@ -400,6 +447,7 @@ def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, 
     n_listed = ws.trace_count[env]
     for n in range(count):
         i = rules[n]
+        weight = mu[n] * stats[i, VISITS] ** -kappa if kappa > 0.0 else mu[n]
         fresh = True
         for j in range(trace.shape[1]):
             if trace[i, j] != 0.0:
@@ -411,9 +459,9 @@ def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, 
             for j in range(trace.shape[1]):
                 if j != chosen[n]:
                     trace[i, j] = 0.0
-            trace[i, chosen[n]] = max(trace[i, chosen[n]], mu[n])
+            trace[i, chosen[n]] = max(trace[i, chosen[n]], weight)
         else:
-            trace[i, chosen[n]] += mu[n]
+            trace[i, chosen[n]] += weight
     kept = 0
     for m in range(n_listed):
         i = listed[m]
@@ -431,20 +479,46 @@ def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, 
 
 
 @numba.njit(**HOT)
-def act_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, reuse, actions):
+def act_batch(observations, rulebase, learner, ws, epsilon, visit_scale, centres, discrete, reuse, actions):
     """act_one for every env of a VecEnv, in env order; act_next where reuse[env] is set."""
     for env in range(observations.shape[0]):
         if reuse[env]:
-            act_next(learner, ws, env, epsilon, centres, discrete, actions[env])
+            act_next(learner, ws, env, epsilon, visit_scale, centres, discrete, actions[env])
         else:
-            act_one(observations[env], rulebase, learner, ws, env, epsilon, centres, discrete, actions[env])
+            act_one(
+                observations[env],
+                rulebase,
+                learner,
+                ws,
+                env,
+                epsilon,
+                visit_scale,
+                centres,
+                discrete,
+                actions[env],
+            )
 
 
 @numba.njit(**HOT)
 def update_batch(
-    next_observations, rewards, terminated, dones, rulebase, learner, ws, alpha, settings, centres, clipped
+    observations,
+    actions,
+    next_observations,
+    rewards,
+    terminated,
+    dones,
+    rulebase,
+    learner,
+    ws,
+    alpha,
+    settings,
+    centres,
+    clipped,
+    replay,
 ):
-    """update_one for every env; returns the sum of |dQ|, or -1 (nothing updated) if an input is not finite.
+    """update_one for every env, each followed by remember_and_replay of its transition
+    (observations -> actions -> next_observations); returns the sum of |dQ|, or -1 (nothing
+    updated) if an input is not finite.
 
     ``clipped[0]`` counts the next observations with a component outside the rule base's bounds
     (to_lattice clips them onto the edge rules): HFQL logs the share and warns when it persists.
@@ -477,6 +551,20 @@ def update_batch(
             centres,
         )
         total += abs(delta)
+        remember_and_replay(
+            replay,
+            observations[env],
+            actions[env],
+            rewards[env],
+            next_observations[env],
+            terminated[env],
+            rulebase,
+            learner,
+            ws,
+            alpha,
+            settings,
+            centres,
+        )
     return total
 
 
@@ -484,7 +572,7 @@ def update_batch(
 def greedy_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, actions):
     """Actions for a batch of observations without touching the learner's statistics."""
     for env in range(observations.shape[0]):
-        act_one(observations[env], rulebase, learner, ws, 0, epsilon, centres, discrete, actions[env])
+        act_one(observations[env], rulebase, learner, ws, 0, epsilon, 0.0, centres, discrete, actions[env])
 
 
 @numba.njit(cache=True)
@@ -520,4 +608,111 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
         np.zeros(capacity, dtype=np.int64),
         np.zeros(capacity),
         np.zeros((2, n_actions)),
+        np.zeros((2, capacity), dtype=np.int64),
+        np.zeros((2, capacity)),
+        np.zeros(capacity, dtype=np.int64),
     )
+
+
+def replay_bytes(size: int, n_dims: int, action_width: int) -> int:
+    """The bytes make_replay allocates for a buffer of ``size`` transitions."""
+    return 8 * (max(size, 1) * (2 * n_dims + action_width + 2) + 2)
+
+
+@numba.njit(cache=True)
+def make_replay(size, n_dims, action_width):
+    """An empty Replay buffer of ``size`` transitions (one unused slot when size is 0: replay off)."""
+    n = max(size, 1)
+    return Replay(
+        np.zeros((n, n_dims)),
+        np.zeros((n, n_dims)),
+        np.zeros((n, action_width)),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(2, dtype=np.int64),
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _replay_one(replay, k, rulebase, learner, ws, alpha, settings, centres):
+    """A one-step FQL update (eq. 4-6) of stored transition k on the rule base as it is now.
+
+    Every rule of x's match set is credited with the candidate taken: the stored index for
+    Discrete actions, else the candidate nearest the global action (exact for crisp rules; for
+    fuzzy ones the rules' own choices are not stored). No traces, and neither the visit counts
+    nor the statistics of eq. 7-9 move: a replay is not new evidence for growth.
+    """
+    q = learner.q
+    stats = learner.rule_stats
+    rules, mu = ws.replay_rules[0], ws.replay_mu[0]
+    rules2, mu2 = ws.replay_rules[1], ws.replay_mu[1]
+    chosen = ws.replay_action
+    count = find_match_set(replay.obs[k], rulebase, ws, rules, mu)
+    if count == 0:
+        return
+    n_actions = q.shape[1]
+    if settings.discrete:
+        j = min(max(int(replay.action[k, 0]), 0), n_actions - 1)
+    else:
+        j = 0
+        best = np.inf
+        for c in range(n_actions):
+            distance = 0.0
+            for d in range(centres.shape[1]):
+                distance += (centres[c, d] - replay.action[k, d]) ** 2
+            if distance < best:
+                best = distance
+                j = c
+    q_sa = 0.0
+    for n in range(count):
+        chosen[n] = j
+        q_sa += mu[n] * q[rules[n], j]
+    count2 = find_match_set(replay.next_obs[k], rulebase, ws, rules2, mu2)
+    bootstrap = 0.0
+    if replay.terminated[k] == 0.0 and count2 > 0:
+        bootstrap = state_value(q, rules2, mu2, count2, settings.discrete)
+    delta = replay.reward[k] + settings.gamma * bootstrap - q_sa
+    kappa = settings.step_size_decay
+    for n in range(count):
+        i = rules[n]
+        step = alpha * mu[n] * delta
+        if kappa > 0.0:
+            step *= max(stats[i, VISITS], 1.0) ** -kappa
+        q[i, chosen[n]] += step
+
+
+@numba.njit(cache=True, inline="always")
+def remember_and_replay(
+    replay,
+    observation,
+    action,
+    reward,
+    next_observation,
+    terminated,
+    rulebase,
+    learner,
+    ws,
+    alpha,
+    settings,
+    centres,
+):
+    """Store one transition in the ring, then replay settings.replay_steps transitions drawn
+    uniformly from it (the new one included); nothing when replay_steps is 0."""
+    steps = settings.replay_steps
+    if steps == 0:
+        return
+    n = replay.obs.shape[0]
+    slot = replay.cursor[0]
+    for d in range(observation.shape[0]):  # element by element: update_batch runs without NRT
+        replay.obs[slot, d] = observation[d]
+        replay.next_obs[slot, d] = next_observation[d]
+    for d in range(action.shape[0]):
+        replay.action[slot, d] = action[d]
+    replay.reward[slot] = reward
+    replay.terminated[slot] = 1.0 if terminated else 0.0
+    replay.cursor[0] = (slot + 1) % n
+    replay.cursor[1] = min(replay.cursor[1] + 1, n)
+    filled = replay.cursor[1]
+    for _ in range(steps):
+        k = min(int(next_uniform(learner.rng) * filled), filled - 1)
+        _replay_one(replay, k, rulebase, learner, ws, alpha, settings, centres)

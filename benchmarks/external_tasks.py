@@ -1,0 +1,166 @@
+"""Two tasks from a suite nobody here wrote, chosen before any tuning: HFQL's defaults against SAC.
+
+Chosen on 2026-12-18, before any HFQL run on them, and never tuned for: Gymnasium's MuJoCo
+``InvertedPendulum-v5`` (4 inputs, one Box action) and ``InvertedDoublePendulum-v5`` (9 inputs,
+one Box action). Both have unbounded observation spaces, so HFQL measures its bounds from a
+warm-up rollout (``observation_bounds=None``), as a new user's first call would.
+
+- HFQL: ``HFQL(env_id)`` with every default, 50,000 steps.
+- SAC: the RL Zoo has no SAC section for these tasks; SB3's defaults with a 50k buffer and
+  learning after 1,000 steps (``harness.SAC_DEFAULTS``, as for RobotNav), 20,000 steps.
+
+Training seeds 100-104; greedy evaluation on held-out env seeds 1000+ (``FINAL_EPISODES``
+episodes); times are training CPU seconds of the one-thread worker (evaluations excluded).
+Needs MuJoCo: ``pip install "mujoco>=3.3,<3.4"`` (``make install`` does it; the 4.x wheels on
+this index lack their core).
+
+    python benchmarks/external_tasks.py --workers 2     # results/external_tasks.{md,json}
+    python benchmarks/external_tasks.py --quick         # seconds: the CI smoke
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from harness import SAC_DEFAULTS, Task, command_line, run, run_jobs, seed_summary, write_report
+from tasks import OUT_DIR
+
+CHOSEN_ON = "2026-12-18"
+SEEDS = (100, 101, 102, 103, 104)
+FINAL_EPISODES = 20
+RANDOM_EPISODES = 20
+
+
+def _task(name: str, env_id: str) -> Task:
+    return Task(
+        name=name,
+        env_id=env_id,
+        metric="return",
+        threshold=950.0 if name == "InvertedPendulum" else 9_000.0,
+        threshold_note="95 % of the best return (1,000 steps upright) / 9,000 of ~9,350",
+        budgets={"hfql": 50_000, "sac": 20_000},
+        hfql={},  # every default
+        dqn={},
+        sac=SAC_DEFAULTS,
+        eval_every=10_000,
+        eval_episodes=5,
+        final_episodes=FINAL_EPISODES,
+        reports_success=False,
+    )
+
+
+TASKS = {
+    "InvertedPendulum": _task("InvertedPendulum", "InvertedPendulum-v5"),
+    "InvertedDoublePendulum": _task("InvertedDoublePendulum", "InvertedDoublePendulum-v5"),
+}
+
+
+def quick(task: Task) -> Task:
+    return dataclasses.replace(
+        task, budgets={"hfql": 600, "sac": 300}, eval_every=300, eval_episodes=1, final_episodes=2
+    )
+
+
+def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
+    name, algo, seed, is_quick = job
+    task = quick(TASKS[name]) if is_quick else TASKS[name]
+    params = dict(task.settings(algo))
+    if is_quick and algo == "sac":
+        params.update(learning_starts=100, buffer_size=1_000, batch_size=64)
+    return run(task, algo, seed, hyperparams=params, clock=time.process_time)
+
+
+def random_return(task: Task, episodes: int) -> float:
+    import gymnasium as gym
+
+    env = gym.make(task.env_id)
+    env.action_space.seed(0)
+    returns = []
+    for k in range(episodes):
+        env.reset(seed=1000 + k)
+        total, done = 0.0, False
+        while not done:
+            _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    env.close()
+    return float(np.mean(returns))
+
+
+def summary(rows: list[dict]) -> dict[str, Any]:
+    return dict(
+        seed_summary(rows), budget=rows[0]["budget"], size=max(r["n_rules"] or r["parameters"] for r in rows)
+    )
+
+
+def main(argv: list[str] | None = None) -> Path:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--tasks", default=",".join(TASKS))
+    parser.add_argument("--algos", default="hfql,sac")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
+    args = parser.parse_args(argv)
+    names = [n for n in args.tasks.split(",") if n]
+    algos = [a for a in args.algos.split(",") if a]
+    bad = [n for n in names if n not in TASKS] + [a for a in algos if a not in ("hfql", "sac")]
+    if bad:
+        parser.error(f"unknown task or algorithm {bad}; tasks {list(TASKS)}, algorithms hfql, sac")
+    seeds = SEEDS[:1] if args.quick else SEEDS
+    jobs = [(name, algo, seed, args.quick) for name in names for algo in algos for seed in seeds]
+    started = time.perf_counter()
+    rows = run_jobs(run_job, jobs, args.workers)
+    wall = time.perf_counter() - started
+    randoms = {name: random_return(TASKS[name], 2 if args.quick else RANDOM_EPISODES) for name in names}
+    lines = [
+        "# Two tasks nobody here designed: HFQL's defaults against SAC",
+        "",
+        f"Command: `{command_line('external_tasks.py', sys.argv[1:] if argv is None else argv)}` "
+        f"({wall / 60:.1f} min on 2 cores). Tasks chosen on {CHOSEN_ON}, before any HFQL run on them, "
+        f"and not tuned. Training seeds {list(seeds)}; greedy evaluation on held-out env seeds 1000+ "
+        f"({quick(TASKS[names[0]]).final_episodes if args.quick else FINAL_EPISODES} episodes). "
+        "± is the 95 % t interval over seeds; *share*: of the way from a random policy to SAC's mean; "
+        "CPU: training seconds of the one-thread worker, per run.",
+        "",
+        "| task | algorithm | budget | final return | worst seed | share | CPU s | rules / params |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    cells: dict[tuple[str, str], dict] = {}
+    for name in names:
+        for algo in algos:
+            picked = [r for r in rows if r["task"] == name and r["algo"] == algo]
+            cells[(name, algo)] = summary(picked)
+        reference = cells.get((name, "sac"))
+        for algo in algos:
+            c = cells[(name, algo)]
+            span = (reference["mean"] - randoms[name]) if reference else float("nan")
+            share = (c["mean"] - randoms[name]) / span if span and np.isfinite(span) else float("nan")
+            lines.append(
+                f"| {TASKS[name].env_id} | {'HFQL (defaults)' if algo == 'hfql' else 'SAC'} | "
+                f"{c['budget']:,} | {c['mean']:.1f} ± {c['half']:.1f} | {c['worst']:.1f} | "
+                f"{100 * share:.0f} % | {c['seconds']:.1f} | {c['size']:,} |"
+            )
+    lines += ["", "Random policy: " + ", ".join(f"{n} {randoms[n]:.1f}" for n in names) + "."]
+    for name in names:
+        if (name, "hfql") in cells and (name, "sac") in cells:
+            h, s = cells[(name, "hfql")], cells[(name, "sac")]
+            lines.append(
+                f"- {name}: HFQL {h['mean']:.1f} vs SAC {s['mean']:.1f}; HFQL's CPU time is "
+                f"{h['seconds'] / s['seconds']:.3f} of SAC's."
+            )
+    stem = "external_tasks_quick" if args.quick else "external_tasks"
+    write_report(args.out_dir, stem, lines, args, dict(runs=rows, randoms=randoms))
+    return args.out_dir
+
+
+if __name__ == "__main__":
+    main()
