@@ -244,6 +244,32 @@ def goals(summary: dict, randoms: dict[str, float]) -> list[dict[str, Any]]:
                     ),
                 )
             )
+        shipped_config = "tuned" if ships(name) and "tuned" in cells else "default"
+        if shipped_config in cells:
+            cell = cells[shipped_config]
+            span = target.zoo_score - randoms.get(name, math.nan)
+            gap = cell["final_mean"] - cell["worst"]
+            out.append(
+                dict(
+                    goal=f"{target.env_id}: the shipped settings' worst seed within 10 % of the random->zoo "
+                    f"span ({0.1 * span:.1f}) of their mean",
+                    met=bool(gap <= 0.1 * span),
+                    numbers=f"{shipped_config} mean {cell['final_mean']:.1f}, worst seed {cell['worst']:.1f}: "
+                    f"{gap:.1f} below, {100 * gap / span:.0f} % of the span",
+                )
+            )
+            base = cells.get("baseline")
+            if base is not None:
+                ratio = cell["mean_train_seconds"] / base["mean_train_seconds"]
+                out.append(
+                    dict(
+                        goal=f"{target.env_id}: HFQL's training CPU time <= 1/10 of "
+                        f"{target.baseline.upper()}'s",
+                        met=bool(ratio <= 0.1),
+                        numbers=f"{shipped_config} {cell['mean_train_seconds']:.1f} s against "
+                        f"{base['mean_train_seconds']:.1f} s: {ratio:.3f}",
+                    )
+                )
         if "default" in cells:
             default = cells["default"]
             out.append(

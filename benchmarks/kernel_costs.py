@@ -56,7 +56,9 @@ def _match_sets(points, rulebase, ws, rules, mu):
 
 
 @numba.njit(**HOT)
-def _episodes(rulebase, learner, ws, settings, centres, starts, epsilon, obs, next_obs, action, growth):
+def _episodes(
+    rulebase, learner, ws, settings, centres, starts, epsilon, obs, next_obs, action, growth, replay
+):
     steps = 0
     for e in range(starts.shape[0]):
         steps += run_episode(
@@ -74,6 +76,7 @@ def _episodes(rulebase, learner, ws, settings, centres, starts, epsilon, obs, ne
             action,
             growth,
             False,
+            replay,
         )
     return steps
 
@@ -89,16 +92,17 @@ def measure(name: str, kwargs: dict, args) -> dict:
     timed_starts = random_starts(rng, args.timed_episodes)
     obs, next_obs, action = np.zeros(2), np.zeros(2), np.zeros(policy.centres_np.shape[1])
     call = (policy.rulebase, policy.learner, ws, trained.kernel_settings, policy.centres_np)
+    replay = trained._replay_buffer()  # replay off: one unused slot
 
     _match_sets(points[:10], policy.rulebase, ws, ws.m1_rules[0], ws.m1_mu[0])  # compile
-    _episodes(*call, timed_starts[:1], 0.1, obs, next_obs, action, trained.expansion_settings)
+    _episodes(*call, timed_starts[:1], 0.1, obs, next_obs, action, trained.expansion_settings, replay)
     match_ns, step_ns, sizes, steps = [], [], 0, 0
     for _ in range(args.repeats):
         tic = time.perf_counter()
         sizes = _match_sets(points, policy.rulebase, ws, ws.m1_rules[0], ws.m1_mu[0])
         match_ns.append((time.perf_counter() - tic) / len(points) * 1e9)
         tic = time.perf_counter()
-        steps = _episodes(*call, timed_starts, 0.1, obs, next_obs, action, trained.expansion_settings)
+        steps = _episodes(*call, timed_starts, 0.1, obs, next_obs, action, trained.expansion_settings, replay)
         step_ns.append((time.perf_counter() - tic) / steps * 1e9)
     row = dict(
         rule_base=name,

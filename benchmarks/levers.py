@@ -188,7 +188,7 @@ def tune_report(args, rows, tasks, randoms, choices, seconds) -> list[str]:
         "# Learner levers: the choice on the tuning seeds",
         "",
         f"Command: `{command_line('levers.py', args.command)}` ({seconds / 60:.1f} min on 2 cores"
-        " for the levers it ran; the others' rows are kept from earlier runs). "
+        " for the runs it made; the other rows are kept from the results file). "
         f"Training seeds {list(args.tune_seeds)}, evaluation env seeds {TUNE_EVAL_SEED_BASE}+ "
         f"({args.episodes['tune']} greedy episodes). Each cell: the median final return over the seeds "
         "(its share of the way from random to the zoo's score). Each lever is applied alone on top "
@@ -247,7 +247,7 @@ def final_report(args, rows, tasks, randoms, choices, seconds) -> list[str]:
         "# Learner levers, one at a time, on seeds the choice never saw",
         "",
         f"Command: `{command_line('levers.py', args.command)}` ({seconds / 60:.1f} min on 2 cores"
-        " for the levers it ran; the others' rows are kept from earlier runs). "
+        " for the runs it made; the other rows are kept from the results file). "
         f"Training seeds {list(args.report_seeds)}, evaluation env seeds {REPORT_EVAL_SEED_BASE}+ "
         f"({args.episodes['report']} greedy episodes). The values were chosen by `--phase tune` on training seeds "
         f"{list(args.tune_seeds)} and env seeds {TUNE_EVAL_SEED_BASE}+ (results/levers_tuning.md). Each cell: "
@@ -298,12 +298,23 @@ def final_report(args, rows, tasks, randoms, choices, seconds) -> list[str]:
     return lines
 
 
-def kept_runs(path: Path, levers: list[str]) -> list[dict]:
-    """The runs of the levers not rerun now, from an earlier results file (none if it is missing)."""
+def kept_runs(path: Path, levers: list[str], tasks: list[str], keep_shipped: bool) -> list[dict]:
+    """The runs of the levers not rerun now (and, with keep_shipped, the shipped settings' runs)
+    on these tasks, from an earlier results file (none if it is missing)."""
     if not path.exists():
         return []
     runs = json.loads(path.read_text())["rows"]["runs"]
-    return [run for run in runs if run["lever"] not in levers and run["lever"] != "shipped"]
+    return [
+        run
+        for run in runs
+        if run["task"] in tasks and run["lever"] not in levers and (run["lever"] != "shipped" or keep_shipped)
+    ]
+
+
+def without_kept(jobs: list[tuple], kept: list[dict]) -> list[tuple]:
+    """The jobs whose (task, lever, value, seed) no kept run already measured."""
+    done = {(r["task"], r["lever"], repr(r["value"]), r["seed"]) for r in kept}
+    return [job for job in jobs if (job[0], job[1], repr(job[2]), job[3]) not in done]
 
 
 def main(argv: list[str] | None = None) -> Path:
@@ -316,6 +327,11 @@ def main(argv: list[str] | None = None) -> Path:
         "--levers",
         default=",".join(LEVERS),
         help="comma-separated levers to run; the results of the others are kept from the files",
+    )
+    parser.add_argument(
+        "--rerun-shipped",
+        action="store_true",
+        help="train the shipped settings again rather than keep their runs from the results file",
     )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quick", action="store_true", help="tiny budgets and two seeds: a smoke test")
@@ -337,10 +353,9 @@ def main(argv: list[str] | None = None) -> Path:
     tuning_json = args.out_dir / f"levers_tuning{suffix}.json"
     if args.phase in ("tune", "both"):
         started = time.perf_counter()
-        rows = run_jobs(
-            run_job, tune_jobs(tasks, args.tune_seeds, levers, args.quick), args.workers, describe=describe
-        )
-        rows = kept_runs(tuning_json, levers) + rows
+        kept = kept_runs(tuning_json, levers, tasks, not args.rerun_shipped)
+        jobs = without_kept(tune_jobs(tasks, args.tune_seeds, levers, args.quick), kept)
+        rows = kept + run_jobs(run_job, jobs, args.workers, describe=describe)
         choices = choose(rows, tasks, randoms)
         lines = tune_report(args, rows, tasks, randoms, choices, time.perf_counter() - started)
         write_report(args.out_dir, f"levers_tuning{suffix}", lines, args, dict(runs=rows, choices=choices))
@@ -349,13 +364,9 @@ def main(argv: list[str] | None = None) -> Path:
             parser.error(f"{tuning_json} is missing: run --phase tune first")
         choices = json.loads(tuning_json.read_text())["rows"]["choices"]
         started = time.perf_counter()
-        rows = run_jobs(
-            run_job,
-            report_jobs(tasks, args.report_seeds, choices, levers, args.quick),
-            args.workers,
-            describe=describe,
-        )
-        rows = kept_runs(args.out_dir / f"levers{suffix}.json", levers) + rows
+        kept = kept_runs(args.out_dir / f"levers{suffix}.json", levers, tasks, not args.rerun_shipped)
+        jobs = without_kept(report_jobs(tasks, args.report_seeds, choices, levers, args.quick), kept)
+        rows = kept + run_jobs(run_job, jobs, args.workers, describe=describe)
         lines = final_report(args, rows, tasks, randoms, choices, time.perf_counter() - started)
         write_report(args.out_dir, f"levers{suffix}", lines, args, dict(runs=rows, choices=choices))
     return args.out_dir

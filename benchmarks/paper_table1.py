@@ -75,6 +75,36 @@ parser.add_argument(
     help="grow the hierarchical rows from N sets per input (default: START_GRID's); results get a "
     "_start<N>_seed<S> suffix",
 )
+parser.add_argument(
+    "--lever",
+    action="append",
+    default=[],
+    metavar="NAME=VALUE",
+    help="one of issue 18's learner levers on every row (e.g. replay_buffer_size=20000; repeatable): "
+    "Table I with it against the pinned paper settings; results get a _lever_<name>-<value> suffix",
+)
+
+
+def lever_settings(texts: list[str]) -> dict:
+    """--lever NAME=VALUE pairs as HFQL arguments (values as Python literals)."""
+    import ast
+
+    settings = {}
+    for text in texts:
+        name, sep, value = text.partition("=")
+        if not sep or name not in LEVER_NAMES:
+            raise SystemExit(f"--lever takes NAME=VALUE with NAME one of {sorted(LEVER_NAMES)}, got {text!r}")
+        settings[name] = ast.literal_eval(value)
+    return settings
+
+
+LEVER_NAMES = {
+    "step_size_decay",
+    "exploration_visits",
+    "replay_buffer_size",
+    "replay_steps",
+    "action_centres",
+}
 
 # The paper's Table I: (steps taken, % completed).
 PAPER = {
@@ -235,6 +265,10 @@ def main() -> None:
     if args.start_grid is not None:
         suffix += f"_start{args.start_grid}_seed{args.seed}"
     base = dict(learning_rate=args.alpha, gamma=args.gamma, q_init=0.0)
+    levers = lever_settings(args.lever)
+    base.update(levers)
+    for name, value in levers.items():
+        suffix += f"_lever_{name}-{value}"
     starts, seeds = protocol_inputs(args.trials, args.runs, args.episodes, args.seed)
 
     # Compile once, outside every measured figure.
@@ -439,7 +473,14 @@ def write_report(args, sections, sensitivity, figures, out, suffix, timing: dict
         "",
         f"Command: `{command}` (seed {args.seed}). {args.trials} trials x {args.runs} runs x "
         f"{args.episodes} episodes per row; alpha = {args.alpha}, gamma = {args.gamma}, "
-        f"epsilon = {args.epsilon} per rule, candidate actions -1, 0, +1.",
+        f"epsilon = {args.epsilon} per rule, candidate actions -1, 0, +1."
+        + (
+            " **Learner levers on every row (not the paper's settings):** "
+            + ", ".join(f"`{name}={value!r}`" for name, value in lever_settings(args.lever).items())
+            + "."
+            if args.lever
+            else ""
+        ),
         "",
         "Definitions: test points are the centres of a 10 x 10 grid of cells over position [-1.2, 0.5] x "
         f"velocity [-0.07, 0.07]; each greedy test run is capped at {args.test_max_steps} steps. *Steps* is "

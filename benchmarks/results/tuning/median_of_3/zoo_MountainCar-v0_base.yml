@@ -1,0 +1,3 @@
+MountainCar-v0:
+  n_timesteps: 120000
+  policy: FuzzyPolicy
