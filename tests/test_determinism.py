@@ -104,7 +104,8 @@ def two_runs(tmp_path_factory):
         )
     runs = []
     for out, process in processes:
-        stdout, stderr = process.communicate(timeout=240)
+        # cold: both processes compile every kernel beside the other test worker (about 3 CPU min each)
+        stdout, stderr = process.communicate(timeout=600)
         assert process.returncode == 0, stderr[-3000:]
         printed = json.loads(stdout.strip().splitlines()[-1])
         with np.load(out) as data:

@@ -393,13 +393,13 @@ def update_one(
             stats,
             kappa,
         )
-    elif kappa > 0.0:  # per-rule step sizes alpha / n_i**kappa (ours)
-        for n in range(count):
-            i = rules[n]
-            q[i, chosen[n]] += alpha * stats[i, VISITS] ** -kappa * mu[n] * delta
     else:
-        for n in range(count):  # eq. 6
-            q[rules[n], chosen[n]] += alpha * mu[n] * delta
+        for n in range(count):  # eq. 6; kappa > 0: per-rule step sizes alpha / n_i**kappa (ours)
+            i = rules[n]
+            rate = alpha * mu[n]
+            if kappa > 0.0:
+                rate *= stats[i, VISITS] ** -kappa
+            q[i, chosen[n]] += rate * delta
 
     # eq. 9, with Qmax = 1 / (1 - gamma); converged once c >= converged_level.
     q_max = 1.0 / (1.0 - settings.gamma)
@@ -633,7 +633,7 @@ def make_replay(size, n_dims, action_width):
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(**HOT)
 def _replay_one(replay, k, rulebase, learner, ws, alpha, settings, centres):
     """A one-step FQL update (eq. 4-6) of stored transition k on the rule base as it is now.
 
@@ -681,7 +681,7 @@ def _replay_one(replay, k, rulebase, learner, ws, alpha, settings, centres):
         q[i, chosen[n]] += step
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(**HOT)
 def remember_and_replay(
     replay,
     observation,
