@@ -183,14 +183,21 @@ def choose(rows: list[dict], tasks: list[str], randoms: dict[str, float]) -> dic
     return choices
 
 
+def runs_sentence(args, seconds: float, seeds, seed_base: int, episodes: int) -> str:
+    """The command, its time, and the seeds and episodes of one phase's results file."""
+    return (
+        f"Command: `{command_line('levers.py', args.command)}` ({seconds / 60:.1f} min on 2 cores"
+        " for the runs it made; the other rows are kept from the results file). "
+        f"Training seeds {list(seeds)}, evaluation env seeds {seed_base}+ ({episodes} greedy episodes)."
+    )
+
+
 def tune_report(args, rows, tasks, randoms, choices, seconds) -> list[str]:
     lines = [
         "# Learner levers: the choice on the tuning seeds",
         "",
-        f"Command: `{command_line('levers.py', args.command)}` ({seconds / 60:.1f} min on 2 cores"
-        " for the runs it made; the other rows are kept from the results file). "
-        f"Training seeds {list(args.tune_seeds)}, evaluation env seeds {TUNE_EVAL_SEED_BASE}+ "
-        f"({args.episodes['tune']} greedy episodes). Each cell: the median final return over the seeds "
+        runs_sentence(args, seconds, args.tune_seeds, TUNE_EVAL_SEED_BASE, args.episodes["tune"])
+        + " Each cell: the median final return over the seeds "
         "(its share of the way from random to the zoo's score). Each lever is applied alone on top "
         "of the task's shipped settings (hfql.yml's section, else the defaults), at the shipped budget.",
         "",
@@ -246,10 +253,8 @@ def final_report(args, rows, tasks, randoms, choices, seconds) -> list[str]:
     lines = [
         "# Learner levers, one at a time, on seeds the choice never saw",
         "",
-        f"Command: `{command_line('levers.py', args.command)}` ({seconds / 60:.1f} min on 2 cores"
-        " for the runs it made; the other rows are kept from the results file). "
-        f"Training seeds {list(args.report_seeds)}, evaluation env seeds {REPORT_EVAL_SEED_BASE}+ "
-        f"({args.episodes['report']} greedy episodes). The values were chosen by `--phase tune` on training seeds "
+        runs_sentence(args, seconds, args.report_seeds, REPORT_EVAL_SEED_BASE, args.episodes["report"])
+        + " The values were chosen by `--phase tune` on training seeds "
         f"{list(args.tune_seeds)} and env seeds {TUNE_EVAL_SEED_BASE}+ (results/levers_tuning.md). Each cell: "
         "mean final return ± 95 % t interval, worst seed in brackets, then the change of the mean "
         "against the shipped row. Every lever is applied alone on top of the shipped settings.",
