@@ -80,7 +80,20 @@ def measure(cache_dir: Path | None, steps: int) -> dict:
     return timings
 
 
-def report(rows: dict[str, dict], steps: int, command: str) -> str:
+def measure_precompile(cache_dir: Path) -> dict:
+    """``sb3-hfql compile`` (sb3_hfql.precompile: every kernel, the batched engine included) in a
+    fresh process with ``NUMBA_CACHE_DIR=cache_dir``: its kernels, seconds and CPU seconds."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "NUMBA_CACHE_DIR": str(cache_dir)}
+    code = "import json; from sb3_hfql.precompile import precompile; print(json.dumps(precompile()))"
+    result = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, check=False
+    )
+    if result.returncode != 0:
+        raise SystemExit(f"sb3-hfql compile failed:\n{result.stderr[-3000:]}")
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def report(rows: dict[str, dict], steps: int, command: str, precompiled: dict | None = None) -> str:
     lines = [
         "# First use: cold vs warm numba cache",
         "",
@@ -89,7 +102,8 @@ def report(rows: dict[str, dict], steps: int, command: str) -> str:
         "",
         f'The README example: `HFQL("MountainCarContinuous-v0", seed=0).learn({steps:_})`, then one '
         "`predict`. Cold: an empty `NUMBA_CACHE_DIR` (a fresh install: every kernel compiles). Warm: the "
-        "same folder again (every later run).",
+        "same folder again (every later run). After `sb3-hfql compile`: another empty folder, filled "
+        "first by `sb3-hfql compile` in its own process.",
         "",
         "| cache | import | construct | learn | first predict | total | CPU seconds | compile notice lines |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
@@ -110,6 +124,13 @@ def report(rows: dict[str, dict], steps: int, command: str) -> str:
         "(`sb3_hfql.compile_notice`); the warm run prints none.",
         "",
     ]
+    if precompiled is not None:
+        lines += [
+            f"`sb3-hfql compile` itself (every kernel, the batched engine of `paper_table1.py` included): "
+            f"{precompiled['kernels compiled']:.0f} kernels in {precompiled['seconds']:.1f} s, "
+            f"{precompiled['cpu seconds']:.1f} s of CPU, once per install.",
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -128,16 +149,21 @@ def main(argv: list[str] | None = None) -> int:
     command = "python benchmarks/first_use.py" + (
         " --quick" if args.quick else (f" --steps {args.steps}" if args.steps != 50_000 else "")
     )
+    precompiled = None
     if args.quick:
         rows = {"warm": measure(None, args.steps)}
     else:
         with tempfile.TemporaryDirectory(prefix="sb3_hfql_numba_cache_") as folder:
             rows = {"cold": measure(Path(folder), args.steps), "warm": measure(Path(folder), args.steps)}
-    text = report(rows, args.steps, command)
+        with tempfile.TemporaryDirectory(prefix="sb3_hfql_numba_cache_") as folder:
+            precompiled = measure_precompile(Path(folder))
+            rows["after `sb3-hfql compile`"] = measure(Path(folder), args.steps)
+    text = report(rows, args.steps, command, precompiled)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(text)
     args.output.with_suffix(".json").write_text(
-        json.dumps({"command": command, "steps": args.steps, "runs": rows}, indent=2) + "\n"
+        json.dumps({"command": command, "steps": args.steps, "runs": rows, "compile": precompiled}, indent=2)
+        + "\n"
     )
     print(text)
     return 0

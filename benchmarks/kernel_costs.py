@@ -92,7 +92,7 @@ def measure(name: str, kwargs: dict, args) -> dict:
     timed_starts = random_starts(rng, args.timed_episodes)
     obs, next_obs, action = np.zeros(2), np.zeros(2), np.zeros(policy.centres_np.shape[1])
     call = (policy.rulebase, policy.learner, ws, trained.kernel_settings, policy.centres_np)
-    replay = trained._replay_buffer()  # replay off: one unused slot
+    replay = None  # off, as the engine passes it
 
     _match_sets(points[:10], policy.rulebase, ws, ws.m1_rules[0], ws.m1_mu[0])  # compile
     _episodes(*call, timed_starts[:1], 0.1, obs, next_obs, action, trained.expansion_settings, replay)

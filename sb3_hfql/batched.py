@@ -31,12 +31,14 @@ from sb3_hfql.learning.expansion import (
 from sb3_hfql.learning.kernels import (
     HOT,
     Learner,
-    act_next,
     act_one,
+    choose_for_match_set,
+    find_match_set,
     make_replay,
     make_workspace,
     remember_and_replay,
     replay_bytes,
+    reuse_next_match_set,
     seed_state,
     update_one,
 )
@@ -105,43 +107,51 @@ def run_episode(
 
     With grow_each_step, specialise_matched runs after every update (growth's interval
     already checked by the caller); a split makes the next action find its match set afresh.
+    replay: the Replay buffer, or None when replay is off.
     """
     position, velocity = start[0], start[1]
     _clip_observation(position, velocity, obs)
-    act_one(obs, rulebase, learner, ws, 0, epsilon, settings.exploration_visits, centres, False, action)
+    fresh = True  # obs needs its own match set: the first step, or a split since the update
     for step in range(max_steps):
+        # One call site for both ways of acting (each inlined call costs seconds of compilation).
+        if fresh:
+            count = find_match_set(obs, rulebase, ws, ws.m1_rules[0], ws.m1_mu[0])
+        else:  # the match set update_one found for this observation
+            count = reuse_next_match_set(ws, 0)
+        choose_for_match_set(
+            learner, ws, 0, count, epsilon, settings.exploration_visits, centres, False, action
+        )
         position, velocity, reward, terminated = mountain_car_step(position, velocity, action[0])
         # SB3's VecEnvs hand rewards over in float32; rounding alike keeps both paths identical.
         reward = float(np.float32(reward))
         _clip_observation(position, velocity, next_obs)
         done = terminated or step == max_steps - 1
         update_one(next_obs, reward, terminated, done, rulebase, learner, ws, 0, alpha, settings, centres)
-        remember_and_replay(
-            replay, obs, action, reward, next_obs, terminated, rulebase, learner, ws, alpha, settings, centres
-        )
+        # None (replay off): numba drops the branch. The call's mere presence (not inlined: it
+        # passes every tuple's arrays) triples the cost of a step.
+        if replay is not None:
+            remember_and_replay(
+                replay,
+                obs,
+                action,
+                reward,
+                next_obs,
+                terminated,
+                rulebase,
+                learner,
+                ws,
+                alpha,
+                settings,
+                centres,
+            )
         obs[0], obs[1] = next_obs[0], next_obs[1]  # (no NRT here: element by element)
-        split = (
+        fresh = (
             grow_each_step
             and may_split_matched(rulebase, learner, growth, ws)
             and specialise_matched(rulebase, learner, growth, ws) > 0
         )
         if done:
             return step + 1
-        if split:
-            act_one(
-                next_obs,
-                rulebase,
-                learner,
-                ws,
-                0,
-                epsilon,
-                settings.exploration_visits,
-                centres,
-                False,
-                action,
-            )
-        else:
-            act_next(learner, ws, 0, epsilon, settings.exploration_visits, centres, False, action)
     return max_steps
 
 
@@ -163,13 +173,19 @@ def train_learner(
     test_max_steps,
     curve,
     growth_log,
-    replay,
+    replay_size,
 ):
     """One learner through len(starts) episodes; returns its env steps.
 
     Writes curve (T, 3): greedy_test every test_every episodes; and growth_log (3,): the
     episodes of the first and the last split and the number of splits (-1, -1, 0: none).
+    replay_size: the replay buffer's transitions, or None for no replay (the engine is then
+    compiled without the replay kernels; allocated here, not in _train_all's parallel loop).
     """
+    if replay_size is None:
+        replay = None
+    else:
+        replay = make_replay(replay_size, rulebase.obs_low.shape[0], centres.shape[1])
     obs = np.zeros(2)
     next_obs = np.zeros(2)
     action = np.zeros(centres.shape[1])
@@ -294,7 +310,6 @@ def _train_all(
         )
         learner = Learner(q[lane], raw_scores[lane], convergence[lane], rule_stats[lane], rng[lane])
         ws = make_workspace(1, n_dims, centre.shape[1], child_index.shape[1], q.shape[2], traces)
-        replay = make_replay(replay_size, n_dims, centres.shape[1])
         env_steps[lane] = train_learner(
             rulebase,
             learner,
@@ -312,7 +327,7 @@ def _train_all(
             test_max_steps,
             curves[lane],
             growth_logs[lane],
-            replay,
+            replay_size,
         )
 
 
@@ -438,7 +453,7 @@ def run_batch(
         curves,
         env_steps,
         growth_logs,
-        replay_size,
+        replay_size if replay_size > 0 else None,
     )
     seconds = time.perf_counter() - start
     final = np.array(

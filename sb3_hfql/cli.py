@@ -29,6 +29,7 @@ examples:
   sb3-hfql rules runs/mcc.zip --sort-by visits --top 15 --input-names position,velocity --action-names push
   sb3-hfql plot runs/mcc.zip --output-dir runs/mcc_plots --input-names position,velocity
   sb3-hfql export runs/mcc.zip runs/mcc_export
+  sb3-hfql compile
 
 A MODEL is a .zip written by `train` (HFQL.save) or an export (.json + .npz) written by
 `export` (pickle-free). Run `sb3-hfql COMMAND --help` for each command's options.
@@ -379,6 +380,21 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="A,B,...",
         help="deploy formats: Box action dimensions' names, or Discrete actions' (FLL/FIS q outputs)",
+    )
+
+    compile_ = commands.add_parser(
+        "compile",
+        help="compile the numba kernels into numba's cache now, once per install",
+        description="Compile every HFQL kernel now (tiny throw-away models reach each one), so that no "
+        "later process spends its first minute compiling: run it once after installing, e.g. in a "
+        "container image's build step. numba keeps the cache under NUMBA_CACHE_DIR if set, else beside "
+        "the installed sources (or in the user's cache folder when those are read-only).",
+        formatter_class=formatter,
+    )
+    compile_.add_argument(
+        "--no-engine",
+        action="store_true",
+        help="skip the batched engine of benchmarks/paper_table1.py (sb3_hfql.batched)",
     )
     return parser
 
@@ -801,12 +817,23 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compile(args: argparse.Namespace) -> int:
+    from sb3_hfql.precompile import precompile
+
+    done = precompile(engine=not args.no_engine)
+    compiled = int(done["kernels compiled"])
+    what = f"compiled {compiled} kernels" if compiled else "nothing to compile: every kernel was in the cache"
+    print(f"{what} ({done['seconds']:.1f} s, {done['cpu seconds']:.1f} s of CPU)")
+    return 0
+
+
 COMMANDS = {
     "train": cmd_train,
     "evaluate": cmd_evaluate,
     "rules": cmd_rules,
     "plot": cmd_plot,
     "export": cmd_export,
+    "compile": cmd_compile,
 }
 
 

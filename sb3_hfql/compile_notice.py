@@ -1,9 +1,10 @@
 """One line on stderr when numba starts compiling HFQL's kernels, the first time in a process.
 
 The kernels are compiled on first use and cached by numba (``cache=True``: in ``__pycache__``
-beside the sources, or under ``NUMBA_CACHE_DIR``), so a fresh install spends about 35 s of CPU
+beside the sources, or under ``NUMBA_CACHE_DIR``), so a fresh install spends about 20 s of CPU
 compiling during its first model, ``learn`` and ``predict`` (``benchmarks/first_use.py``), and
-later runs load the cache in a fraction of that. A listener on numba's ``"numba:compile"`` event, which numba fires only when it really
+later runs load the cache in a fraction of that; ``sb3-hfql compile`` fills the cache ahead of
+time (:mod:`sb3_hfql.precompile`). A listener on numba's ``"numba:compile"`` event, which numba fires only when it really
 compiles (a cache hit fires nothing), prints :data:`MESSAGE` once, as the first of HFQL's kernels
 starts compiling. ``SB3_HFQL_COMPILE_NOTICE=0`` silences it.
 """
@@ -17,8 +18,8 @@ import threading
 from numba.core import event
 
 MESSAGE = (
-    "HFQL: numba is compiling the rule-base kernels for their first use (about 35 s of CPU, once: "
-    "later runs load them from numba's cache)"
+    "HFQL: numba is compiling the rule-base kernels for their first use (about 20 s of CPU, once: "
+    "later runs load them from numba's cache; `sb3-hfql compile` does it ahead of time)"
 )
 VARIABLE = "SB3_HFQL_COMPILE_NOTICE"
 

@@ -389,9 +389,9 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         return isinstance(self.max_rules, int)
 
     def _replay_buffer(self):
-        """The experience replay ring, allocated on first use once its size is checked (one empty
-        slot when replay is off)."""
-        if self._replay is None:
+        """The experience replay ring, allocated on first use once its size is checked; None when
+        replay is off (update_batch then compiles without the replay kernels)."""
+        if self._replay is None and self.replay_buffer_size > 0:
             n_dims = self.policy.layout.n_dims
             width = 1 if self.policy.discrete else self.policy.centres_np.shape[1]
             needed = replay_bytes(int(self.replay_buffer_size), n_dims, width)

@@ -18,7 +18,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import get_device
 
 from sb3_hfql.config import SEED_LIMIT, RuleBaseConfig, check_int
-from sb3_hfql.learning.kernels import N_RULE_STATS, Learner, greedy_batch, make_workspace, seed_state
+from sb3_hfql.learning.kernels import N_RULE_STATS, Learner, act_batch, make_workspace, seed_state
 from sb3_hfql.rulebase.geometry import (
     N_RULES,
     RuleBase,
@@ -273,14 +273,19 @@ class FuzzyQPolicy(BasePolicy):
             check_tabular_rows(self.observation_space, obs)
         width = 1 if self.discrete else self.centres_np.shape[1]
         actions = np.zeros((obs.shape[0], width))
-        greedy_batch(
+        # The training kernel, on the predict workspace's one slot: no visit-count exploration
+        # (predict explores at epsilon only) and no match set to reuse.
+        act_batch(
             obs,
             self.rulebase,
             self._predict_learner,
             self.predict_workspace,
             float(epsilon),
+            0.0,
             self.centres_np,
             self.discrete,
+            np.zeros(obs.shape[0], dtype=np.bool_),
+            True,
             actions,
         )
         if self.discrete:

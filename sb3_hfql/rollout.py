@@ -91,7 +91,7 @@ class RolloutSteps:
     def hierarchical(self) -> bool:  # HFQL's: the rule base grows
         raise NotImplementedError
 
-    def _replay_buffer(self) -> Any:  # HFQL's: the experience replay ring (one empty slot when off)
+    def _replay_buffer(self) -> Any:  # HFQL's: the experience replay ring (None when off)
         raise NotImplementedError
 
     def _workspace_for(self, n_envs: int) -> Any:  # HFQL's: the kernels' scratch arrays
@@ -129,7 +129,16 @@ class RolloutSteps:
             terminated=terminated,
             rewards=rewards,
             act=compiled(
-                act_batch, obs, *kernel_args, 0.0, 0.0, policy.centres_np, policy.discrete, reuse, actions
+                act_batch,
+                obs,
+                *kernel_args,
+                0.0,
+                0.0,
+                policy.centres_np,
+                policy.discrete,
+                reuse,
+                False,
+                actions,
             ),
             update=compiled(
                 update_batch,
@@ -167,6 +176,7 @@ class RolloutSteps:
             policy.centres_np,
             policy.discrete,
             rollout.reuse,
+            False,
             rollout.actions,
         )
         actions = rollout.actions

@@ -56,7 +56,7 @@ def test_console_script_help():
     result = subprocess.run([str(SCRIPT), "--help"], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0
     assert "examples:" in result.stdout and "sb3-hfql train" in result.stdout
-    for command in ("train", "evaluate", "rules", "plot", "export"):
+    for command in ("train", "evaluate", "rules", "plot", "export", "compile"):
         assert command in result.stdout
 
 

@@ -225,7 +225,7 @@ def test_replay_off_stores_nothing_and_learns_as_before():
     a.learn(500)
     b.learn(500)
     np.testing.assert_array_equal(a.policy.learner.q, b.policy.learner.q)
-    assert b._replay.cursor.tolist() == [0, 0] and b.kernel_settings.replay_steps == 0
+    assert b._replay is None and b.kernel_settings.replay_steps == 0  # no buffer: nothing stored
     c = crisp_model(replay_buffer_size=100)
     c.learn(500)
     assert c._replay.cursor.tolist() == [0, 100]  # 500 transitions wrapped five times

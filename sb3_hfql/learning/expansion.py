@@ -487,7 +487,7 @@ def specialise(rulebase, learner, growth, ws):
 
     Rules with a score of 0 never split; ties go to the lowest rule index.
     """
-    return _specialise(rulebase, learner, growth, ws, False)
+    return _specialise(rulebase, learner, growth, ws, np.bool_(False))
 
 
 @numba.njit(cache=True)
@@ -497,16 +497,19 @@ def specialise_matched(rulebase, learner, growth, ws):
     Only the rules of the match sets M1 in ws (every env's) gained evidence in that update, so
     only they are candidates; the margin still compares with the whole rule base's median.
     """
-    return _specialise(rulebase, learner, growth, ws, True)
+    return _specialise(rulebase, learner, growth, ws, np.bool_(True))
 
 
+# Literal arguments are avoided here (np.bool_ flags, an np.int64 index): numba compiles a
+# function once per literal type it sees, and _specialise with every split kernel below it
+# costs ~15 s of compilation.
 @numba.njit(cache=True)
 def _specialise(rulebase, learner, growth, ws, matched_only):
     done = 0
     if not below_budget(rulebase, growth):
         return done
     while done < growth.n_splits and rulebase.counts[N_RULES] < growth.max_rules:
-        best = -1
+        best = np.int64(-1)  # not a literal: see above
         best_score = 0.0
         if matched_only:
             for env in range(ws.m1_count.shape[0]):

@@ -101,7 +101,7 @@ Workspace = namedtuple(
         "split_keep",  # (children,) int64 1 if the child lies inside the lattice
         "split_scores",  # (capacity,) scores of the rules with evidence (for the median)
         "probe_point",  # (d,) a lattice point where split_dims="action" reads the greedy actions
-        "probe_rules",  # (capacity,) int64 its match set (m1/m2 stay untouched for act_next)
+        "probe_rules",  # (capacity,) int64 its match set (m1/m2 stay untouched for reuse_next_match_set)
         "probe_mu",  # (capacity,)
         "probe_votes",  # (2, J) share of the activation voting for each candidate, at two probes
         "replay_rules",  # (2, capacity) int64 match sets of a replayed transition's x and y
@@ -259,7 +259,7 @@ def choose_actions(
 
 
 @numba.njit(cache=True, inline="always")
-def _choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out):
+def choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out):
     """choose_actions for the match set M1 of env, which holds count rules."""
     ws.m1_count[env] = count
     choose_actions(
@@ -278,24 +278,22 @@ def _choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres
 
 
 @numba.njit(cache=True, inline="always")
-def act_one(observation, rulebase, learner, ws, env, epsilon, visit_scale, centres, discrete, action_out):
-    """Match set of an observation, then choose_actions: the start of one learning step."""
-    count = find_match_set(observation, rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
-    _choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out)
-
-
-@numba.njit(cache=True, inline="always")
-def act_next(learner, ws, env, epsilon, visit_scale, centres, discrete, action_out):
-    """act_one for the observation update_one just matched, reusing that match set.
-
-    Gives exactly act_one's result while the rule base is unchanged since the update
-    (no specialisation in between).
-    """
+def reuse_next_match_set(ws, env):
+    """Copy the match set M2 that update_one found for the next observation into M1; returns
+    its size. Gives exactly find_match_set's result while the rule base is unchanged since the
+    update (no split in between)."""
     count = ws.m2_count[env]
     for n in range(count):
         ws.m1_rules[env, n] = ws.m2_rules[env, n]
         ws.m1_mu[env, n] = ws.m2_mu[env, n]
-    _choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out)
+    return count
+
+
+@numba.njit(cache=True, inline="always")
+def act_one(observation, rulebase, learner, ws, env, epsilon, visit_scale, centres, discrete, action_out):
+    """Match set of an observation, then choose_actions: the start of one learning step."""
+    count = find_match_set(observation, rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
+    choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, action_out)
 
 
 @numba.njit(cache=True, inline="always")
@@ -479,24 +477,24 @@ def _trace_update(q, ws, env, rules, mu, chosen, count, step, decay, replacing, 
 
 
 @numba.njit(**HOT)
-def act_batch(observations, rulebase, learner, ws, epsilon, visit_scale, centres, discrete, reuse, actions):
-    """act_one for every env of a VecEnv, in env order; act_next where reuse[env] is set."""
-    for env in range(observations.shape[0]):
-        if reuse[env]:
-            act_next(learner, ws, env, epsilon, visit_scale, centres, discrete, actions[env])
+def act_batch(
+    observations, rulebase, learner, ws, epsilon, visit_scale, centres, discrete, reuse, one_slot, actions
+):
+    """act_one for every observation of a batch, in order; where reuse[row] is set, the match
+    set update_one found for that env's observation instead of a new search.
+
+    Training: row i is env i and uses the workspace's slot i. ``one_slot``: every row uses slot
+    0 (predict, whose workspace has one slot and whose batch may be of any size); reuse must be
+    all False then. Both uses share this one compiled kernel, and it has one choose_for_match_set
+    call site: each inlined call costs seconds of compilation.
+    """
+    for row in range(observations.shape[0]):
+        env = 0 if one_slot else row
+        if reuse[row]:
+            count = reuse_next_match_set(ws, env)
         else:
-            act_one(
-                observations[env],
-                rulebase,
-                learner,
-                ws,
-                env,
-                epsilon,
-                visit_scale,
-                centres,
-                discrete,
-                actions[env],
-            )
+            count = find_match_set(observations[row], rulebase, ws, ws.m1_rules[env], ws.m1_mu[env])
+        choose_for_match_set(learner, ws, env, count, epsilon, visit_scale, centres, discrete, actions[row])
 
 
 @numba.njit(**HOT)
@@ -517,8 +515,8 @@ def update_batch(
     replay,
 ):
     """update_one for every env, each followed by remember_and_replay of its transition
-    (observations -> actions -> next_observations); returns the sum of |dQ|, or -1 (nothing
-    updated) if an input is not finite.
+    (observations -> actions -> next_observations) unless replay is None; returns the sum of
+    |dQ|, or -1 (nothing updated) if an input is not finite.
 
     ``clipped[0]`` counts the next observations with a component outside the rule base's bounds
     (to_lattice clips them onto the edge rules): HFQL logs the share and warns when it persists.
@@ -551,28 +549,22 @@ def update_batch(
             centres,
         )
         total += abs(delta)
-        remember_and_replay(
-            replay,
-            observations[env],
-            actions[env],
-            rewards[env],
-            next_observations[env],
-            terminated[env],
-            rulebase,
-            learner,
-            ws,
-            alpha,
-            settings,
-            centres,
-        )
+        if replay is not None:  # None (replay off): numba drops the branch and never compiles it
+            remember_and_replay(
+                replay,
+                observations[env],
+                actions[env],
+                rewards[env],
+                next_observations[env],
+                terminated[env],
+                rulebase,
+                learner,
+                ws,
+                alpha,
+                settings,
+                centres,
+            )
     return total
-
-
-@numba.njit(**HOT)
-def greedy_batch(observations, rulebase, learner, ws, epsilon, centres, discrete, actions):
-    """Actions for a batch of observations without touching the learner's statistics."""
-    for env in range(observations.shape[0]):
-        act_one(observations[env], rulebase, learner, ws, 0, epsilon, 0.0, centres, discrete, actions[env])
 
 
 @numba.njit(cache=True)
