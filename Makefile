@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # The CPU build of torch, installed first: an unpinned torch would pull a multi-GB CUDA build.
 TORCH := torch==2.13.0
 
-.PHONY: install test unit-tests docs examples wheel-check demo lint fuzz bench clean
+.PHONY: install test unit-tests docs examples wheel-check demo lint fuzz bench clean clean-cache
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -26,7 +26,10 @@ test: $(STAMP)
 	$(MAKE) -j2 --output-sync=target unit-tests wheel-check
 	$(MAKE) docs examples
 
+# `sb3-hfql compile` first: numba's cache filled once, so the test processes load the kernels
+# instead of each compiling them (tests/test_precompile.py checks the command on an empty cache).
 unit-tests: $(STAMP)
+	$(BIN)/sb3-hfql compile
 	$(BIN)/python -m pytest tests -n 2
 
 docs: $(STAMP)
@@ -65,5 +68,9 @@ lint: $(STAMP)
 	$(BIN)/mypy sb3_hfql
 	$(BIN)/mypy envs
 
-clean:
+clean: clean-cache
 	rm -rf $(VENV) build dist *.egg-info docs/_build
+
+# numba's caches beside the sources (a kernel inlined from another file is not checked for changes)
+clean-cache:
+	find sb3_hfql benchmarks examples tests -name '*.nbi' -delete -o -name '*.nbc' -delete

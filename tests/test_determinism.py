@@ -104,7 +104,7 @@ def two_runs(tmp_path_factory):
         )
     runs = []
     for out, process in processes:
-        # cold: both processes compile every kernel beside the other test worker (about 3 CPU min each)
+        # `make test` fills numba's cache first; cold, each process compiles every kernel (~2 CPU min)
         stdout, stderr = process.communicate(timeout=600)
         assert process.returncode == 0, stderr[-3000:]
         printed = json.loads(stdout.strip().splitlines()[-1])
