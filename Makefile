@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # The CPU build of torch, installed first: an unpinned torch would pull a multi-GB CUDA build.
 TORCH := torch==2.13.0
 
-.PHONY: install test unit-tests docs examples wheel-check wheel-docs-examples demo lint fuzz bench clean clean-cache
+.PHONY: install test unit-tests docs examples wheel-check demo lint fuzz bench clean clean-cache
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -21,16 +21,14 @@ install: $(STAMP)
 
 # The README's test command (CI runs exactly this): the unit tests, the docs (warnings are errors),
 # the examples, and the built wheel in a fresh virtualenv outside the repository. The wheel check
-# (mostly installing into its own virtualenv), then the docs and the examples, run beside the
-# unit tests; by the examples' turn `sb3-hfql compile` has filled numba's cache.
+# (mostly installing into its own virtualenv) runs beside the unit tests. (Running the docs and
+# examples beside them too was measured slower: the examples then compete with the tests.)
 test: $(STAMP)
-	$(MAKE) -j2 --output-sync=target unit-tests wheel-docs-examples
-
-wheel-docs-examples: wheel-check
+	$(MAKE) -j2 --output-sync=target unit-tests wheel-check
 	$(MAKE) docs examples
 
 # `sb3-hfql compile` first: numba's cache filled once, so the test processes load the kernels
-# instead of each compiling them (tests/test_precompile.py checks the command on an empty cache).
+# instead of each compiling them (tests/test_precompile.py checks that it reaches every kernel).
 unit-tests: $(STAMP)
 	$(BIN)/sb3-hfql compile
 	$(BIN)/python -m pytest tests -n 2
