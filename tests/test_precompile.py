@@ -71,7 +71,9 @@ def test_compile_reports_then_finds_nothing_left():
     assert first.returncode == 0, first.stderr[-2000:]
     assert first.stdout.startswith(("compiled ", "nothing to compile")) and "s of CPU)" in first.stdout
     again = _python("-m", "sb3_hfql.cli", "compile", "--no-engine")
-    assert again.returncode == 0 and again.stdout.startswith("nothing to compile: every kernel was in the cache")
+    assert again.returncode == 0 and again.stdout.startswith(
+        "nothing to compile: every kernel was in the cache"
+    )
 
 
 def test_compile_takes_no_positional_arguments(capsys):
