@@ -14,7 +14,9 @@ scored by sb3_hfql.zoo's objective: the median, over ``--trial-seeds`` (default 
 seeds 500+. The training seeds the reported results use (classic_control.py: 100 and up, scored on
 env seeds 1000+) are never tuned on. ``--recheck K`` retrains the K best trials on tuning seeds
 0-4, scored on 50 episodes of env seeds 500+. ``--quick`` runs 2 trials of 1,000 steps (3 seeds,
-11 episodes: the CI smoke) into a temporary folder.
+11 episodes: the CI smoke) into a temporary folder (or --out-dir). ``--env-wrapper`` replaces the
+base section's observation wrapper (``none`` drops it); ``--recheck`` also scores the base section
+alone (the defaults, with its wrapper) and writes the best row as ``zoo_<env>_rechecked.yml``.
 """
 
 from __future__ import annotations
@@ -57,6 +59,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--jobs", type=int, default=2, help="trials in parallel (the zoo's --n-jobs)")
     parser.add_argument("--n-timesteps", type=int, default=None, help="override the base budget")
     parser.add_argument(
+        "--env-wrapper",
+        default=None,
+        help="override the base section's env_wrapper (a wrapper of sb3_hfql.wrappers, e.g. "
+        "sb3_hfql.wrappers.AngleObservation; 'none' drops it)",
+    )
+    parser.add_argument(
         "--eval-episodes",
         type=int,
         default=zoo.DEFAULT_EVAL_EPISODES,
@@ -70,7 +78,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--n-evaluations", type=int, default=4, help="evaluations per trial (for pruning)")
     parser.add_argument(
-        "--quick", action="store_true", help="2 trials of 1,000 steps into a temporary folder"
+        "--quick", action="store_true", help="2 trials of 1,000 steps (into a temporary folder unless --out-dir is given)"
     )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     parser.add_argument(
@@ -102,7 +110,9 @@ def recheck(args: argparse.Namespace) -> list[dict]:
         task = replace(task, env_wrapper=wrapper)
     budget = int(float(stored["section"]["n_timesteps"]))
     rows = []
-    for trial in stored["trials"][: args.recheck]:
+    # The K best trials, and the base section alone (HFQL's defaults with its wrapper, if any).
+    candidates = [*stored["trials"][: args.recheck], dict(trial="base", value=None, hfql={})]
+    for trial in candidates:
         finals = [
             run(
                 task,
@@ -116,30 +126,55 @@ def recheck(args: argparse.Namespace) -> list[dict]:
             for seed in range(5)
         ]
         mean, half = interval95(finals)
-        rows.append(dict(trial=trial["trial"], zoo_value=trial["value"], finals=finals, mean=mean, ci=half))
+        rows.append(
+            dict(
+                trial=trial["trial"],
+                zoo_value=trial["value"],
+                hfql=trial["hfql"],
+                finals=finals,
+                mean=mean,
+                ci=half,
+            )
+        )
         print(f"trial {trial['trial']}: {mean:.1f} ± {half:.1f} {finals}", file=sys.stderr)
     rows.sort(key=lambda r: -r["mean"])
     lines = [
         f"# The best zoo trials on {args.env}, retrained on tuning seeds 0-4",
         "",
-        f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --recheck {args.recheck}`. Each trial of "
+        f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --recheck {args.recheck}"
+        + (f" --out-dir {_relative(args.out_dir)}" if args.out_dir.resolve() != RESULTS.resolve() else "")
+        + "`. Each trial of "
         f"`zoo_{name}.md` retrained with seeds 0-4 at {budget:,} steps, final return on 50 held-out episodes "
         f"(env seeds {zoo.TUNING_EVAL_SEED_BASE}+), ± the 95 % t interval over seeds. The first row is a "
-        "candidate for hfql.yml: it ships only if it beats the defaults on the reporting seeds 100-104 "
-        "(classic_control.py's ships? column).",
+        f"candidate for hfql.yml (written to `zoo_{name}_rechecked.yml`): it ships only if it beats the "
+        "defaults on the reporting seeds 100-104 (classic_control.py's ships? column). The row *base* is "
+        "the base section alone: HFQL's defaults, with the section's wrapper if it has one.",
         "",
         "| trial | zoo value | mean final return (seeds 0-4) | per seed |",
         "|---|---|---|---|",
         *[
-            f"| {r['trial']} | {r['zoo_value']:.1f} | {r['mean']:.1f} ± {r['ci']:.1f} | "
-            + ", ".join(f"{v:.1f}" for v in r["finals"])
-            + " |"
+            f"| {r['trial']} | {'-' if r['zoo_value'] is None else format(r['zoo_value'], '.1f')} | "
+            f"{r['mean']:.1f} ± {r['ci']:.1f} | " + ", ".join(f"{v:.1f}" for v in r["finals"]) + " |"
             for r in rows
         ],
     ]
     (args.out_dir / f"zoo_{name}_recheck.md").write_text("\n".join(lines) + "\n")
+    best = {args.env: {**stored["section"], **rows[0]["hfql"]}}
+    (args.out_dir / f"zoo_{name}_rechecked.yml").write_text(yaml.safe_dump(best, sort_keys=False))
     print("\n".join(lines), file=sys.stderr)
     return rows
+
+
+def base_section(args: argparse.Namespace) -> dict:
+    """The zoo-format section every trial starts from: BASE's, with --n-timesteps and --env-wrapper."""
+    section = {"policy": "FuzzyPolicy", **BASE[args.env]}
+    if args.n_timesteps is not None:
+        section["n_timesteps"] = args.n_timesteps
+    if args.env_wrapper is not None:
+        section.pop("env_wrapper", None)
+        if args.env_wrapper.lower() != "none":
+            section["env_wrapper"] = args.env_wrapper
+    return section
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -149,11 +184,10 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.quick:
         args.trials, args.jobs, args.n_timesteps, args.eval_episodes, args.n_evaluations = 2, 1, 1_000, 11, 1
         args.trial_seeds = zoo.MIN_TRIAL_SEEDS
-        args.out_dir = Path(tempfile.mkdtemp(prefix="zoo_tuning_"))
+        if args.out_dir.resolve() == RESULTS.resolve():  # never over the committed studies
+            args.out_dir = Path(tempfile.mkdtemp(prefix="zoo_tuning_"))
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    section = {"policy": "FuzzyPolicy", **BASE[args.env]}
-    if args.n_timesteps is not None:
-        section["n_timesteps"] = args.n_timesteps
+    section = base_section(args)
     name = args.env.replace("/", "-")
     conf = args.out_dir / f"zoo_{name}_base.yml"
     storage = args.out_dir / f"zoo_{name}.log"
@@ -213,6 +247,7 @@ def report(
         "",
         f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --trials {args.trials} --jobs {args.jobs}"
         + (f" --n-timesteps {args.n_timesteps}" if args.n_timesteps else "")
+        + (f" --env-wrapper {args.env_wrapper}" if args.env_wrapper else "")
         + f" --trial-seeds {args.trial_seeds} --eval-episodes {args.eval_episodes}"
         + (f" --out-dir {_relative(args.out_dir)}" if args.out_dir.resolve() != RESULTS.resolve() else "")
         + "` ("

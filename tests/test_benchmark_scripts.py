@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -134,6 +135,45 @@ def test_zoo_tuning_quick():
     result = run_script("zoo_tuning.py", "--env", "MountainCarContinuous-v0", "--quick")
     assert result.returncode == 0, result.stderr[-3000:]
     assert "| trial | value | per seed | HFQL arguments |" in result.stderr
+
+
+def test_zoo_tuning_wrapper_and_recheck(tmp_path):
+    """--env-wrapper puts the wrapper in the base section; --recheck scores the best trial and the
+    base section alone on seeds 0-4 and writes the better one as a candidate section."""
+    wrapper = "sb3_hfql.wrappers.AngleObservation"
+    search = run_script(
+        "zoo_tuning.py",
+        "--env",
+        "CartPole-v1",
+        "--quick",
+        "--env-wrapper",
+        "none",
+        "--out-dir",
+        str(tmp_path),
+    )
+    assert search.returncode == 0, search.stderr[-3000:]
+    assert "env_wrapper" not in json.loads((tmp_path / "zoo_CartPole-v1.json").read_text())["section"]
+    recheck = run_script(
+        "zoo_tuning.py", "--env", "CartPole-v1", "--recheck", "1", "--out-dir", str(tmp_path)
+    )
+    assert recheck.returncode == 0, recheck.stderr[-3000:]
+    report = (tmp_path / "zoo_CartPole-v1_recheck.md").read_text()
+    assert "| base | - |" in report and report.count("\n| ") == 3  # header, the best trial, base
+    candidate = yaml.safe_load((tmp_path / "zoo_CartPole-v1_rechecked.yml").read_text())["CartPole-v1"]
+    assert candidate["n_timesteps"] == 1_000 and candidate["policy"] == "FuzzyPolicy"
+    wrapped = run_script(
+        "zoo_tuning.py",
+        "--env",
+        "Acrobot-v1",
+        "--quick",
+        "--env-wrapper",
+        wrapper,
+        "--out-dir",
+        str(tmp_path),
+    )
+    assert wrapped.returncode == 0, wrapped.stderr[-3000:]
+    section = json.loads((tmp_path / "zoo_Acrobot-v1.json").read_text())["section"]
+    assert section["env_wrapper"] == wrapper
 
 
 def test_classic_control_quick(tmp_path):
