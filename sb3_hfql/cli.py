@@ -664,8 +664,7 @@ def _check_settings(
     model is built: the constructor's checks run without ``_setup_model`` (no bounds warm-up, no
     arrays), then the rule base's layout and memory cap are checked from the spaces."""
     from sb3_hfql import HFQL
-    from sb3_hfql.policies import checked_layout
-    from sb3_hfql.spaces import observation_bounds_of, observation_inputs
+    from sb3_hfql.policies import checked_layout, rule_base_bounds
 
     env = make_env(env_id)
     if wrapper is not None:
@@ -677,9 +676,9 @@ def _check_settings(
         else:
             model = HFQL("FuzzyPolicy", env, _init_setup_model=False, **settings)
             rule_base = model.rule_base_config
-            if rule_base.observation_bounds is not None:  # a given box: checked as the policy will
-                observation_bounds_of(env.observation_space, rule_base.observation_bounds)
-            checked_layout(observation_inputs(env.observation_space), env.action_space, rule_base)
+            if rule_base.observation_bounds is not None or rule_base.angle_pairs:  # as the policy will
+                rule_base_bounds(env.observation_space, rule_base)
+            checked_layout(model._n_inputs() or 0, env.action_space, rule_base)
     finally:
         env.close()
 

@@ -20,6 +20,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from sb3_hfql.angles import check_angle_inputs, check_pairs, resolve_pairs
+
 # -- choice tables: the one place each list of names is written ----------------------------------
 # The paper's four algorithms (Table I) as settings of the HFQL class.
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -157,6 +159,12 @@ SETTINGS: tuple[Setting, ...] = (
     ),
     Setting("observation_bounds", None, None, "the box to partition: (low, high), 'auto' or None"),
     Setting(
+        "angle_inputs",
+        None,
+        None,
+        "(cos, sin) input pairs each read as one angle atan2(sin, cos): 'auto', [[cos, sin], ...] or None",
+    ),
+    Setting(
         "q_init", 100.0, "real", "initial q of every rule (optimistic values drive exploration)", metavar="Q"
     ),
     Setting(
@@ -225,6 +233,7 @@ RULE_BASE_ARGUMENTS = (
     "max_rules",
     "action_centres",
     "observation_bounds",
+    "angle_inputs",
     "q_init",
 )
 
@@ -570,6 +579,7 @@ def check_hyperparameters(model: Any, n_dims: int | None, tabular: bool = False)
         model.max_rules, model.action_centres = rule_base.max_rules, rule_base.action_centres
         model.q_init = rule_base.q_init
     model.observation_bounds = check_observation_bounds(model.observation_bounds)
+    model.angle_inputs = check_angle_inputs(model.angle_inputs)
     if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
         for name in SCALED_DEFAULTS:
             setattr(model, name, scaled_default(name, getattr(model, name), 1 if tabular else n_dims))
@@ -696,6 +706,8 @@ class RuleBaseConfig:
     :param action_centres: Box actions: candidates per dimension (a count or values); None: 3
     :param observation_bounds: ``(low, high)`` overriding the observation space's bounds
     :param q_init: initial q of every rule and candidate action
+    :param angle_pairs: (cos index, sin index) pairs of observation inputs that the rule base reads as
+        one angle each (:mod:`sb3_hfql.angles`); () reads every input as it is
     """
 
     membership: str = "triangular"
@@ -704,6 +716,7 @@ class RuleBaseConfig:
     action_centres: int | tuple | None = None
     observation_bounds: tuple | None = None
     q_init: float = SETTING_DEFAULTS["q_init"]
+    angle_pairs: tuple[tuple[int, int], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "membership", check_choice("membership", self.membership, list(MEMBERSHIPS)))
@@ -718,6 +731,8 @@ class RuleBaseConfig:
             raise ValueError("RuleBaseConfig takes measured bounds; HFQL resolves observation_bounds='auto'")
         object.__setattr__(self, "observation_bounds", bounds)
         object.__setattr__(self, "q_init", check_real("q_init", self.q_init))
+        pairs = check_pairs(self.angle_pairs, None, "angle_pairs") if self.angle_pairs else ()
+        object.__setattr__(self, "angle_pairs", pairs)
 
     @property
     def hierarchical(self) -> bool:
@@ -748,6 +763,7 @@ def rule_base_config_of(model: Any, n_dims: int | None, sizes: tuple[int, ...] |
     if n_dims is None:
         raise ValueError("HFQL's rule base needs an observation space: give the model an env")
     if sizes is not None:  # one crisp rule per state: QL over a table (spaces.tabular_values)
+        resolve_pairs(getattr(model, "angle_inputs", None), model.observation_space)  # None, or refused
         membership, grid, _ = resolve_tabular_rule_base(
             sizes, model.membership, model.grid, model.max_rules, model.observation_bounds, model.variant
         )
@@ -759,6 +775,7 @@ def rule_base_config_of(model: Any, n_dims: int | None, sizes: tuple[int, ...] |
             observation_bounds=None,
             q_init=model.q_init,
         )
+    pairs = resolve_pairs(getattr(model, "angle_inputs", None), model.observation_space)
     membership, max_rules = resolve_rule_base(
         n_dims,
         model.membership,
@@ -772,6 +789,7 @@ def rule_base_config_of(model: Any, n_dims: int | None, sizes: tuple[int, ...] |
         action_centres=model.action_centres,
         observation_bounds=bounds,
         q_init=model.q_init,
+        angle_pairs=pairs,
     )
 
 

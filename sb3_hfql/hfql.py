@@ -10,6 +10,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 
+from sb3_hfql.angles import resolve_pairs
 from sb3_hfql.base import RuleBaseAlgorithm
 from sb3_hfql.config import (
     SPLIT_MODES,
@@ -102,7 +103,14 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         ``[-clip_obs, clip_obs]`` when the env is a VecNormalize; or None, the observation space's
         bounds, with the inputs it leaves unbounded measured as by ``"auto"``. Observations outside
         are clipped onto the edge rules; ``train/clipped_fraction`` logs their share and a warning
-        says when it persists
+        says when it persists. Bounds are given in the observation's own inputs (an angle pair's
+        entries are ignored: its angle spans [-pi, pi])
+    :param angle_inputs: (cos, sin) pairs of a Box observation that the rule base reads as one
+        angle ``atan2(sin, cos)`` each, in the cosine's place (:mod:`sb3_hfql.angles`; ours, not the
+        paper's): ``[(cos index, sin index), ...]``; ``"auto"``, every pair of adjacent inputs the
+        space bounds to [-1, 1] (Pendulum-v1: ``[(0, 1)]``, Acrobot-v1: ``[(0, 1), (2, 3)]``); or None
+        (the default), every input as it is. The model still takes the env's own observations; the
+        rule base, its rules and the exported controllers have the angles as inputs
     :param q_init: initial q of every rule and action; optimistic values make the agent try
         what it has not tried (MountainCarContinuous needs it)
     :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the
@@ -171,6 +179,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         convergence_tolerance: float = 0.05,
         action_centres: int | tuple | None = None,
         observation_bounds: tuple | str | None = None,
+        angle_inputs: str | list | tuple | None = None,
         q_init: float = 100.0,
         trace_lambda: float | None = None,
         trace_kind: str | None = None,
@@ -224,6 +233,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         self.convergence_tolerance = convergence_tolerance
         self.action_centres = action_centres
         self.observation_bounds = observation_bounds
+        self.angle_inputs = angle_inputs
         self.q_init = q_init
         self.trace_lambda = trace_lambda
         self.trace_kind = trace_kind
@@ -274,7 +284,11 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         space = getattr(self, "observation_space", None)
         if space is None:
             return None
-        return observation_inputs(space)
+        return observation_inputs(space) - len(self._angle_pairs())
+
+    def _angle_pairs(self) -> tuple[tuple[int, int], ...]:
+        """The (cos, sin) pairs ``angle_inputs`` names in this model's observation space."""
+        return resolve_pairs(getattr(self, "angle_inputs", None), self.observation_space)
 
     def _tabular_sizes(self) -> tuple[int, ...] | None:
         """Values per input of a tabular observation space (Discrete, MultiDiscrete, MultiBinary,

@@ -170,7 +170,7 @@ def plot_partition(
 
     policy = policy_of(model)
     rb = policy.rulebase
-    names = resolve_input_names(policy.layout.n_dims, input_names)
+    names = resolve_input_names(policy.layout.n_dims, input_names, pairs=getattr(policy, "angle_pairs", ()))
     axes, point, _, _, _ = _slice(policy, dims, fixed, names, 2)
     low, high = np.asarray(rb.obs_low), np.asarray(rb.obs_high)
     scale = (high - low) / np.asarray(rb.lattice_high)
@@ -244,7 +244,7 @@ def plot_value(
 ):
     """The value surface V(x) over a 2-D slice, with the rule centres as dots."""
     policy = policy_of(model)
-    names = resolve_input_names(policy.layout.n_dims, input_names)
+    names = resolve_input_names(policy.layout.n_dims, input_names, pairs=getattr(policy, "angle_pairs", ()))
     axes, point, xs, ys, obs = _slice(policy, dims, fixed, names, resolution)
     values = state_values(policy, obs).reshape(len(ys), len(xs))
     fig = _figure()
@@ -294,7 +294,7 @@ def plot_policy(
 ):
     """The greedy (deterministic) action over a 2-D slice: one panel per Box action dimension."""
     policy = policy_of(model)
-    names = resolve_input_names(policy.layout.n_dims, input_names)
+    names = resolve_input_names(policy.layout.n_dims, input_names, pairs=getattr(policy, "angle_pairs", ()))
     axes, point, xs, ys, obs = _slice(policy, dims, fixed, names, resolution)
     actions = greedy_actions(policy, obs)
     low, high = np.asarray(policy.obs_low), np.asarray(policy.obs_high)

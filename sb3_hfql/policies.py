@@ -17,6 +17,7 @@ from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import get_device
 
+from sb3_hfql.angles import angle_bounds, resolve_pairs, to_angles
 from sb3_hfql.config import SEED_LIMIT, RuleBaseConfig, check_int
 from sb3_hfql.learning.kernels import N_RULE_STATS, Learner, act_batch, make_workspace, seed_state
 from sb3_hfql.rulebase.geometry import (
@@ -35,6 +36,7 @@ from sb3_hfql.spaces import (
     candidate_count,
     check_tabular_rows,
     observation_bounds_of,
+    observation_inputs,
     tabular_values,
     tuple_observation_rows,
 )
@@ -106,7 +108,9 @@ class FuzzyQPolicy(BasePolicy):
             )
         self.rule_base = rule_base
         self.seed = check_int("seed", seed, 0, SEED_LIMIT - 1)
-        low, high = observation_bounds_of(observation_space, rule_base.observation_bounds)
+        low, high = rule_base_bounds(observation_space, rule_base)
+        self.angle_pairs = rule_base.angle_pairs  # read as angles before the kernels see a row
+        self.observation_size = observation_inputs(observation_space)  # numbers per observation
         self.layout = checked_layout(low.shape[0], action_space, rule_base)
         self.discrete = isinstance(action_space, spaces.Discrete)
         # A Discrete, MultiDiscrete, MultiBinary or Tuple observation: one crisp cell per value.
@@ -184,6 +188,8 @@ class FuzzyQPolicy(BasePolicy):
     def __setstate__(self, state: dict[str, Any]) -> None:
         """After ``copy.deepcopy`` or unpickling: the views are made again over the new tensors."""
         super().__setstate__(state)
+        self.__dict__.setdefault("angle_pairs", ())  # a policy pickled before angle_inputs existed
+        self.__dict__.setdefault("observation_size", observation_inputs(self.observation_space))
         self._bind()
 
     def copy_trained(self, arrays: dict[str, np.ndarray]) -> None:
@@ -267,10 +273,11 @@ class FuzzyQPolicy(BasePolicy):
 
     def act(self, observations: np.ndarray, epsilon: float) -> np.ndarray:
         """Actions for a batch (n, obs_dim) of observations, exploring with rate epsilon."""
-        obs = np.ascontiguousarray(observations, dtype=np.float64).reshape(-1, self.layout.n_dims)
+        obs = np.ascontiguousarray(observations, dtype=np.float64).reshape(-1, self.observation_size)
         self.check_observations(obs)
         if self.tabular:
             check_tabular_rows(self.observation_space, obs)
+        obs = to_angles(obs, self.angle_pairs)
         width = 1 if self.discrete else self.centres_np.shape[1]
         actions = np.zeros((obs.shape[0], width))
         # The training kernel, on the predict workspace's one slot: no visit-count exploration
@@ -324,6 +331,19 @@ class FuzzyQPolicy(BasePolicy):
         if not self.discrete:  # the Box's dtype (float32 usually), as SB3's other policies return
             actions = actions.astype(self.action_space.dtype)
         return th.as_tensor(actions)
+
+
+def rule_base_bounds(
+    observation_space: spaces.Space, rule_base: RuleBaseConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """The box the rule base of ``rule_base`` partitions over ``observation_space``: the space's
+    bounds (or the given ``observation_bounds``), with each angle pair's two inputs replaced by its
+    angle's [-pi, pi]; a ValueError for pairs that are not inputs of a 1-D Box."""
+    low, high = observation_bounds_of(observation_space, rule_base.observation_bounds)
+    if not rule_base.angle_pairs:
+        return low, high
+    pairs = resolve_pairs(rule_base.angle_pairs, observation_space, "angle_pairs")
+    return angle_bounds(low, high, pairs)
 
 
 def checked_layout(n_dims: int, action_space: spaces.Space, rule_base: RuleBaseConfig) -> RuleBaseLayout:

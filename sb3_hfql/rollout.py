@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_hfql.angles import to_angles
 from sb3_hfql.config import CLIPPED_CHECK_STEPS, CLIPPED_WARNING_SHARE
 from sb3_hfql.learning.expansion import specialise_matched
 from sb3_hfql.learning.kernels import act_batch, compiled, update_batch
@@ -99,8 +100,11 @@ class RolloutSteps:
 
     def _observation_rows(self, observations: Any) -> np.ndarray:
         """A VecEnv's observations as the float64 rows (n_envs, inputs) the kernels read (a copy)."""
-        if not self._tabular:
-            return np.array(observations, dtype=np.float64, order="C")
+        if not self._tabular:  # (cos, sin) pairs read as angles where angle_inputs asks for it
+            rows = np.array(observations, dtype=np.float64, order="C")
+            if not self.policy.angle_pairs:
+                return rows
+            return to_angles(rows.reshape(-1, self.policy.observation_size), self.policy.angle_pairs)
         if isinstance(observations, tuple):  # a Tuple space's components
             return observation_rows(self.observation_space, observations)
         return np.array(observations, dtype=np.float64, order="C").reshape(-1, self.policy.layout.n_dims)

@@ -17,11 +17,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sb3_hfql import angles
+
 
 class AngleObservation(gym.ObservationWrapper):
     """Replace (cos, sin) pairs of a 1-D Box observation by their angle ``atan2(sin, cos)``.
 
     The angle takes the place of the pair's cosine; the other inputs keep their order and bounds.
+    ``HFQL(env, angle_inputs=...)`` does the same inside the model (:mod:`sb3_hfql.angles`, one
+    implementation), so that the model takes the env's own observations.
 
     :param env: an env with a 1-D Box observation space
     :param pairs: (cos index, sin index) of each angle; None: every pair of adjacent inputs that the
@@ -33,45 +37,23 @@ class AngleObservation(gym.ObservationWrapper):
         space = env.observation_space
         if not (isinstance(space, spaces.Box) and len(space.shape) == 1):
             raise ValueError(f"AngleObservation needs a 1-D Box observation space, got {space}")
-        n = space.shape[0]
-        chosen = self._unit_pairs(space) if pairs is None else [tuple(int(i) for i in pair) for pair in pairs]
-        used = [i for pair in chosen for i in pair]
-        if (
-            any(len(pair) != 2 for pair in chosen)
-            or len(set(used)) != len(used)
-            or not all(0 <= i < n for i in used)
-        ):
-            raise ValueError(
-                f"pairs must list distinct (cos index, sin index) pairs of inputs 0..{n - 1}, got {pairs!r}"
-            )
-        if not chosen:
-            raise ValueError(
-                f"no (cos, sin) pair of inputs bounded to [-1, 1] in {space}; pass pairs=[(cos, sin)]"
-            )
-        self.pairs = chosen
-        sines = {sin for _, sin in chosen}
-        self._keep = [i for i in range(n) if i not in sines]  # each cosine's slot takes the angle
-        self._cos_at = {cos: sin for cos, sin in chosen}
-        low = np.array([-np.pi if i in self._cos_at else space.low[i] for i in self._keep], dtype=np.float32)
-        high = np.array([np.pi if i in self._cos_at else space.high[i] for i in self._keep], dtype=np.float32)
+        if pairs is None:
+            chosen = angles.unit_pairs(space)
+            if not chosen:
+                raise ValueError(
+                    f"no (cos, sin) pair of inputs bounded to [-1, 1] in {space}; pass pairs=[(cos, sin)]"
+                )
+        else:
+            chosen = angles.check_pairs(pairs, space.shape[0], "pairs")
+        self.pairs = list(chosen)
+        low, high = angles.angle_bounds(
+            np.asarray(space.low, dtype=np.float32), np.asarray(space.high, dtype=np.float32), chosen
+        )
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
 
-    @staticmethod
-    def _unit_pairs(space: spaces.Box) -> list[tuple[int, int]]:
-        unit = [bool(space.low[i] == -1.0 and space.high[i] == 1.0) for i in range(space.shape[0])]
-        pairs, i = [], 0
-        while i + 1 < len(unit):
-            if unit[i] and unit[i + 1]:
-                pairs.append((i, i + 1))
-                i += 2
-            else:
-                i += 1
-        return pairs
-
     def observation(self, observation: Any) -> np.ndarray:
-        obs = np.asarray(observation, dtype=np.float64)
-        out = [np.arctan2(obs[self._cos_at[i]], obs[i]) if i in self._cos_at else obs[i] for i in self._keep]
-        return np.asarray(out, dtype=np.float32)
+        rows = np.asarray(observation, dtype=np.float64).reshape(1, -1)
+        return angles.to_angles(rows, tuple(self.pairs))[0].astype(np.float32)  # the space's dtype
 
 
 # The modules a config file's env_wrapper may name: this package's wrappers and Gymnasium's own

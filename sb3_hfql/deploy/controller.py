@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from sb3_hfql.angles import input_names as angle_input_names
 from sb3_hfql.rulebase.geometry import CRISP, N_NODES, N_RULES, UNIT
 
 
@@ -250,7 +251,9 @@ def greedy_controller(
             f"the rule base counts {int(rulebase.counts[N_RULES])} rules but {len(alive)} nodes are alive; "
             f"it is inconsistent (reload it from a save or export that validates)"
         )
-    names = _names(input_names, d, "x", "input_names")
+    pairs = tuple(getattr(policy, "angle_pairs", ()))
+    names = angle_input_names(d + len(pairs), pairs) if input_names is None and pairs else None
+    names = names or _names(input_names, d, "x", "input_names")
     inputs = tuple(InputVariable(names[k], float(low[k]), float(high[k])) for k in range(d))
     step = (high - low) / lattice_high  # observation units per lattice unit
 

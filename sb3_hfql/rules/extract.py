@@ -52,6 +52,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from sb3_hfql.angles import Pairs
+from sb3_hfql.angles import input_names as angle_input_names
 from sb3_hfql.config import SORT_KEYS
 from sb3_hfql.learning.kernels import ACTIVATION, DISAGREEMENT, RAW_N, RAW_SUM, RAW_SUM_SQ, TD_ERROR, VISITS
 from sb3_hfql.rulebase.geometry import CRISP, N_NODES, N_RULES, UNIT
@@ -284,12 +286,15 @@ def policy_of(model: Any):
 
 
 def resolve_input_names(
-    n_dims: int, input_names: Sequence[str] | None, single: str | None = None
+    n_dims: int, input_names: Sequence[str] | None, single: str | None = None, pairs: Pairs = ()
 ) -> tuple[str, ...]:
-    """``input_names`` checked, or the defaults ``x0, x1, ...`` (``single`` for a lone input)."""
+    """``input_names`` checked, or the defaults ``x0, x1, ...`` (``single`` for a lone input; with
+    angle ``pairs``, :func:`sb3_hfql.angles.input_names`)."""
     if input_names is None:
         if single is not None and n_dims == 1:
             return (single,)
+        if pairs:
+            return angle_input_names(n_dims + len(pairs), pairs)
         return tuple(f"x{k}" for k in range(n_dims))
     names = tuple(str(name) for name in input_names)
     if len(names) != n_dims:
@@ -333,7 +338,9 @@ def root_labels(policy, style: str = "words") -> list[tuple[str, ...]]:
     """Per input, the labels :func:`extract_rules` prints for its initial (root) sets."""
     rb = policy.rulebase
     n_dims = int(rb.centre.shape[1])
-    words = resolve_words(policy, resolve_input_names(n_dims, None, _single_name(policy)))
+    words = resolve_words(
+        policy, resolve_input_names(n_dims, None, _single_name(policy), getattr(policy, "angle_pairs", ()))
+    )
     shape = [int(k) for k in np.asarray(rb.root_shape)]
     low, high = np.asarray(rb.obs_low), np.asarray(rb.obs_high)
     crisp = int(rb.kind) == CRISP
@@ -421,7 +428,7 @@ def extract_rules(
     policy = policy_of(model)
     rb, learner = policy.rulebase, policy.learner
     n_dims = int(rb.centre.shape[1])
-    names = resolve_input_names(n_dims, input_names, _single_name(policy))
+    names = resolve_input_names(n_dims, input_names, _single_name(policy), getattr(policy, "angle_pairs", ()))
     words = resolve_words(policy, names, labels)
     values = tabular_values(policy.observation_space)
     actions = candidate_labels(policy, action_names)
@@ -517,7 +524,7 @@ def _single_name(policy) -> str | None:
 def default_input_names(policy, n_dims: int) -> tuple[str, ...]:
     """The names :func:`extract_rules` gives the inputs by default: ``x0, x1, ...``, or ``state``
     for a Discrete observation."""
-    return resolve_input_names(n_dims, None, _single_name(policy))
+    return resolve_input_names(n_dims, None, _single_name(policy), getattr(policy, "angle_pairs", ()))
 
 
 def format_rules(rules: RuleList, markdown: bool = False) -> str:
