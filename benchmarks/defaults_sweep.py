@@ -5,6 +5,8 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous \
         --candidates "current;lambda 0.9;lambda 0.9 replacing;lambda 0.5;grid 12 lambda 0.9" --stem defaults_sweep_2d
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 1 --envs Pendulum,Acrobot \
+        --candidates "current;angle" --seeds 5 --stem defaults_sweep_angle
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 at the RL Zoo's budget for each task and is scored on 50
@@ -49,6 +51,8 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "lambda 0.9 replacing": dict(trace_lambda=0.9, trace_kind="replacing"),
         "lambda 0.5": dict(trace_lambda=0.5, trace_kind="accumulating"),
         "grid 12 lambda 0.9": dict(grid=12, trace_lambda=0.9, trace_kind="accumulating"),
+        # (cos, sin) pairs read as angles (run with --envs Pendulum,Acrobot: the tasks that have them)
+        "angle": dict(angle_inputs="auto"),
     }
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")

@@ -5,7 +5,9 @@ Each lever is an HFQL option (ours, not the paper's) with the paper's behaviour 
 - ``step_size_decay`` (kappa): per-rule step sizes alpha / n_i**kappa;
 - ``exploration_visits`` (c): per-rule exploration max(epsilon, c / (c + n_i));
 - ``action_centres``: 5 or 7 candidate actions per Box dimension instead of 3 (Box tasks only);
-- ``replay``: experience replay through the rule base (``replay_buffer_size``, ``replay_steps``).
+- ``replay``: experience replay through the rule base (``replay_buffer_size``, ``replay_steps``);
+- ``angle_inputs``: (cos, sin) pairs read as angles (``"auto"``; Acrobot only: Pendulum's shipped
+  section reads its angle already, and no other task has such a pair).
 
 Two phases, never mixing seeds:
 
@@ -50,6 +52,7 @@ REPORT_SEEDS = (100, 101, 102, 103, 104)
 REPORT_EVAL_SEED_BASE = 1000
 REPORT_EPISODES = 50
 BOX_TASKS = ("MountainCarContinuous", "Pendulum")
+ANGLE_TASKS = ("Acrobot",)  # the tasks whose shipped settings read (cos, sin) pairs as they are
 
 # lever -> (its "off" value: the paper's behaviour, the candidates tried on the tuning seeds)
 LEVERS: dict[str, tuple[Any, tuple[Any, ...]]] = {
@@ -64,11 +67,16 @@ LEVERS: dict[str, tuple[Any, tuple[Any, ...]]] = {
             {"replay_buffer_size": 20_000, "replay_steps": 4},
         ),
     ),
+    "angle_inputs": (None, ("auto",)),
 }
 
 
 def applies(lever: str, task: str) -> bool:
-    return lever != "action_centres" or task in BOX_TASKS
+    if lever == "action_centres":
+        return task in BOX_TASKS
+    if lever == "angle_inputs":
+        return task in ANGLE_TASKS
+    return True
 
 
 def shipped_config(name: str) -> str:

@@ -293,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument(
         "--tuned",
         action="store_true",
-        help="wrap ENV in its tuned section's env_wrapper, as `train --tuned` did (Pendulum-v1)",
+        help="wrap ENV in its tuned section's env_wrapper (if it names one), as `train --tuned` did",
     )
 
     rules = commands.add_parser(

@@ -68,6 +68,9 @@ def test_rules_and_exports_name_the_angle(pendulum, tmp_path):
     assert names[0].low == -ANGLE_BOUND and names[1].high == 8.0
     assert pendulum.rules()[0].sets[0].input == "atan2_x1_x0"
     assert str(pendulum.rules()[0]).startswith("IF atan2_x1_x0 is ")
+    spec = {"grid": 3, "rules": ["IF atan2_x1_x0 is ZERO AND x2 is ZERO THEN action 2"]}
+    written = HFQL.from_rules("Pendulum-v1", spec, angle_inputs="auto")
+    assert str(written.rules()[4]).startswith("IF atan2_x1_x0 is ZERO AND x2 is ZERO THEN action 2 ")
 
 
 def test_exports_act_on_the_angles_as_predict_on_the_observations(pendulum, tmp_path):

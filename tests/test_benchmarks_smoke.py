@@ -330,6 +330,14 @@ def test_levers_quick_tunes_then_reports_and_keeps_the_other_levers(tmp_path):
         assert (f"| {lever} | off (chosen" in table) == chosen_is_off
 
 
+def test_levers_apply_where_they_mean_something():
+    import levers
+
+    assert levers.applies("angle_inputs", "Acrobot") and not levers.applies("angle_inputs", "Pendulum")
+    assert levers.applies("action_centres", "Pendulum") and not levers.applies("action_centres", "CartPole")
+    assert all(levers.applies("replay", name) for name in levers.TARGETS)
+
+
 def test_levers_refuses_unknown_names(tmp_path):
     import levers
 

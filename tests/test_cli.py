@@ -502,22 +502,40 @@ def test_every_packaged_section_trains_on_its_env(env_id):
     assert model.n_rules <= (model.max_rules or model.n_rules)
 
 
-def test_train_tuned_applies_the_sections_env_wrapper(tmp_path, capsys):
-    """Pendulum's tuned section names AngleObservation: `train --tuned` wraps each env in it, as the
-    zoo does (3 raw inputs; the angle and the velocity: 2)."""
+def test_train_tuned_reads_pendulums_angle_without_a_wrapper(tmp_path, capsys):
+    """Pendulum's tuned section reads its (cos, sin) pair as the angle (angle_inputs): the model
+    takes the env's own 3 inputs, its rule base has 2, and evaluate needs nothing more."""
     code, out, err = run(
         capsys, "train", "Pendulum-v1", "--tuned", "--steps", "10", "--output", str(tmp_path / "m")
     )
     assert code == 0, err
     model = HFQL.load(tmp_path / "m.zip")
-    assert model.observation_space.shape == (2,) and model.num_timesteps == 10
-    # evaluate needs the same wrapper: --tuned applies it, and the error without it says so
-    code, out, err = run(
-        capsys, "evaluate", str(tmp_path / "m.zip"), "Pendulum-v1", "--episodes", "1", "--tuned"
-    )
+    assert model.observation_space.shape == (3,) and model.policy.layout.n_dims == 2
+    code, out, err = run(capsys, "evaluate", str(tmp_path / "m.zip"), "Pendulum-v1", "--episodes", "1")
     assert code == 0 and "mean reward" in out, err
+
+
+def test_train_config_applies_its_env_wrapper(tmp_path, capsys):
+    """A config's env_wrapper wraps each env, as the zoo does (3 raw inputs; the angle and the
+    velocity: 2); evaluating on the bare env names the mismatch."""
+    config = tmp_path / "pendulum.yml"
+    config.write_text("Pendulum-v1:\n  env_wrapper: sb3_hfql.wrappers.AngleObservation\n  grid: 3\n")
+    code, out, err = run(
+        capsys,
+        "train",
+        "Pendulum-v1",
+        "--config",
+        str(config),
+        "--steps",
+        "10",
+        "--output",
+        str(tmp_path / "m"),
+    )
+    assert code == 0, err
+    model = HFQL.load(tmp_path / "m.zip")
+    assert model.observation_space.shape == (2,) and model.num_timesteps == 10
     code, _, err = run(capsys, "evaluate", str(tmp_path / "m.zip"), "Pendulum-v1", "--episodes", "1")
-    assert code == 2 and "pass --tuned here too" in err
+    assert code == 2 and "was trained on observation Box" in err
 
 
 @pytest.mark.parametrize(

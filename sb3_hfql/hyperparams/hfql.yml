@@ -72,16 +72,16 @@ sb3_hfql/LaneKeeping-v0:
   trace_lambda: 0.5
   trace_kind: accumulating
 
-# Pendulum through sb3_hfql.wrappers.AngleObservation (angle and velocity: two inputs, so the grown
-# rule base is fuzzy). From python benchmarks/zoo_tuning.py --env Pendulum-v1 --trials 100 (the
-# zoo's Optuna search, unseeded trials), then --recheck 6 (the six best retrained on seeds 0-4):
-# trial 65, -359 on seeds 0-4. The zoo entry point applies the wrapper; from Python, wrap the env
-# yourself: HFQL(AngleObservation(gym.make("Pendulum-v1")), ...). Measured on training seeds
-# 100-104 by benchmarks/classic_control.py (see its results).
+# Pendulum with its (cos, sin) pair read as the angle (angle_inputs: angle and velocity, two inputs,
+# so the grown rule base is fuzzy). From python benchmarks/zoo_tuning.py --env Pendulum-v1 --trials
+# 100 (the zoo's Optuna search, unseeded trials, with sb3_hfql.wrappers.AngleObservation, which
+# learns bit for bit what angle_inputs learns), then --recheck 6 (the six best retrained on seeds
+# 0-4): trial 65, -359 on seeds 0-4. Measured on training seeds 100-104 by
+# benchmarks/classic_control.py (see its results).
 Pendulum-v1:
   n_timesteps: !!float 2e4
   policy: FuzzyPolicy
-  env_wrapper: sb3_hfql.wrappers.AngleObservation
+  angle_inputs: auto
   max_rules: 3000
   expansion_policy: variance
   learning_rate: 0.487063513279626

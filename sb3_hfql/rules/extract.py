@@ -522,8 +522,8 @@ def _single_name(policy) -> str | None:
 
 
 def default_input_names(policy, n_dims: int) -> tuple[str, ...]:
-    """The names :func:`extract_rules` gives the inputs by default: ``x0, x1, ...``, or ``state``
-    for a Discrete observation."""
+    """The names :func:`extract_rules` gives the inputs by default: ``x0, x1, ...``, ``state`` for a
+    Discrete observation, ``atan2_x1_x0`` for an angle of ``angle_inputs``."""
     return resolve_input_names(n_dims, None, _single_name(policy), getattr(policy, "angle_pairs", ()))
 
 
