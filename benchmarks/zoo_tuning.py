@@ -78,7 +78,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--n-evaluations", type=int, default=4, help="evaluations per trial (for pruning)")
     parser.add_argument(
-        "--quick", action="store_true", help="2 trials of 1,000 steps (into a temporary folder unless --out-dir is given)"
+        "--quick",
+        action="store_true",
+        help="2 trials of 1,000 steps (into a temporary folder unless --out-dir is given)",
     )
     parser.add_argument("--out-dir", type=Path, default=RESULTS)
     parser.add_argument(
