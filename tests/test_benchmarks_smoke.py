@@ -244,7 +244,7 @@ def test_every_shipped_section_beats_the_defaults_on_the_reporting_seeds():
         assert cells["tuned"]["seeds"] == [100, 101, 102, 103, 104]
         verdict = classic_control.shipping_verdict(name, cells)
         assert not verdict["broken"], verdict["text"]
-    assert not classic_control.ships("CartPole") and not classic_control.ships("Acrobot")
+    assert not classic_control.ships("CartPole") and classic_control.ships("Acrobot")
     assert classic_control.has_tuned_settings("CartPole")  # the rejected section still runs (not_shipped.yml)
 
 

@@ -92,11 +92,22 @@ Pendulum-v1:
   exploration_initial_eps: 0.19656472846284465
   exploration_fraction: 0.23817620630131067
 
-# CartPole-v1 and Acrobot-v1 have no section: their tuned sections lost to the defaults on the
-# reporting seeds 100-104 (CartPole 422.4 vs 439.3, Acrobot -230.2 vs -154.2; see
-# benchmarks/results/classic_control.md), so these tasks keep the defaults. A tuned section enters
-# this file only if it beats the defaults there. The rejected sections are kept, with their
-# numbers, in benchmarks/results/tuning/not_shipped.yml.
+# Acrobot with its two (cos, sin) pairs read as angles (4 inputs instead of 6), every other setting
+# at its default. From python benchmarks/zoo_tuning.py --env Acrobot-v1 --env-wrapper
+# sb3_hfql.wrappers.AngleObservation --trials 30 (the zoo's Optuna search, each trial scored by the
+# median of 3 seeded runs), then --recheck 4: the base section alone, -132.0 on seeds 0-4, beat the
+# four best trials (-138.4 to -205.9; benchmarks/results/tuning/median_of_3/). Measured on training
+# seeds 100-104 by benchmarks/classic_control.py (see its results).
+Acrobot-v1:
+  n_timesteps: !!float 1e5
+  policy: FuzzyPolicy
+  angle_inputs: auto
+
+# CartPole-v1 has no section: its tuned sections lost to the defaults on the reporting seeds
+# 100-104 (422.4 vs 439.3 for the zoo's search, 370.2 for the median-of-3 search; see
+# benchmarks/results/classic_control.md), so it keeps the defaults. A tuned section enters this
+# file only if it beats the defaults there. The rejected sections are kept, with their numbers, in
+# benchmarks/results/tuning/not_shipped.yml (Acrobot's old one: -230.2 vs -154.2).
 
 # LunarLander: 8 inputs (6 positions and velocities, two leg contacts), a crisp rule base grown
 # one input at a time, 300k steps (the issue allows up to 1M). From python
