@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-Pairs = tuple[tuple[int, int], ...]
+from sb3_hfql.config import AnglePairs as Pairs
+from sb3_hfql.config import check_angle_inputs, check_pairs
+
 ANGLE_BOUND = float(np.float32(np.pi))  # 3.1415927410125732: pi rounded up to float32
-MAX_INDEX = 2**31  # an input index beyond any observation a rule base could partition
 
 
 def unit_pairs(space: spaces.Space) -> Pairs:
@@ -35,40 +36,6 @@ def unit_pairs(space: spaces.Space) -> Pairs:
         else:
             i += 1
     return tuple(pairs)
-
-
-def check_pairs(value: Any, n_inputs: int | None, what: str) -> Pairs:
-    """``value`` as distinct (cos index, sin index) pairs of inputs ``0 .. n_inputs - 1`` (None: any
-    non-negative index, before the space is known); a ValueError naming ``what`` otherwise."""
-    try:
-        pairs = tuple((int(cos), int(sin)) for cos, sin in value)
-        exact = all(
-            not isinstance(i, (bool, np.bool_)) and float(i) == int(i) for pair in value for i in pair
-        )
-    except (TypeError, ValueError):
-        pairs, exact = (), False
-    used = [i for pair in pairs for i in pair]
-    top = MAX_INDEX if n_inputs is None else n_inputs
-    if not exact or not pairs or len(set(used)) != len(used) or not all(0 <= i < top for i in used):
-        which = "inputs" if n_inputs is None else f"the inputs 0..{n_inputs - 1}"
-        raise ValueError(
-            f"{what} must list distinct (cos index, sin index) pairs of {which}, e.g. [(0, 1)], "
-            f"got {value!r}"[:500]
-        )
-    return pairs
-
-
-def check_angle_inputs(value: Any, what: str = "angle_inputs") -> str | Pairs | None:
-    """None, ``"auto"``, or (cos index, sin index) pairs (checked against the space by
-    :func:`resolve_pairs` once it is known); a ValueError otherwise."""
-    if value is None or (isinstance(value, str) and value == "auto"):
-        return value
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-        raise ValueError(
-            f"{what} must be None, 'auto' or a list of (cos index, sin index) pairs, e.g. [(0, 1)], "
-            f"got {value!r}"[:500]
-        )
-    return check_pairs(value, None, what)
 
 
 def resolve_pairs(value: Any, space: spaces.Space, what: str = "angle_inputs") -> Pairs:

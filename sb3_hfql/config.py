@@ -20,8 +20,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from sb3_hfql.angles import check_angle_inputs, check_pairs, resolve_pairs
-
 # -- choice tables: the one place each list of names is written ----------------------------------
 # The paper's four algorithms (Table I) as settings of the HFQL class.
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -503,6 +501,43 @@ def _check_bound(name: str, value: Any) -> float:
     return float(value)
 
 
+# (cos index, sin index) pairs of inputs read as one angle each (angle_inputs; sb3_hfql.angles).
+AnglePairs = tuple[tuple[int, int], ...]
+MAX_ANGLE_INDEX = 2**31  # an input index beyond any observation a rule base could partition
+
+
+def check_pairs(value: Any, n_inputs: int | None, what: str) -> AnglePairs:
+    """``value`` as distinct (cos index, sin index) pairs of inputs ``0 .. n_inputs - 1`` (None: any
+    non-negative index, before the space is known); a ValueError naming ``what`` otherwise."""
+    try:
+        pairs = tuple((int(cos), int(sin)) for cos, sin in value)
+        exact = all(_is_int(i) for pair in value for i in pair)  # not a bool, a float or a string
+    except (TypeError, ValueError):
+        pairs, exact = (), False
+    used = [i for pair in pairs for i in pair]
+    top = MAX_ANGLE_INDEX if n_inputs is None else n_inputs
+    if not exact or not pairs or len(set(used)) != len(used) or not all(0 <= i < top for i in used):
+        which = "inputs" if n_inputs is None else f"the inputs 0..{n_inputs - 1}"
+        raise ValueError(
+            f"{what} must list distinct (cos index, sin index) pairs of {which}, e.g. [(0, 1)], "
+            f"got {value!r}"[:500]
+        )
+    return pairs
+
+
+def check_angle_inputs(value: Any, what: str = "angle_inputs") -> str | AnglePairs | None:
+    """None, ``"auto"``, or (cos index, sin index) pairs (checked against the space by
+    :func:`resolve_pairs` once it is known); a ValueError otherwise."""
+    if value is None or (isinstance(value, str) and value == "auto"):
+        return value
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise ValueError(
+            f"{what} must be None, 'auto' or a list of (cos index, sin index) pairs, e.g. [(0, 1)], "
+            f"got {value!r}"[:500]
+        )
+    return check_pairs(value, None, what)
+
+
 def check_policy_kwargs(value: Any) -> dict[str, Any]:
     if value is None:
         return {}
@@ -754,16 +789,18 @@ class RuleBaseConfig:
         return tuple(grid)
 
 
-def rule_base_config_of(model: Any, n_dims: int | None, sizes: tuple[int, ...] | None) -> RuleBaseConfig:
+def rule_base_config_of(
+    model: Any, n_dims: int | None, sizes: tuple[int, ...] | None, angle_pairs: AnglePairs = ()
+) -> RuleBaseConfig:
     """The :class:`RuleBaseConfig` of ``model``'s arguments (an HFQL's) over ``n_dims`` inputs, or
-    over a table of ``sizes`` values per input (a tabular observation)."""
+    over a table of ``sizes`` values per input (a tabular observation); ``angle_pairs``: the pairs
+    ``angle_inputs`` resolved to (:func:`sb3_hfql.angles.resolve_pairs`)."""
     bounds: Any = model.observation_bounds
     if bounds is None or (isinstance(bounds, str) and bounds == "auto"):
         bounds = model.measured_observation_bounds  # None: the observation space's own bounds
     if n_dims is None:
         raise ValueError("HFQL's rule base needs an observation space: give the model an env")
     if sizes is not None:  # one crisp rule per state: QL over a table (spaces.tabular_values)
-        resolve_pairs(getattr(model, "angle_inputs", None), model.observation_space)  # None, or refused
         membership, grid, _ = resolve_tabular_rule_base(
             sizes, model.membership, model.grid, model.max_rules, model.observation_bounds, model.variant
         )
@@ -775,7 +812,6 @@ def rule_base_config_of(model: Any, n_dims: int | None, sizes: tuple[int, ...] |
             observation_bounds=None,
             q_init=model.q_init,
         )
-    pairs = resolve_pairs(getattr(model, "angle_inputs", None), model.observation_space)
     membership, max_rules = resolve_rule_base(
         n_dims,
         model.membership,
@@ -789,11 +825,13 @@ def rule_base_config_of(model: Any, n_dims: int | None, sizes: tuple[int, ...] |
         action_centres=model.action_centres,
         observation_bounds=bounds,
         q_init=model.q_init,
-        angle_pairs=pairs,
+        angle_pairs=angle_pairs,
     )
 
 
 __all__ = [
+    "MAX_ANGLE_INDEX",
+    "AnglePairs",
     "DEFAULT_MEMORY_LIMIT",
     "EXPANSION_POLICIES",
     "MEMBERSHIPS",
@@ -831,6 +869,8 @@ __all__ = [
     "checked_learning_rate",
     "default_grid",
     "resolve_rule_base",
+    "check_angle_inputs",
+    "check_pairs",
     "rule_base_config_of",
     "resolve_tabular_rule_base",
     "scaled_default",

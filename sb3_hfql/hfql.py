@@ -269,7 +269,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
     @property
     def rule_base_config(self) -> RuleBaseConfig:
         """The rule base's settings, from this model's arguments: what its policy is built from."""
-        return rule_base_config_of(self, self._n_inputs(), self._tabular_sizes())
+        return rule_base_config_of(self, self._n_inputs(), self._tabular_sizes(), self._angle_pairs())
 
     def resolved(self, name: str) -> Any:
         """A setting whose default (None) follows the input count (``config.SCALED_DEFAULTS``), as

@@ -118,6 +118,7 @@ def test_save_load_export_and_copies_keep_the_angles(pendulum, tmp_path):
         ("Pendulum-v1", [(0, 5)], r"the inputs 0\.\.2"),
         ("Pendulum-v1", [(0, 1.5)], "distinct"),
         ("Pendulum-v1", [(True, 1)], "distinct"),
+        ("Pendulum-v1", [("0", "1")], "distinct"),
         ("Pendulum-v1", [], "distinct"),
         ("MountainCar-v0", "auto", r"found no pair of adjacent inputs bounded to \[-1, 1\]"),
         ("FrozenLake-v1", [(0, 1)], "applies to a 1-D Box observation space"),
