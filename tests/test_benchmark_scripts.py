@@ -161,19 +161,16 @@ def test_zoo_tuning_wrapper_and_recheck(tmp_path):
     assert "| base | - |" in report and report.count("\n| ") == 3  # header, the best trial, base
     candidate = yaml.safe_load((tmp_path / "zoo_CartPole-v1_rechecked.yml").read_text())["CartPole-v1"]
     assert candidate["n_timesteps"] == 1_000 and candidate["policy"] == "FuzzyPolicy"
-    wrapped = run_script(
-        "zoo_tuning.py",
-        "--env",
-        "Acrobot-v1",
-        "--quick",
-        "--env-wrapper",
-        wrapper,
-        "--out-dir",
-        str(tmp_path),
-    )
-    assert wrapped.returncode == 0, wrapped.stderr[-3000:]
-    section = json.loads((tmp_path / "zoo_Acrobot-v1.json").read_text())["section"]
-    assert section["env_wrapper"] == wrapper
+    import zoo_tuning  # pyproject's pythonpath holds benchmarks/
+
+    acrobot = zoo_tuning.parse_args(["--env", "Acrobot-v1", "--env-wrapper", wrapper])
+    assert zoo_tuning.base_section(acrobot) == {
+        "policy": "FuzzyPolicy",
+        "n_timesteps": 100_000,
+        "env_wrapper": wrapper,
+    }
+    pendulum = zoo_tuning.parse_args(["--env", "Pendulum-v1", "--env-wrapper", "none"])
+    assert "env_wrapper" not in zoo_tuning.base_section(pendulum)
 
 
 def test_classic_control_quick(tmp_path):
