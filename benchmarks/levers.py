@@ -52,7 +52,9 @@ REPORT_SEEDS = (100, 101, 102, 103, 104)
 REPORT_EVAL_SEED_BASE = 1000
 REPORT_EPISODES = 50
 BOX_TASKS = ("MountainCarContinuous", "Pendulum")
-ANGLE_TASKS = ("Acrobot",)  # the tasks whose shipped settings read (cos, sin) pairs as they are
+# The tasks whose shipped settings read (cos, sin) pairs as they are when the lever was measured:
+# Acrobot's defaults (its section, which ships since, is that lever turned on).
+ANGLE_TASKS = ("Acrobot",)
 
 # lever -> (its "off" value: the paper's behaviour, the candidates tried on the tuning seeds)
 LEVERS: dict[str, tuple[Any, tuple[Any, ...]]] = {
