@@ -8,6 +8,10 @@ Each lever is an HFQL option (ours, not the paper's) with the paper's behaviour 
 - ``replay``: experience replay through the rule base (``replay_buffer_size``, ``replay_steps``);
 - ``angle_inputs``: (cos, sin) pairs read as angles (``"auto"``; Acrobot only: Pendulum's shipped
   section reads its angle already, and no other task has such a pair).
+- ``tilings``: fuzzy tile coding, 4 or 8 shifted copies of a uniform grid (the issue's option for 4+
+  inputs: CartPole, and Acrobot read through its angles; not LunarLander, whose 8 inputs leave 2 sets
+  per input in the default grid, so that every rule of every copy is active everywhere). It
+  replaces the grown rule base by the tiled uniform grid.
 
 Two phases, never mixing seeds:
 
@@ -26,6 +30,11 @@ Times are the training CPU seconds of the one-thread worker (evaluation excluded
     python benchmarks/levers.py --phase tune --workers 2     # results/levers_tuning.{md,json}
     python benchmarks/levers.py --phase report --workers 2   # results/levers.{md,json}
     python benchmarks/levers.py --quick                      # seconds: the CI smoke
+
+The tilings lever came after Acrobot's section shipped (the angle lever turned on), so its runs and
+the shipped rows they compare with were made in their own directory, ``--out-dir
+benchmarks/results/levers_tilings --envs CartPole,Acrobot --levers tilings``: the main files keep
+the shipped rows every earlier lever was measured against.
 """
 
 from __future__ import annotations
@@ -55,6 +64,8 @@ BOX_TASKS = ("MountainCarContinuous", "Pendulum")
 # The tasks whose shipped settings read (cos, sin) pairs as they are when the lever was measured:
 # Acrobot's defaults (its section, which ships since, is that lever turned on).
 ANGLE_TASKS = ("Acrobot",)
+# The tasks of 4 inputs (Acrobot's shipped section reads its 6 as 4: two angles, two velocities).
+TILING_TASKS = ("CartPole", "Acrobot")
 
 # lever -> (its "off" value: the paper's behaviour, the candidates tried on the tuning seeds)
 LEVERS: dict[str, tuple[Any, tuple[Any, ...]]] = {
@@ -70,6 +81,7 @@ LEVERS: dict[str, tuple[Any, tuple[Any, ...]]] = {
         ),
     ),
     "angle_inputs": (None, ("auto",)),
+    "tilings": (1, (4, 8)),
 }
 
 
@@ -78,6 +90,8 @@ def applies(lever: str, task: str) -> bool:
         return task in BOX_TASKS
     if lever == "angle_inputs":
         return task in ANGLE_TASKS
+    if lever == "tilings":
+        return task in TILING_TASKS
     return True
 
 

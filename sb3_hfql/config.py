@@ -68,6 +68,8 @@ SPLIT_DIMS = (*SPLIT_MODES, "auto")
 SPLIT_GEOMETRIES: dict[str, int] = {"bspline": 0, "replace": 1}  # codes of rulebase.expansion
 SPLIT_TIMINGS = ("episode", "step")
 TRACE_KINDS = ("accumulating", "replacing")
+# Most copies of the grid fuzzy tile coding averages (the tilings lever; rulebase.geometry).
+MAX_TILINGS = 32
 # Bounds of the replay lever: the buffer's transitions, and the replays per env step.
 MAX_REPLAY_BUFFER = 10_000_000
 MAX_REPLAY_STEPS = 64
@@ -163,6 +165,13 @@ SETTINGS: tuple[Setting, ...] = (
         "(cos, sin) input pairs each read as one angle atan2(sin, cos): 'auto', [[cos, sin], ...] or None",
     ),
     Setting(
+        "tilings",
+        1,
+        "whole",
+        "shifted copies of a uniform grid whose values are averaged (fuzzy tile coding); 1: one grid",
+        metavar="T",
+    ),
+    Setting(
         "q_init", 100.0, "real", "initial q of every rule (optimistic values drive exploration)", metavar="Q"
     ),
     Setting(
@@ -232,6 +241,7 @@ RULE_BASE_ARGUMENTS = (
     "action_centres",
     "observation_bounds",
     "angle_inputs",
+    "tilings",
     "q_init",
 )
 
@@ -363,6 +373,19 @@ def check_grid(value: Any, membership: str) -> int | tuple[int, ...] | None:
     if len(value) == 0:
         raise ValueError("grid must list at least one count, got an empty sequence")
     return tuple(check_int(f"grid[{k}]", count, smallest) for k, count in enumerate(value))
+
+
+def check_tilings(value: Any, max_rules: Any = None) -> int:
+    """``tilings`` as an int in [1, MAX_TILINGS]; above 1 only over a uniform grid (``max_rules`` None)."""
+    tilings = check_int(
+        "tilings", value, 1, MAX_TILINGS, hint="copies of the uniform grid; 1 is the grid alone"
+    )
+    if tilings > 1 and max_rules is not None:
+        raise ValueError(
+            f"tilings={tilings} averages shifted copies of a uniform grid, but max_rules={_shown(max_rules)} "
+            f"makes the rule base grow (and variants HQL/HFQL grow); pass max_rules=None (or tilings=1 to grow)"
+        )
+    return tilings
 
 
 def check_max_rules(value: Any) -> int | str | None:
@@ -579,16 +602,17 @@ def hyperparameter_names(algorithm_class: type) -> list[str]:
 
 
 # -- the rule base's settings, as one object -----------------------------------------------------------
-def default_grid(n_dims: int, max_rules: int | None, membership: str = "triangular") -> int:
+def default_grid(n_dims: int, max_rules: int | None, membership: str = "triangular", tilings: int = 1) -> int:
     """Initial sets per input when ``grid`` is not given.
 
-    Uniform: 7 (``UNIFORM_DEFAULT_GRID``), fewer past ``UNIFORM_DEFAULT_RULES`` rules (at least 2).
+    Uniform: 7 (``UNIFORM_DEFAULT_GRID``), fewer past ``UNIFORM_DEFAULT_RULES`` rules (at least 2),
+    counting the rules of every tiling.
     Hierarchical: 2 to grow from; crisp cells start from 1 (one cell, split one input at a time)
     where 2^d would take more than a quarter of the budget.
     """
     if max_rules is None:
         grid = UNIFORM_DEFAULT_GRID
-        while grid > 2 and grid**n_dims > UNIFORM_DEFAULT_RULES:
+        while grid > 2 and tilings * grid**n_dims > UNIFORM_DEFAULT_RULES:
             grid -= 1
         return grid
     if membership == "crisp" and 4 * 2**n_dims > max_rules:
@@ -615,6 +639,8 @@ def check_hyperparameters(model: Any, n_dims: int | None, tabular: bool = False)
         model.q_init = rule_base.q_init
     model.observation_bounds = check_observation_bounds(model.observation_bounds)
     model.angle_inputs = check_angle_inputs(model.angle_inputs)
+    budget = None if model.max_rules is None or isinstance(model.max_rules, str) else model.max_rules
+    model.tilings = check_tilings(getattr(model, "tilings", 1), budget)
     if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
         for name in SCALED_DEFAULTS:
             setattr(model, name, scaled_default(name, getattr(model, name), 1 if tabular else n_dims))
@@ -743,6 +769,8 @@ class RuleBaseConfig:
     :param q_init: initial q of every rule and candidate action
     :param angle_pairs: (cos index, sin index) pairs of observation inputs that the rule base reads as
         one angle each (:mod:`sb3_hfql.angles`); () reads every input as it is
+    :param tilings: shifted copies of the uniform grid, their values averaged (fuzzy tile coding,
+        ``rulebase.geometry.tiling_offsets``); 1: the grid alone. Above 1 it needs ``max_rules=None``
     """
 
     membership: str = "triangular"
@@ -752,6 +780,7 @@ class RuleBaseConfig:
     observation_bounds: tuple | None = None
     q_init: float = SETTING_DEFAULTS["q_init"]
     angle_pairs: tuple[tuple[int, int], ...] = ()
+    tilings: int = 1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "membership", check_choice("membership", self.membership, list(MEMBERSHIPS)))
@@ -768,6 +797,7 @@ class RuleBaseConfig:
         object.__setattr__(self, "q_init", check_real("q_init", self.q_init))
         pairs = check_pairs(self.angle_pairs, None, "angle_pairs") if self.angle_pairs else ()
         object.__setattr__(self, "angle_pairs", pairs)
+        object.__setattr__(self, "tilings", check_tilings(self.tilings, self.max_rules))
 
     @property
     def hierarchical(self) -> bool:
@@ -776,7 +806,7 @@ class RuleBaseConfig:
     def grid_for(self, n_dims: int) -> tuple[int, ...]:
         """The initial sets per input for an observation of ``n_dims`` inputs."""
         if self.grid is None:
-            grid: int | tuple[int, ...] = default_grid(n_dims, self.max_rules, self.membership)
+            grid: int | tuple[int, ...] = default_grid(n_dims, self.max_rules, self.membership, self.tilings)
         else:
             grid = self.grid
         if isinstance(grid, int):
@@ -800,7 +830,13 @@ def rule_base_config_of(
         bounds = model.measured_observation_bounds  # None: the observation space's own bounds
     if n_dims is None:
         raise ValueError("HFQL's rule base needs an observation space: give the model an env")
+    tilings = check_tilings(getattr(model, "tilings", 1))  # a model saved before tilings existed: 1
     if sizes is not None:  # one crisp rule per state: QL over a table (spaces.tabular_values)
+        if tilings > 1:
+            raise ValueError(
+                f"tilings={tilings} shifts copies of a grid over a continuous input, but this observation "
+                f"space is tabular (one cell per value, nothing between values to share); drop tilings"
+            )
         membership, grid, _ = resolve_tabular_rule_base(
             sizes, model.membership, model.grid, model.max_rules, model.observation_bounds, model.variant
         )
@@ -812,12 +848,11 @@ def rule_base_config_of(
             observation_bounds=None,
             q_init=model.q_init,
         )
-    membership, max_rules = resolve_rule_base(
-        n_dims,
-        model.membership,
-        check_max_rules(model.max_rules),
-        hierarchical_variant=model.variant is not None and VARIANTS[model.variant]["hierarchical"],
-    )
+    max_rules = check_max_rules(model.max_rules)
+    grows = model.variant is not None and VARIANTS[model.variant]["hierarchical"]
+    if tilings > 1 and isinstance(max_rules, str) and not grows:
+        max_rules = None  # "auto" with tilings: the tiled uniform grid (tilings do not grow)
+    membership, max_rules = resolve_rule_base(n_dims, model.membership, max_rules, hierarchical_variant=grows)
     return RuleBaseConfig(
         membership=membership,
         grid=model.grid,
@@ -826,11 +861,13 @@ def rule_base_config_of(
         observation_bounds=bounds,
         q_init=model.q_init,
         angle_pairs=angle_pairs,
+        tilings=tilings,
     )
 
 
 __all__ = [
     "MAX_ANGLE_INDEX",
+    "MAX_TILINGS",
     "AnglePairs",
     "DEFAULT_MEMORY_LIMIT",
     "EXPANSION_POLICIES",
@@ -862,6 +899,7 @@ __all__ = [
     "check_int",
     "check_learning_rate",
     "check_max_rules",
+    "check_tilings",
     "check_observation_bounds",
     "check_policy_kwargs",
     "check_real",

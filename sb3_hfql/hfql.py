@@ -111,6 +111,12 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         space bounds to [-1, 1] (Pendulum-v1: ``[(0, 1)]``, Acrobot-v1: ``[(0, 1), (2, 3)]``); or None
         (the default), every input as it is. The model still takes the env's own observations; the
         rule base, its rules and the exported controllers have the angles as inputs
+    :param tilings: fuzzy tile coding (ours, not the paper's): this many copies of the uniform grid,
+        copy k shifted on each input by a different fraction of a set's spacing, every rule of every
+        copy learning as one rule base whose activations are normalised over all of them, so Q is the
+        average of the copies' values. 1 (the default) is the grid alone. Above 1 the rule base does
+        not grow: ``max_rules="auto"`` then means the tiled uniform grid, and the default grid counts
+        the rules of every copy (at most 4096 in all, at least 2 sets per input)
     :param q_init: initial q of every rule and action; optimistic values make the agent try
         what it has not tried (MountainCarContinuous needs it)
     :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the
@@ -180,6 +186,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         action_centres: int | tuple | None = None,
         observation_bounds: tuple | str | None = None,
         angle_inputs: str | list | tuple | None = None,
+        tilings: int = 1,
         q_init: float = 100.0,
         trace_lambda: float | None = None,
         trace_kind: str | None = None,
@@ -234,6 +241,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         self.action_centres = action_centres
         self.observation_bounds = observation_bounds
         self.angle_inputs = angle_inputs
+        self.tilings = tilings
         self.q_init = q_init
         self.trace_lambda = trace_lambda
         self.trace_kind = trace_kind

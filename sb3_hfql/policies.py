@@ -26,6 +26,7 @@ from sb3_hfql.rulebase.geometry import (
     RuleBaseLayout,
     check_memory,
     initial_arrays,
+    tiling_offsets,
     validate_grid,
 )
 from sb3_hfql.rulebase.index import make_rulebase, rebuild_index
@@ -158,7 +159,12 @@ class FuzzyQPolicy(BasePolicy):
         """(Re)create the numpy views of the buffers; needed after anything replaces a tensor."""
         arrays = {name: getattr(self, name).numpy() for name in RULEBASE_BUFFERS}
         self.rulebase: RuleBase = make_rulebase(
-            self.layout.kind, self.obs_low.numpy(), self.obs_high.numpy(), self.lattice_high.numpy(), arrays
+            self.layout.kind,
+            self.obs_low.numpy(),
+            self.obs_high.numpy(),
+            self.lattice_high.numpy(),
+            arrays,
+            tiling_offsets(self.layout),
         )
         self.learner = Learner(
             self.q.numpy(),
@@ -350,8 +356,10 @@ def checked_layout(n_dims: int, action_space: spaces.Space, rule_base: RuleBaseC
     """The layout of the rule base ``rule_base`` builds over ``n_dims`` inputs, after its grid is
     checked and its arrays are proven to fit the memory cap (a ValueError naming grid/max_rules).
     It needs no bounds: HFQL checks it before a warm-up measures them."""
-    layout = RuleBaseLayout(rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules)
-    validate_grid(layout.membership, layout.grid, layout.max_rules)
+    layout = RuleBaseLayout(
+        rule_base.membership, rule_base.grid_for(n_dims), rule_base.max_rules, rule_base.tilings
+    )
+    validate_grid(layout.membership, layout.grid, layout.max_rules, layout.tilings)
     check_memory(layout, candidate_count(action_space, rule_base.action_centres), action_width(action_space))
     return layout
 

@@ -32,12 +32,13 @@ class Reach(gym.Env):
 
 # action kind -> env: Box (1-D action), Discrete, and Box with 3 inputs and a 2-D action
 ENVS = {"box": "MountainCarContinuous-v0", "discrete": "sb3_hfql/PaperMountainCarDiscrete-v0", "box2": Reach}
-KINDS = ("uniform_fql", "grown_hfql", "crisp_hql")
+KINDS = ("uniform_fql", "grown_hfql", "crisp_hql", "tiled_fql", "tiled_ql")
 
 
 @functools.cache
 def trained(kind: str, action: str) -> HFQL:
-    """A tiny model of ``kind`` (uniform FQL, grown HFQL or crisp HQL) on the ``action`` env."""
+    """A tiny model of ``kind`` (uniform FQL, grown HFQL, crisp HQL, or FQL / QL over 3 tilings of a
+    uniform grid) on the ``action`` env."""
     env = ENVS[action]
     if not isinstance(env, str):
         env = env()
@@ -54,6 +55,8 @@ def trained(kind: str, action: str) -> HFQL:
         "uniform_fql": dict(membership="triangular", grid=(6, 5) if action != "box2" else 4, max_rules=None),
         "grown_hfql": dict(membership="triangular", **growth),
         "crisp_hql": dict(membership="crisp", **growth),
+        "tiled_fql": dict(membership="triangular", grid=4, max_rules=None, tilings=3),
+        "tiled_ql": dict(membership="crisp", grid=4, max_rules=None, tilings=3),
     }
     model = HFQL(env, **settings[kind], **common)
     model.learn(3000)

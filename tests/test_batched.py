@@ -78,6 +78,8 @@ SETTINGS = {
     "HQL visit exploration, 5 candidates": dict(
         membership="crisp", grid=2, max_rules=25, min_samples=3, exploration_visits=10.0, action_centres=5
     ),
+    "FQL over 4 tilings": dict(membership="triangular", grid=4, tilings=4),
+    "QL over 3 tilings, replay": dict(membership="crisp", grid=5, tilings=3, replay_buffer_size=100),
     "HQL each step, interval 3": dict(
         membership="crisp", grid=2, max_rules=25, min_samples=3, split_timing="step", split_interval=3
     ),

@@ -241,7 +241,7 @@ def greedy_controller(
     lattice_high = np.asarray(rulebase.lattice_high, dtype=np.float64).copy()
     crisp = int(rulebase.kind) == CRISP
     n_nodes = int(rulebase.counts[N_NODES])
-    n_roots = int(np.prod(rulebase.root_shape))
+    n_roots = int(policy.layout.n_roots)  # the grid's rules, once per tiling
     centres = np.asarray(policy.centres_np, dtype=np.float64).copy()
     discrete = bool(policy.discrete)
     q = np.asarray(policy.learner.q, dtype=np.float64)
@@ -293,7 +293,12 @@ def greedy_controller(
         outputs = _names(action_names, centres.shape[1], "a", "action_names")
     else:  # pragma: no cover - the policy refuses other spaces
         raise DeployError(f"action space {space} is neither Discrete nor Box")
-    grid_order = int(rulebase.index_valid[0]) == 0 and n_nodes == n_roots and len(alive) == n_roots
+    grid_order = (
+        int(rulebase.index_valid[0]) == 0
+        and policy.layout.tilings == 1  # tiled copies are matched rule by rule ("list")
+        and n_nodes == n_roots
+        and len(alive) == n_roots
+    )
     return GreedyController(
         inputs=inputs,
         membership="crisp" if crisp else "triangular",

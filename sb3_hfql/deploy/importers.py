@@ -384,7 +384,7 @@ def _partition(variable: ImportedVariable, source: str) -> tuple[str, list[str]]
             raise DeployError(
                 f"{where}: triangle {name!r} ({a}, {b}, {c}) is not set {m} of a uniform partition of "
                 f"[{low}, {high}] into {k} triangles (peak {peak}, reaching {peak - step} and {peak + step}); "
-                f"from_fll/from_fis map uniform partitions only (a grown rule base's export does not map: "
+                f"from_fll/from_fis map uniform partitions only (a grown or tiled rule base's export does not map: "
                 f"use HFQL.export and HFQL.from_export for it)"
             )
     return "triangular", names

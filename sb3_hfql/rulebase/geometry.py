@@ -8,7 +8,8 @@ lattice, so splitting a rule (halving its width) and recognising two identical r
 exact, with no floating-point drift between depths.
 
 A rule base is a set of nodes. Nodes ``0 .. n_roots - 1`` are the initial uniform grid in
-C order; specialisation turns an alive node (a rule) into an internal node whose children
+C order (with ``tilings`` T > 1, T copies of it one after the other, copy k shifted by
+``tiling_offsets(layout)[k]``: fuzzy tile coding, ours, see ``tiling_offsets``); specialisation turns an alive node (a rule) into an internal node whose children
 cover its support. Only alive nodes are rules; internal nodes stay as an index so that the
 match set is found by descending from the roots, at a cost that grows with the active rules,
 not with the total.
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sb3_hfql.config import MEMBERSHIPS, format_bytes, memory_limit
+from sb3_hfql.config import MAX_TILINGS, MEMBERSHIPS, format_bytes, memory_limit
 
 CRISP = MEMBERSHIPS["crisp"]
 TRIANGULAR = MEMBERSHIPS["triangular"]
@@ -43,6 +44,7 @@ RuleBase = namedtuple(
         "lattice_high",  # (d,) top of the lattice on each dimension
         "root_shape",  # (d,) int64 initial partitions per dimension
         "root_strides",  # (d,) int64 C-order strides of the root grid
+        "tiling_offset",  # (T, d) lattice shift of each copy of the root grid (T = 1: one grid, shift 0)
         "centre",  # (capacity, d) lattice centre of each node
         "width",  # (capacity, d) lattice half-width (support is centre +- width)
         "weight",  # (capacity,) rule weight: the height of its membership function
@@ -72,12 +74,13 @@ class RuleBaseLayout:
     :param membership: ``"triangular"`` (fuzzy, FQL/HFQL) or ``"crisp"`` (a table, QL/HQL)
     :param grid: initial partitions on each observation dimension
     :param max_rules: rule budget of a hierarchical rule base; ``None`` keeps the grid uniform
-    :param node_capacity: nodes allocated (rules plus the internal nodes they grew from)
+    :param tilings: copies of the uniform grid, each shifted by a fraction of a set (1: the grid alone)
     """
 
     membership: str
     grid: tuple[int, ...]
     max_rules: int | None
+    tilings: int = 1
 
     @property
     def kind(self) -> int:
@@ -88,8 +91,14 @@ class RuleBaseLayout:
         return len(self.grid)
 
     @property
-    def n_roots(self) -> int:
+    def grid_rules(self) -> int:
+        """Rules of one copy of the initial grid."""
         return math.prod(int(g) for g in self.grid)  # a Python int: no overflow however large
+
+    @property
+    def n_roots(self) -> int:
+        """The initial rules: the grid's, once per tiling."""
+        return int(self.tilings) * self.grid_rules
 
     @property
     def hierarchical(self) -> bool:
@@ -144,8 +153,15 @@ ENTRIES_PER_NODE = 4
 RULE_STAT_COLUMNS_BOUND = 16
 
 
-def validate_grid(membership: str, grid: tuple[int, ...], max_rules: int | None) -> None:
+def validate_grid(membership: str, grid: tuple[int, ...], max_rules: int | None, tilings: int = 1) -> None:
     """Raise a ValueError naming the problem if the layout cannot be built."""
+    if isinstance(tilings, bool) or int(tilings) != tilings or not 1 <= tilings <= MAX_TILINGS:
+        raise ValueError(f"tilings must be a whole number in [1, {MAX_TILINGS}], got {tilings!r}")
+    if tilings > 1 and max_rules is not None:
+        raise ValueError(
+            f"tilings={tilings} averages shifted copies of a uniform grid, but max_rules={max_rules} makes "
+            f"the rule base grow; pass max_rules=None (or tilings=1 to grow)"
+        )
     if membership not in MEMBERSHIPS:
         raise ValueError(f"membership must be one of {sorted(MEMBERSHIPS)}, got {membership!r}")
     smallest = 2 if membership == "triangular" else 1
@@ -177,15 +193,36 @@ def check_memory(
         if len(layout.grid) > 1:
             grid += f" over {len(layout.grid)} inputs"
         sizes = f"{layout.n_roots:,} initial rules"
+        if layout.tilings > 1:
+            sizes += f" over {layout.tilings} tilings"
         if layout.max_rules is not None:
             sizes += f", max_rules={layout.max_rules:,}"
         raise ValueError(
             f"the rule base would need {format_bytes(needed)} for its arrays ({grid}: {sizes}, "
-            f"{n_actions:,} candidate actions), above the limit of {format_bytes(limit)}; lower grid or "
-            f"max_rules (a hierarchical rule base grows from a coarse grid), use fewer action_centres, "
+            f"{n_actions:,} candidate actions), above the limit of {format_bytes(limit)}; lower grid"
+            f"{', tilings' if layout.tilings > 1 else ''} or max_rules (a hierarchical rule base grows from a coarse grid), use fewer action_centres, "
             f"or raise the limit with the environment variable SB3_HFQL_MEMORY_LIMIT (bytes)"
         )
     return needed
+
+
+# Fuzzy tile coding (ours, issue 18's learner levers; not the paper's): T copies of the uniform grid,
+# copy k shifted on input i by ((k * (2 i + 1)) mod T) / T of a set's spacing, the asymmetric
+# displacement of tile coding (Miller & Glanz 1996; Sutton & Barto 2018, section 9.5.4), so that no
+# two copies share a set boundary on any input. The shifts are rounded onto the integer lattice.
+# Every rule is a triangle (or cell) as before, and the match set is the union of the copies' with
+# activations normalised over all of them (kernels.find_match_set): Q(x, a) is the average of the
+# copies' values, weighted by how well each covers x. Copies shifted upwards leave the strip below
+# their first centre covered by that one set alone (fuzzy: partly; crisp: not at all), where the
+# unshifted copy 0 carries more of the weight; sets past the top bound are cut by the clipping.
+
+
+def tiling_offsets(layout: RuleBaseLayout) -> np.ndarray:
+    """(tilings, d) lattice shift of each copy of the grid (row 0 is 0: the grid itself)."""
+    tiles = int(layout.tilings)
+    k = np.arange(tiles, dtype=np.int64)[:, None]
+    displacement = 2 * np.arange(layout.n_dims, dtype=np.int64)[None, :] + 1
+    return np.round(((k * displacement) % tiles) / tiles * UNIT).astype(np.float64)
 
 
 def initial_arrays(layout: RuleBaseLayout) -> dict[str, np.ndarray]:
@@ -200,12 +237,11 @@ def initial_arrays(layout: RuleBaseLayout) -> dict[str, np.ndarray]:
     centre = np.zeros((capacity, d), dtype=np.float64)
     width = np.zeros((capacity, d), dtype=np.float64)
     index = np.indices(layout.grid).reshape(d, -1).T.astype(np.float64)
-    if layout.kind == TRIANGULAR:
-        centre[: layout.n_roots] = index * UNIT
-        width[: layout.n_roots] = UNIT
-    else:
-        centre[: layout.n_roots] = (index + 0.5) * UNIT
-        width[: layout.n_roots] = UNIT / 2
+    grid_centre = index * UNIT if layout.kind == TRIANGULAR else (index + 0.5) * UNIT
+    for tile, offset in enumerate(tiling_offsets(layout)):
+        rows = slice(tile * layout.grid_rules, (tile + 1) * layout.grid_rules)
+        centre[rows] = grid_centre + offset
+    width[: layout.n_roots] = UNIT if layout.kind == TRIANGULAR else UNIT / 2
     weight = np.zeros(capacity, dtype=np.float64)
     weight[: layout.n_roots] = 1.0
     alive = np.zeros(capacity, dtype=np.int64)

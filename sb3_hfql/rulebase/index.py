@@ -27,10 +27,10 @@ from sb3_hfql.rulebase.geometry import (
 )
 
 
-def index_arrays(kind: int, root_shape: np.ndarray, capacity: int) -> dict[str, np.ndarray]:
+def index_arrays(kind: int, root_shape: np.ndarray, capacity: int, tilings: int = 1) -> dict[str, np.ndarray]:
     """Empty index arrays for a rule base; a uniform one (no room to grow) gets none."""
     root_cells = np.asarray(root_shape, dtype=np.int64) - (0 if kind == CRISP else 1)
-    n_roots = int(np.prod(root_shape))
+    n_roots = int(tilings) * int(np.prod(root_shape))
     grows = capacity > n_roots
     levels = 0
     if grows:
@@ -153,14 +153,24 @@ def index_reference(rulebase) -> list[list[int]]:
 
 
 def make_rulebase(
-    kind: int, obs_low: np.ndarray, obs_high: np.ndarray, lattice_high: np.ndarray, arrays: dict
+    kind: int,
+    obs_low: np.ndarray,
+    obs_high: np.ndarray,
+    lattice_high: np.ndarray,
+    arrays: dict,
+    tiling_offset: np.ndarray | None = None,
 ) -> RuleBase:
     """Bundle arrays (numpy views, typically of a policy's tensors) for the kernels.
 
-    The cell-to-candidates index is allocated and built here from the
+    ``tiling_offset``: the (T, d) shifts of the grid's copies (``geometry.tiling_offsets``); None:
+    one grid. The cell-to-candidates index is allocated and built here from the
     geometry; it belongs to this bundle alone.
     """
-    index = index_arrays(kind, arrays["root_shape"], arrays["centre"].shape[0])
+    d = arrays["centre"].shape[1]
+    offsets = (
+        np.zeros((1, d)) if tiling_offset is None else np.ascontiguousarray(tiling_offset, dtype=np.float64)
+    )
+    index = index_arrays(kind, arrays["root_shape"], arrays["centre"].shape[0], offsets.shape[0])
     rulebase = RuleBase(
         int(kind),
         np.ascontiguousarray(obs_low, dtype=np.float64),
@@ -168,6 +178,7 @@ def make_rulebase(
         np.ascontiguousarray(lattice_high, dtype=np.float64),
         arrays["root_shape"],
         arrays["root_strides"],
+        offsets,
         arrays["centre"],
         arrays["width"],
         arrays["weight"],

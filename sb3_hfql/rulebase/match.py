@@ -95,27 +95,40 @@ def _descended_match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_
     d = t.shape[0]
     crisp = rulebase.kind == CRISP
     n_corners = 1 if crisp else 1 << d
+    grid_rules = rulebase.root_strides[0] * rulebase.root_shape[0]
     count = 0
     n_stack = 0
-    for corner in range(n_corners):
-        root = 0
-        mu = 1.0
-        for k in range(d):
-            position = t[k] / UNIT  # exact: UNIT is a power of two
-            if crisp:
-                m = min(max(int(position), 0), rulebase.root_shape[k] - 1)
-            else:
-                m = min(max(int(position), 0), rulebase.root_shape[k] - 2)
-                fraction = position - m
-                if (corner >> k) & 1:
-                    m += 1
-                    mu *= fraction
+    for tile in range(rulebase.tiling_offset.shape[0]):
+        # Copy ``tile`` of the grid is shifted up by its offset: below its first centre (a shifted
+        # copy's only uncovered side) position is negative and m is -1 there, a set that does not
+        # exist. Copy 0 has offset 0, so t - 0.0 == t and m = int(position) as without tilings.
+        for corner in range(n_corners):
+            root = tile * grid_rules
+            mu = 1.0
+            for k in range(d):
+                position = (t[k] - rulebase.tiling_offset[tile, k]) / UNIT  # exact: UNIT is a power of two
+                m = int(np.floor(position))
+                if crisp:
+                    m = min(m, rulebase.root_shape[k] - 1)
+                    if m < 0:
+                        mu = 0.0
+                        break
                 else:
-                    mu *= 1.0 - fraction
-            root += m * rulebase.root_strides[k]
-        mu *= rulebase.weight[root]
-        if mu > 0.0:
-            count, n_stack = _take(rulebase, root, mu, out_rules, out_mu, count, stack, n_stack)
+                    m = min(max(m, -1), rulebase.root_shape[k] - 2)
+                    fraction = position - m
+                    if (corner >> k) & 1:
+                        m += 1
+                        mu *= fraction
+                    else:
+                        mu *= 1.0 - fraction
+                    if m < 0:
+                        mu = 0.0
+                        break
+                root += m * rulebase.root_strides[k]
+            if mu > 0.0:
+                mu *= rulebase.weight[root]
+            if mu > 0.0:
+                count, n_stack = _take(rulebase, root, mu, out_rules, out_mu, count, stack, n_stack)
     while n_stack > 0:
         n_stack -= 1
         node = stack[n_stack]

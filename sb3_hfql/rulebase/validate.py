@@ -330,9 +330,12 @@ def _check_geometry(
             node = _first((array[:n_roots] != reference[name][:n_roots]).any(axis=1))
             raise _fail(name, "roots are the initial grid", f"root {node} is {array[node].tolist()}")
     top = arrays["lattice_high"]
-    off_lattice = (centre != np.floor(centre)) | (centre < 0) | (centre > top)
+    # The roots equal the initial grid (above); a shifted tiling's top sets lie past lattice_high.
+    grown = centre[n_roots:]
+    off_lattice = (grown != np.floor(grown)) | (grown < 0) | (grown > top)
     if off_lattice.any():
         node, k = np.argwhere(off_lattice)[0].tolist()
+        node += n_roots
         raise _fail(
             "centre", "integers on the lattice [0, lattice_high]", f"node {node} input {k}: {centre[node, k]}"
         )

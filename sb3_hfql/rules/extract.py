@@ -211,8 +211,10 @@ class RuleList(list):
         candidates: Sequence[str] = (),
         sort_by: str = "index",
         tabular: bool = False,
+        tilings: int = 1,
     ):
         super().__init__(rules)
+        self.tilings = int(tilings)
         self.input_names = tuple(input_names)
         self.bounds = tuple(bounds)
         self.membership = membership
@@ -224,6 +226,8 @@ class RuleList(list):
 
     def _summary(self) -> list[str]:
         budget = f" (budget {self.max_rules})" if self.max_rules is not None else " (uniform grid)"
+        if self.tilings > 1:
+            budget = f" ({self.tilings} shifted copies of a uniform grid, values averaged)"
         if self.tabular:  # bounds [start - 0.5, start + n - 0.5]: the values start ... start + n - 1
             budget = " (a table: one rule per state)"
             inputs = ", ".join(
@@ -513,6 +517,7 @@ def extract_rules(
         candidates=tuple(actions),
         sort_by=sort_by,
         tabular=values is not None,
+        tilings=policy.layout.tilings,
     )
 
 

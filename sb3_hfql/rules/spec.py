@@ -364,6 +364,11 @@ def rules_from_spec(spec: Any, env: Any, cls: type, **kwargs: Any):
 def apply_root_actions(model: Any, chosen: np.ndarray, margin: float = 1.0) -> None:
     """Make candidate ``chosen[i]`` greedy in root rule i (skip -1) of a fresh (unsplit) model."""
     policy = model.policy
+    if policy.layout.tilings > 1:
+        raise ValueError(
+            f"rules are written one per combination of input sets of one grid, but this model has "
+            f"tilings={policy.layout.tilings} shifted copies of it; build it with tilings=1"
+        )
     n_roots = policy.layout.n_roots
     if policy.n_rules != n_roots or not np.all(policy.alive.numpy()[:n_roots] == 1):
         raise ValueError("rules can only be written into a fresh rule base (before any rule was split)")
