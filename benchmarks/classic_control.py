@@ -281,6 +281,34 @@ def goals(summary: dict, randoms: dict[str, float]) -> list[dict[str, Any]]:
                     f"{100 * default['share_of_zoo']:.0f} % of the way",
                 )
             )
+        out += transfer_goals(name, cells, shipped_config)
+    return out
+
+
+def transfer_goals(name: str, cells: dict, shipped_config: str) -> list[dict[str, Any]]:
+    """Issue 18's goals for one task: the shipped settings' return, the defaults' share."""
+    target, out = TARGETS[name], []
+    if shipped_config in cells:
+        cell = cells[shipped_config]
+        value = cell["worst"] if target.every_seed else cell["final_mean"]
+        out.append(
+            dict(
+                goal=f"issue 18: {target.env_id}: the shipped settings ({shipped_config}) >= "
+                f"{target.transfer_goal:g}" + (" on every seed" if target.every_seed else ""),
+                met=bool(value >= target.transfer_goal),
+                numbers=f"{_ci(cell)}, worst seed {cell['worst']:.1f}, at {cell['budget']:,} steps",
+            )
+        )
+    if "default" in cells:
+        default = cells["default"]
+        out.append(
+            dict(
+                goal=f"issue 18: {target.env_id}: default HFQL >= {100 * target.transfer_default_share:.0f} % "
+                "of the way from random to the zoo's score",
+                met=bool(default["share_of_zoo"] >= target.transfer_default_share),
+                numbers=f"{100 * default['share_of_zoo']:.0f} % of the way",
+            )
+        )
     return out
 
 

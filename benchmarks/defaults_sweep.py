@@ -7,11 +7,18 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
         --candidates "current;lambda 0.9;lambda 0.9 replacing;lambda 0.5;grid 12 lambda 0.9" --stem defaults_sweep_2d
     .venv/bin/python benchmarks/defaults_sweep.py --workers 1 --envs Pendulum,Acrobot \
         --candidates "current;angle" --seeds 5 --stem defaults_sweep_angle
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole \
+        --candidates "current;uniform;tiled 4;tiled 4 crisp;tiled 8 crisp" --seeds 5 --stem defaults_sweep_tiled
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot \
+        --candidates "angle;angle, tiled 4;angle, tiled 4 crisp" --seeds 5 --stem defaults_sweep_tiled_acrobot
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
-two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 at the RL Zoo's budget for each task and is scored on 50
-held-out episodes (env seeds 1000+) as the share of the way from a random policy to the zoo's
-published score; ``benchmarks/classic_control.py`` then reports the chosen defaults on training
+two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
+scored on 50 held-out episodes as the share of the way from a random policy to the zoo's
+published score. The episodes' env seeds are the tuning ones, 500+ (``sb3_hfql.zoo``'s
+``TUNING_EVAL_SEED_BASE``); the sweeps committed before 2026-12-18 (``defaults_sweep.md``,
+``defaults_sweep_2d.md``, ``defaults_sweep_angle.md``) used 1000+, the reporting runs' env seeds,
+though never their training seeds; ``benchmarks/classic_control.py`` then reports the chosen defaults on training
 seeds 100-104, which this sweep never used. ``--candidates 'a;b'`` runs some; ``--quick`` is a smoke.
 """
 
@@ -27,6 +34,8 @@ import gymnasium as gym
 import numpy as np
 from harness import command_line, interval95, run, run_jobs, write_report
 from tasks import TARGETS, random_score, task_for
+
+from sb3_hfql.zoo import TUNING_EVAL_SEED_BASE
 
 OUT_DIR = Path(__file__).resolve().parent / "results"
 NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating")
@@ -53,6 +62,14 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "grid 12 lambda 0.9": dict(grid=12, trace_lambda=0.9, trace_kind="accumulating"),
         # (cos, sin) pairs read as angles (run with --envs Pendulum,Acrobot: the tasks that have them)
         "angle": dict(angle_inputs="auto"),
+        # fuzzy tile coding (the tilings lever; run with --envs CartPole and the angle ones with
+        # --envs Acrobot): copies of the uniform grid, fuzzy (the default membership of a uniform
+        # grid) or crisp (classic tile coding's cells)
+        "tiled 4": dict(tilings=4),
+        "tiled 4 crisp": dict(tilings=4, membership="crisp"),
+        "tiled 8 crisp": dict(tilings=8, membership="crisp"),
+        "angle, tiled 4": dict(angle_inputs="auto", tilings=4),
+        "angle, tiled 4 crisp": dict(angle_inputs="auto", tilings=4, membership="crisp"),
     }
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
@@ -71,7 +88,13 @@ def run_job(job: tuple[str, str, int, bool]) -> dict:
     params = candidate(label, n_dims)
     try:
         result = run(
-            task, "hfql", seed, hyperparams=params, budget=budgets["default"], clock=clock.process_time
+            task,
+            "hfql",
+            seed,
+            hyperparams=params,
+            budget=budgets["default"],
+            clock=clock.process_time,
+            eval_seed_base=TUNING_EVAL_SEED_BASE,
         )
     except ValueError as error:  # e.g. the v0.1 default's 7^8 grid on LunarLander: refused by the memory cap
         return dict(task=name, config=label, seed=seed, final_return=float("nan"), error=str(error)[:200])
@@ -110,7 +133,7 @@ def main(argv: list[str] | None = None) -> None:
         "",
         f"Command: `{command_line('defaults_sweep.py', sys.argv[1:] if argv is None else argv)}` "
         f"({(time.perf_counter() - started) / 60:.1f} min). Tuning seeds 0-{args.seeds - 1}, the zoo's budget per "
-        "task, final return on held-out env seeds; *share*: of the way from random to the zoo's score "
+        f"task, final return on held-out env seeds {TUNING_EVAL_SEED_BASE}+; *share*: of the way from random to the zoo's score "
         "(the issue's default goals: 90 % on CartPole, MountainCar-v0 and MountainCarContinuous-v0, 50 % on "
         "the rest).",
         "",

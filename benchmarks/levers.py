@@ -53,9 +53,10 @@ from harness import build_model, command_line, evaluate, make_env, run_jobs, see
 from tasks import OUT_DIR, TARGETS, random_score, task_for
 
 from sb3_hfql.hyperparams import tuned_hyperparameters
+from sb3_hfql.zoo import TUNING_EVAL_SEED_BASE
 
 TUNE_SEEDS = (0, 1, 2, 3, 4)
-TUNE_EVAL_SEED_BASE = 500
+TUNE_EVAL_SEED_BASE = TUNING_EVAL_SEED_BASE  # 500: the zoo objective's held-out env seeds
 TUNE_EPISODES = 20
 REPORT_SEEDS = (100, 101, 102, 103, 104)
 REPORT_EVAL_SEED_BASE = 1000

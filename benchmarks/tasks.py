@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -152,16 +153,23 @@ class Target:
     zoo_note: str
     default_share: float  # the default HFQL's goal: this share of the way from random to zoo_score
     tuned_budget_cap: int | None = None  # None: the zoo's budget
+    # Issue 18's goals (results that transfer), beside the earlier issue's above: the shipped
+    # settings' mean final return (CartPole: every seed at it), and the defaults' share.
+    transfer_goal: float = math.nan
+    transfer_default_share: float = math.nan
+    every_seed: bool = False  # the transfer goal holds for each seed, not the mean
 
 
 TARGETS = {
-    "CartPole": Target("CartPole-v1", "dqn", 500.0, 500.0, "DQN, 50k steps", 0.9),
-    "Acrobot": Target("Acrobot-v1", "dqn", -80.0, -76.6, "DQN, 100k steps", 0.5),
-    "MountainCar": Target("MountainCar-v0", "dqn", -101.0, -100.8, "DQN, 120k steps", 0.9),
-    "MountainCarContinuous": Target("MountainCarContinuous-v0", "sac", 94.0, 94.7, "SAC, 50k steps", 0.9),
-    "Pendulum": Target("Pendulum-v1", "sac", -180.0, -157.0, "SAC, 20k steps", 0.5),
+    "CartPole": Target("CartPole-v1", "dqn", 500.0, 500.0, "DQN, 50k steps", 0.9, None, 500.0, 0.9, True),
+    "Acrobot": Target("Acrobot-v1", "dqn", -80.0, -76.6, "DQN, 100k steps", 0.5, None, -85.0, 0.6),
+    "MountainCar": Target("MountainCar-v0", "dqn", -101.0, -100.8, "DQN, 120k steps", 0.9, None, -105.0, 0.9),
+    "MountainCarContinuous": Target(
+        "MountainCarContinuous-v0", "sac", 94.0, 94.7, "SAC, 50k steps", 0.9, None, 94.0, 0.9
+    ),
+    "Pendulum": Target("Pendulum-v1", "sac", -180.0, -157.0, "SAC, 20k steps", 0.5, None, -200.0, 0.6),
     "LunarLander": Target(
-        "LunarLander-v3", "dqn", 200.0, 154.0, "DQN, 100k steps (LunarLander-v2)", 0.5, 1_000_000
+        "LunarLander-v3", "dqn", 200.0, 154.0, "DQN, 100k steps (LunarLander-v2)", 0.5, 1_000_000, 150.0, 0.6
     ),
 }
 
