@@ -106,15 +106,18 @@ def _descended_match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_
             root = tile * grid_rules
             mu = 1.0
             for k in range(d):
-                position = (t[k] - rulebase.tiling_offset[tile, k]) / UNIT  # exact: UNIT is a power of two
-                m = int(np.floor(position))
+                position = t[k] / UNIT  # exact: UNIT is a power of two
+                if tile > 0:
+                    position -= rulebase.tiling_offset[tile, k] / UNIT
+                # t >= 0 and offsets < UNIT, so position > -1: its floor is -1 or int(position)
+                m = int(position) if position >= 0.0 else -1
                 if crisp:
                     m = min(m, rulebase.root_shape[k] - 1)
                     if m < 0:
                         mu = 0.0
                         break
                 else:
-                    m = min(max(m, -1), rulebase.root_shape[k] - 2)
+                    m = min(max(m, 0 if tile == 0 else -1), rulebase.root_shape[k] - 2)
                     fraction = position - m
                     if (corner >> k) & 1:
                         m += 1
@@ -125,8 +128,7 @@ def _descended_match_set(t, rulebase, stamp, stamp_value, stack, out_rules, out_
                         mu = 0.0
                         break
                 root += m * rulebase.root_strides[k]
-            if mu > 0.0:
-                mu *= rulebase.weight[root]
+            mu *= rulebase.weight[root]
             if mu > 0.0:
                 count, n_stack = _take(rulebase, root, mu, out_rules, out_mu, count, stack, n_stack)
     while n_stack > 0:
