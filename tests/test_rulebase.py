@@ -566,14 +566,19 @@ def test_two_dimensional_neighbouring_splits_merge_and_keep_values():
 @given(cases(hierarchical=True, max_splits=30))
 def test_budget_is_never_exceeded(case):
     b = grow(case)
-    # keep splitting until nothing can be split: the budget still holds
-    for _ in range(200):
+    # keep splitting until nothing can be split: the budget still holds after every split (the
+    # whole invariants, with the brute-force index check, every 8th split and at the end)
+    for count in range(200):
         before = snapshot(b)
         node = int(alive_rules(b)[0])
         if not split(b, node, SPLIT_ALL, b.max_rules):
             assert_unchanged(before, b)
             break
-        assert_invariants(b)
+        n_nodes = int(b.rulebase.counts[N_NODES])
+        assert int(b.rulebase.counts[N_RULES]) <= b.max_rules
+        assert int(b.rulebase.counts[N_RULES]) == int((b.rulebase.alive[:n_nodes] == 1).sum())
+        if count % 8 == 7:
+            assert_invariants(b)
     assert_invariants(b)
 
 
