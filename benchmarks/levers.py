@@ -10,8 +10,9 @@ Each lever is an HFQL option (ours, not the paper's) with the paper's behaviour 
   section reads its angle already, and no other task has such a pair).
 - ``tilings``: fuzzy tile coding, 4 or 8 shifted copies of a uniform grid (the issue's option for 4+
   inputs: CartPole, and Acrobot read through its angles; not LunarLander, whose 8 inputs leave 2 sets
-  per input in the default grid, so that every rule of every copy is active everywhere). It
-  replaces the grown rule base by the tiled uniform grid.
+  per input in the default grid, so that every rule of every copy is active everywhere; and
+  MountainCar-v0, the classic tile-coding task). On CartPole and Acrobot it replaces the grown
+  rule base by the tiled uniform grid; MountainCar-v0's section is a uniform grid already, copied.
 
 Two phases, never mixing seeds:
 
@@ -33,7 +34,7 @@ Times are the training CPU seconds of the one-thread worker (evaluation excluded
 
 The tilings lever came after Acrobot's section shipped (the angle lever turned on), so its runs and
 the shipped rows they compare with were made in their own directory, ``--out-dir
-benchmarks/results/levers_tilings --envs CartPole,Acrobot --levers tilings``: the main files keep
+benchmarks/results/levers_tilings --envs CartPole,Acrobot,MountainCar --levers tilings``: the main files keep
 the shipped rows every earlier lever was measured against.
 """
 
@@ -65,8 +66,9 @@ BOX_TASKS = ("MountainCarContinuous", "Pendulum")
 # The tasks whose shipped settings read (cos, sin) pairs as they are when the lever was measured:
 # Acrobot's defaults (its section, which ships since, is that lever turned on).
 ANGLE_TASKS = ("Acrobot",)
-# The tasks of 4 inputs (Acrobot's shipped section reads its 6 as 4: two angles, two velocities).
-TILING_TASKS = ("CartPole", "Acrobot")
+# The tasks of 4 inputs (Acrobot's shipped section reads its 6 as 4: two angles, two velocities),
+# and MountainCar-v0, whose shipped section is a uniform grid (12 x 12): tile coding's textbook task.
+TILING_TASKS = ("CartPole", "Acrobot", "MountainCar")
 
 # lever -> (its "off" value: the paper's behaviour, the candidates tried on the tuning seeds)
 LEVERS: dict[str, tuple[Any, tuple[Any, ...]]] = {
