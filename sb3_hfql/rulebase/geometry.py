@@ -9,8 +9,9 @@ exact, with no floating-point drift between depths.
 
 A rule base is a set of nodes. Nodes ``0 .. n_roots - 1`` are the initial uniform grid in
 C order (with ``tilings`` T > 1, T copies of it one after the other, copy k shifted by
-``tiling_offsets(layout)[k]``: fuzzy tile coding, ours, see ``tiling_offsets``); specialisation turns an alive node (a rule) into an internal node whose children
-cover its support. Only alive nodes are rules; internal nodes stay as an index so that the
+``tiling_offsets(layout)[k]``: fuzzy tile coding, ours, see ``tiling_offsets``);
+specialisation turns an alive node (a rule) into an internal node whose children cover its
+support. Only alive nodes are rules; internal nodes stay as an index so that the
 match set is found by descending from the roots, at a cost that grows with the active rules,
 not with the total.
 """
