@@ -11,6 +11,8 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
         --candidates "current;uniform;tiled 4;tiled 4 crisp;tiled 8 crisp" --seeds 5 --stem defaults_sweep_tiled
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot \
         --candidates "angle;angle, tiled 4;angle, tiled 4 crisp" --seeds 5 --stem defaults_sweep_tiled_acrobot
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar --seeds 5 \
+        --candidates "mc section;mc grid 10;mc grid 14;mc lambda 0.95;mc alpha 0.2" --stem defaults_sweep_mc
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
@@ -70,6 +72,13 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "tiled 8 crisp": dict(tilings=8, membership="crisp"),
         "angle, tiled 4": dict(angle_inputs="auto", tilings=4),
         "angle, tiled 4 crisp": dict(angle_inputs="auto", tilings=4, membership="crisp"),
+        # MountainCar-v0's section (grid 12, lambda 0.9, q_init 0) at the zoo's 120k steps, and
+        # neighbours of it (run with --envs MountainCar; the section itself trains 100k)
+        "mc section": dict(grid=12, trace_lambda=0.9, q_init=0.0),
+        "mc grid 10": dict(grid=10, trace_lambda=0.9, q_init=0.0),
+        "mc grid 14": dict(grid=14, trace_lambda=0.9, q_init=0.0),
+        "mc lambda 0.95": dict(grid=12, trace_lambda=0.95, q_init=0.0),
+        "mc alpha 0.2": dict(grid=12, trace_lambda=0.9, q_init=0.0, learning_rate=0.2),
     }
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")

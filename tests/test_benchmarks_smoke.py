@@ -19,6 +19,7 @@ import pytest
 import vs_baselines
 
 import sb3_hfql  # noqa: F401  (registers the sb3_hfql/ env ids)
+from sb3_hfql.hyperparams import tuned_hyperparameters
 
 
 def test_discretised_action_lists_every_combination():
@@ -257,7 +258,8 @@ def test_a_candidate_file_comes_before_the_packaged_sections(tmp_path, monkeypat
     assert classic_control.tuned_section("CartPole-v1")["grid"] == 4
     _, budgets, settings = classic_control.task_for("CartPole", quick=False)
     assert budgets["tuned"] == 1000 and settings["tuned"] == {"grid": 4}
-    assert classic_control.tuned_section("MountainCar-v0")["grid"] == 12  # not in the file: hfql.yml's
+    packaged = tuned_hyperparameters("MountainCar-v0", with_run_keys=True)
+    assert classic_control.tuned_section("MountainCar-v0") == packaged  # not in the file: hfql.yml's
     assert not classic_control.ships("CartPole")  # a candidate is not shipped
     with pytest.raises(SystemExit, match="--tuned-file .*: no such file"):
         classic_control.main(["--tuned-file", str(tmp_path / "none.yml")])

@@ -320,7 +320,11 @@ def test_zoo_training_run_writes_a_model(tmp_path, monkeypatch):
     saved = tmp_path / "logs" / "hfql" / "MountainCar-v0_1" / "MountainCar-v0.zip"
     assert saved.is_file()
     model = HFQL.load(saved)
-    assert model.num_timesteps == 300 and model.policy.grid == (12, 12) and model.trace_lambda == 0.9
+    from sb3_hfql.hyperparams import tuned_hyperparameters
+
+    section = tuned_hyperparameters("MountainCar-v0")  # the packaged section's settings
+    assert model.num_timesteps == 300 and model.policy.grid == (section["grid"],) * 2
+    assert model.trace_lambda == section["trace_lambda"]
 
 
 def test_zoo_enjoy_replays_the_trained_model(tmp_path, monkeypatch, capsys):

@@ -16,11 +16,16 @@ MountainCarContinuous-v0:
   grid: 7
   q_init: 100.0
 
-# FQL(lambda) on a 12 x 12 grid, q starting at 0 (the lead's measurement).
+# FQL(lambda) on a 14 x 14 grid, q starting at 0, at the zoo's 120k steps. The earlier section (12 x 12,
+# 100k steps) and four neighbours were run on tuning seeds 0-4, env seeds 500+ (python
+# benchmarks/defaults_sweep.py --workers 2 --envs MountainCar --seeds 5 --candidates "mc section;mc
+# grid 10;mc grid 14;mc lambda 0.95;mc alpha 0.2" --stem defaults_sweep_mc): 14 x 14 scored -103.1
+# against the old section's -111.5 at 120k steps. On reporting seeds 100-104 (env seeds 1000+) it
+# reaches -103.0 +- 4.0 (worst -107.6), against -107.3 for the old section and -168.0 for the defaults.
 MountainCar-v0:
-  n_timesteps: !!float 1e5
+  n_timesteps: !!float 1.2e5
   policy: FuzzyPolicy
-  grid: 12
+  grid: 14
   trace_lambda: 0.9
   q_init: 0.0
 
