@@ -13,6 +13,8 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
         --candidates "angle;angle, tiled 4;angle, tiled 4 crisp" --seeds 5 --stem defaults_sweep_tiled_acrobot
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar --seeds 5 \
         --candidates "mc section;mc grid 10;mc grid 14;mc lambda 0.95;mc alpha 0.2" --stem defaults_sweep_mc
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seeds 5 \
+        --candidates "current;alpha 0.2;alpha 0.05;lambda 0.95 replacing;250d;1000d" --stem defaults_sweep_cartpole
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
@@ -79,6 +81,11 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "mc grid 14": dict(grid=14, trace_lambda=0.9, q_init=0.0),
         "mc lambda 0.95": dict(grid=12, trace_lambda=0.95, q_init=0.0),
         "mc alpha 0.2": dict(grid=12, trace_lambda=0.9, q_init=0.0, learning_rate=0.2),
+        # neighbours of CartPole's defaults (run with --envs CartPole): the grown crisp table
+        "alpha 0.2": dict(learning_rate=0.2),
+        "alpha 0.05": dict(learning_rate=0.05),
+        "lambda 0.95 replacing": dict(trace_lambda=0.95, trace_kind="replacing"),
+        "250d": dict(max_rules=250 * n_dims),
     }
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
