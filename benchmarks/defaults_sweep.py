@@ -15,6 +15,8 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
         --candidates "mc section;mc grid 10;mc grid 14;mc lambda 0.95;mc alpha 0.2" --stem defaults_sweep_mc
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seeds 5 \
         --candidates "current;alpha 0.2;alpha 0.05;lambda 0.95 replacing;250d;1000d" --stem defaults_sweep_cartpole
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seeds 5 --stem defaults_sweep_pendulum \
+        --candidates "pd section;pd alpha 0.3;pd lambda 0.8;pd lambda 0.95;pd q_init 0;pd 1000 rules;pd td_error"
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
@@ -43,6 +45,11 @@ from sb3_hfql.zoo import TUNING_EVAL_SEED_BASE
 
 OUT_DIR = Path(__file__).resolve().parent / "results"
 NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating")
+
+
+def _neighbours(prefix: str, base: dict[str, Any], changes: dict[str, dict[str, Any]]) -> dict[str, dict]:
+    """``"<prefix> section"``: ``base``; ``"<prefix> <change>"``: ``base`` with one change."""
+    return {f"{prefix} section": dict(base), **{f"{prefix} {k}": {**base, **v} for k, v in changes.items()}}
 
 
 def candidate(name: str, n_dims: int) -> dict[str, Any]:
@@ -81,6 +88,30 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "mc grid 14": dict(grid=14, trace_lambda=0.9, q_init=0.0),
         "mc lambda 0.95": dict(grid=12, trace_lambda=0.95, q_init=0.0),
         "mc alpha 0.2": dict(grid=12, trace_lambda=0.9, q_init=0.0, learning_rate=0.2),
+        # Pendulum-v1's section and neighbours of it (run with --envs Pendulum)
+        **_neighbours(
+            "pd",
+            dict(
+                angle_inputs="auto",
+                max_rules=3000,
+                expansion_policy="variance",
+                learning_rate=0.487063513279626,
+                gamma=0.9852091161347973,
+                trace_lambda=0.9,
+                trace_kind="replacing",
+                q_init=10.0,
+                exploration_initial_eps=0.19656472846284465,
+                exploration_fraction=0.23817620630131067,
+            ),
+            {
+                "alpha 0.3": dict(learning_rate=0.3),
+                "lambda 0.8": dict(trace_lambda=0.8),
+                "lambda 0.95": dict(trace_lambda=0.95),
+                "q_init 0": dict(q_init=0.0),
+                "1000 rules": dict(max_rules=1000),
+                "td_error": dict(expansion_policy="td_error"),
+            },
+        ),
         # neighbours of CartPole's defaults (run with --envs CartPole): the grown crisp table
         "alpha 0.2": dict(learning_rate=0.2),
         "alpha 0.05": dict(learning_rate=0.05),
