@@ -41,6 +41,7 @@ import numpy as np
 from harness import command_line, interval95, run, run_jobs, write_report
 from tasks import TARGETS, random_score, task_for
 
+from sb3_hfql.hyperparams import tuned_hyperparameters
 from sb3_hfql.zoo import TUNING_EVAL_SEED_BASE
 
 OUT_DIR = Path(__file__).resolve().parent / "results"
@@ -88,21 +89,10 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "mc grid 14": dict(grid=14, trace_lambda=0.9, q_init=0.0),
         "mc lambda 0.95": dict(grid=12, trace_lambda=0.95, q_init=0.0),
         "mc alpha 0.2": dict(grid=12, trace_lambda=0.9, q_init=0.0, learning_rate=0.2),
-        # Pendulum-v1's section and neighbours of it (run with --envs Pendulum)
+        # Pendulum-v1's section (hfql.yml's) and neighbours of it (run with --envs Pendulum)
         **_neighbours(
             "pd",
-            dict(
-                angle_inputs="auto",
-                max_rules=3000,
-                expansion_policy="variance",
-                learning_rate=0.487063513279626,
-                gamma=0.9852091161347973,
-                trace_lambda=0.9,
-                trace_kind="replacing",
-                q_init=10.0,
-                exploration_initial_eps=0.19656472846284465,
-                exploration_fraction=0.23817620630131067,
-            ),
+            tuned_hyperparameters("Pendulum-v1"),
             {
                 "alpha 0.3": dict(learning_rate=0.3),
                 "lambda 0.8": dict(trace_lambda=0.8),
