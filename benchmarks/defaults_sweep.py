@@ -82,8 +82,9 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "tiled 8 crisp": dict(tilings=8, membership="crisp"),
         "angle, tiled 4": dict(angle_inputs="auto", tilings=4),
         "angle, tiled 4 crisp": dict(angle_inputs="auto", tilings=4, membership="crisp"),
-        # MountainCar-v0's section (grid 12, lambda 0.9, q_init 0) at the zoo's 120k steps, and
-        # neighbours of it (run with --envs MountainCar; the section itself trains 100k)
+        # MountainCar-v0's section until 2026-12-18 (grid 12, lambda 0.9, q_init 0; it trained 100k
+        # steps) at the zoo's 120k steps, and neighbours of it (run with --envs MountainCar); the
+        # "mc grid 14" row is hfql.yml's section since
         "mc section": dict(grid=12, trace_lambda=0.9, q_init=0.0),
         "mc grid 10": dict(grid=10, trace_lambda=0.9, q_init=0.0),
         "mc grid 14": dict(grid=14, trace_lambda=0.9, q_init=0.0),
