@@ -17,6 +17,8 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
         --candidates "current;alpha 0.2;alpha 0.05;lambda 0.95 replacing;250d;1000d" --stem defaults_sweep_cartpole
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seeds 5 --stem defaults_sweep_pendulum \
         --candidates "pd section;pd alpha 0.3;pd lambda 0.8;pd lambda 0.95;pd q_init 0;pd 1000 rules;pd td_error"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seeds 5 --stem defaults_sweep_acrobot \
+        --candidates "ac section;ac alpha 0.2;ac alpha 0.05;ac lambda 0.8;ac lambda 0.95;ac q_init 0;ac fuzzy"
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
@@ -101,6 +103,20 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
                 "q_init 0": dict(q_init=0.0),
                 "1000 rules": dict(max_rules=1000),
                 "td_error": dict(expansion_policy="td_error"),
+            },
+        ),
+        # Acrobot-v1's section (hfql.yml's: the defaults reading the angles) and neighbours of it
+        # (run with --envs Acrobot)
+        **_neighbours(
+            "ac",
+            tuned_hyperparameters("Acrobot-v1"),
+            {
+                "alpha 0.2": dict(learning_rate=0.2),
+                "alpha 0.05": dict(learning_rate=0.05),
+                "lambda 0.8": dict(trace_lambda=0.8),
+                "lambda 0.95": dict(trace_lambda=0.95),
+                "q_init 0": dict(q_init=0.0),
+                "fuzzy": dict(membership="triangular"),
             },
         ),
         # neighbours of CartPole's defaults (run with --envs CartPole): the grown crisp table
