@@ -50,6 +50,33 @@ OUT_DIR = Path(__file__).resolve().parent / "results"
 NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating")
 
 
+# A packaged section (hfql.yml's) and neighbours of it, each one change away: "<prefix> section",
+# "<prefix> <change>" (run with --envs Pendulum or --envs Acrobot).
+NEIGHBOUR_CHANGES: dict[str, dict[str, Any]] = {  # tried on every section below
+    "lambda 0.8": dict(trace_lambda=0.8),
+    "lambda 0.95": dict(trace_lambda=0.95),
+    "q_init 0": dict(q_init=0.0),
+}
+SECTION_NEIGHBOURS: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
+    "pd": (
+        "Pendulum-v1",
+        {
+            "alpha 0.3": dict(learning_rate=0.3),
+            "1000 rules": dict(max_rules=1000),
+            "td_error": dict(expansion_policy="td_error"),
+        },
+    ),
+    "ac": (  # its section: the defaults reading the angles
+        "Acrobot-v1",
+        {
+            "alpha 0.2": dict(learning_rate=0.2),
+            "alpha 0.05": dict(learning_rate=0.05),
+            "fuzzy": dict(membership="triangular"),
+        },
+    ),
+}
+
+
 def _neighbours(prefix: str, base: dict[str, Any], changes: dict[str, dict[str, Any]]) -> dict[str, dict]:
     """``"<prefix> section"``: ``base``; ``"<prefix> <change>"``: ``base`` with one change."""
     return {f"{prefix} section": dict(base), **{f"{prefix} {k}": {**base, **v} for k, v in changes.items()}}
@@ -92,39 +119,16 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "mc grid 14": dict(grid=14, trace_lambda=0.9, q_init=0.0),
         "mc lambda 0.95": dict(grid=12, trace_lambda=0.95, q_init=0.0),
         "mc alpha 0.2": dict(grid=12, trace_lambda=0.9, q_init=0.0, learning_rate=0.2),
-        # Pendulum-v1's section (hfql.yml's) and neighbours of it (run with --envs Pendulum)
-        **_neighbours(
-            "pd",
-            tuned_hyperparameters("Pendulum-v1"),
-            {
-                "alpha 0.3": dict(learning_rate=0.3),
-                "lambda 0.8": dict(trace_lambda=0.8),
-                "lambda 0.95": dict(trace_lambda=0.95),
-                "q_init 0": dict(q_init=0.0),
-                "1000 rules": dict(max_rules=1000),
-                "td_error": dict(expansion_policy="td_error"),
-            },
-        ),
-        # Acrobot-v1's section (hfql.yml's: the defaults reading the angles) and neighbours of it
-        # (run with --envs Acrobot)
-        **_neighbours(
-            "ac",
-            tuned_hyperparameters("Acrobot-v1"),
-            {
-                "alpha 0.2": dict(learning_rate=0.2),
-                "alpha 0.05": dict(learning_rate=0.05),
-                "lambda 0.8": dict(trace_lambda=0.8),
-                "lambda 0.95": dict(trace_lambda=0.95),
-                "q_init 0": dict(q_init=0.0),
-                "fuzzy": dict(membership="triangular"),
-            },
-        ),
         # neighbours of CartPole's defaults (run with --envs CartPole): the grown crisp table
         "alpha 0.2": dict(learning_rate=0.2),
         "alpha 0.05": dict(learning_rate=0.05),
         "lambda 0.95 replacing": dict(trace_lambda=0.95, trace_kind="replacing"),
         "250d": dict(max_rules=250 * n_dims),
     }
+    for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
+        candidates.update(
+            _neighbours(prefix, tuned_hyperparameters(env_id), {**NEIGHBOUR_CHANGES, **changes})
+        )
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
     return candidates[name]
