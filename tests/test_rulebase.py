@@ -52,6 +52,9 @@ FAST = settings(
     max_examples=80,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
+# The four slowest properties (each grows rule bases and checks values at many points): fewer
+# examples, to keep the test command inside CI's time limit.
+SLOW = settings(FAST, max_examples=50)
 
 # --- building rule bases ---------------------------------------------------------------------
 
@@ -328,7 +331,7 @@ def test_memberships_non_negative_and_partition_of_unity(case):
     grow(case, each_state=check)
 
 
-@FAST
+@SLOW
 @given(cases(), st.data())
 def test_points_outside_the_bounds_activate_the_edge_rules(case, data):
     def check(b, points):
@@ -417,7 +420,7 @@ def _children(b: Built, node: int) -> np.ndarray:
     return rb.child_index[start : start + int(rb.child_count[node])]
 
 
-@FAST
+@SLOW
 @given(cases(hierarchical=True, max_splits=20, geometries=(BSPLINE,)))
 def test_bspline_splits_keep_q_exactly_and_v_unless_disagreeing_twins_merge(case):
     """BSPLINE: Q(x, j) for every j is unchanged by a split; V(x) and the greedy blend too,
@@ -440,7 +443,7 @@ def test_bspline_splits_keep_q_exactly_and_v_unless_disagreeing_twins_merge(case
     grow(case, each_split=around)
 
 
-@FAST
+@SLOW
 @given(cases(hierarchical=True, max_splits=20, geometries=(REPLACE,)))
 def test_replace_splits_only_reweight_the_estimates_active_before(case):
     """REPLACE: children take the parent's weight and q (or a twin's average with it), so at
@@ -466,7 +469,7 @@ def test_replace_splits_only_reweight_the_estimates_active_before(case):
     grow(case, each_split=around)
 
 
-@FAST
+@SLOW
 @given(cases(hierarchical=True, max_splits=20))
 def test_children_cover_exactly_the_parent_support(case):
     """Both geometries: the children's supports lie inside the parent's and cover it (crisp:
