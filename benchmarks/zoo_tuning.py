@@ -15,8 +15,11 @@ seeds 500+. The training seeds the reported results use (classic_control.py: 100
 env seeds 1000+) are never tuned on. ``--recheck K`` retrains the K best trials on tuning seeds
 0-4, scored on 50 episodes of env seeds 500+. ``--quick`` runs 2 trials of 1,000 steps (3 seeds,
 11 episodes: the CI smoke) into a temporary folder (or --out-dir). ``--env-wrapper`` replaces the
-base section's observation wrapper (``none`` drops it); ``--recheck`` also scores the base section
-alone (the defaults, with its wrapper) and writes the best row as ``zoo_<env>_rechecked.yml``.
+base section's observation wrapper (``none`` drops it); ``--levers replay,step_size_decay`` lets the
+sampler also try those learner levers (``sb3_hfql.zoo.SAMPLED_LEVERS``); ``--enqueue-shipped`` makes
+hfql.yml's section the study's first trial, so the search starts from what ships. ``--recheck`` also scores
+the base section alone (the defaults, with its wrapper) and the section hfql.yml ships now, and
+writes the best row as ``zoo_<env>_rechecked.yml``.
 """
 
 from __future__ import annotations
@@ -39,13 +42,18 @@ RESULTS = Path(__file__).resolve().parent / "results" / "tuning"
 # Tasks whose many inputs make large uniform grids impossible: the sampler tries grown rule bases only.
 GROWN_ONLY = {"Acrobot-v1", "LunarLander-v3"}
 
+# Tasks with Box actions: the only ones the sampler's action_centres lever applies to.
+BOX_ACTIONS = {"MountainCarContinuous-v0", "Pendulum-v1"}
+
+ANGLES = "sb3_hfql.wrappers.AngleObservation"
+
 # The zoo-format section each trial starts from; the sampler's values override it.
 BASE: dict[str, dict] = {
     "CartPole-v1": {"n_timesteps": 50_000},
     "Acrobot-v1": {"n_timesteps": 100_000},
     "MountainCar-v0": {"n_timesteps": 120_000},
     "MountainCarContinuous-v0": {"n_timesteps": 50_000},
-    "Pendulum-v1": {"n_timesteps": 20_000, "env_wrapper": "sb3_hfql.wrappers.AngleObservation"},
+    "Pendulum-v1": {"n_timesteps": 20_000, "env_wrapper": ANGLES},
     "LunarLander-v3": {"n_timesteps": 300_000},
 }
 
@@ -76,6 +84,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=zoo.DEFAULT_TRIAL_SEEDS,
         help="training seeds per trial; the trial's value is their median",
     )
+    parser.add_argument(
+        "--levers",
+        default="",
+        help="learner levers the sampler also tries, comma-separated (some of "
+        f"{', '.join(zoo.SAMPLED_LEVERS)}; action_centres on Box actions only); none by default",
+    )
+    parser.add_argument(
+        "--enqueue-shipped",
+        action="store_true",
+        help="make hfql.yml's section for the task the study's first trial (the search starts from it)",
+    )
     parser.add_argument("--n-evaluations", type=int, default=4, help="evaluations per trial (for pruning)")
     parser.add_argument(
         "--quick",
@@ -93,7 +112,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         metavar="K",
         help="run no search: retrain the study's K best trials on tuning seeds 0-4 and rank them",
     )
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    try:
+        levers = zoo.sampled_levers(args.levers)
+    except ValueError as error:
+        parser.error(f"--levers: {error}")
+    if "action_centres" in levers and args.env not in BOX_ACTIONS:
+        parser.error(
+            f"--levers: action_centres is for Box actions ({', '.join(sorted(BOX_ACTIONS))}), not {args.env}"
+        )
+    return args
 
 
 def recheck(args: argparse.Namespace) -> list[dict]:
@@ -102,6 +130,8 @@ def recheck(args: argparse.Namespace) -> list[dict]:
     episodes of env seeds 500+ (the reporting runs evaluate on env seeds 1000+)."""
     from harness import interval95, run
     from tasks import TARGETS, task_for
+
+    from sb3_hfql.hyperparams import tuned_hyperparameters
 
     name = args.env.replace("/", "-")
     stored = json.loads((args.out_dir / f"zoo_{name}.json").read_text())
@@ -112,12 +142,21 @@ def recheck(args: argparse.Namespace) -> list[dict]:
         task = replace(task, env_wrapper=wrapper)
     budget = int(float(stored["section"]["n_timesteps"]))
     rows = []
-    # The K best trials, and the base section alone (HFQL's defaults with its wrapper, if any).
+    # The K best trials, the base section alone (HFQL's defaults with its wrapper, if any), and the
+    # section hfql.yml ships now (which a candidate must beat on these seeds to replace it).
     candidates = [*stored["trials"][: args.recheck], dict(trial="base", value=None, hfql={})]
+    tasks = {"base": task}
+    try:
+        shipped = tuned_hyperparameters(args.env, with_run_keys=True)
+    except KeyError:
+        shipped = None
+    if shipped is not None:
+        candidates.append(dict(trial="shipped", value=None, hfql=tuned_hyperparameters(args.env)))
+        tasks["shipped"] = replace(task, env_wrapper=shipped.get("env_wrapper"))
     for trial in candidates:
         finals = [
             run(
-                task,
+                tasks.get(trial["trial"], task),
                 "hfql",
                 seed,
                 hyperparams=dict(trial["hfql"]),
@@ -150,7 +189,9 @@ def recheck(args: argparse.Namespace) -> list[dict]:
         f"(env seeds {zoo.TUNING_EVAL_SEED_BASE}+), ± the 95 % t interval over seeds. The first row is a "
         f"candidate for hfql.yml (written to `zoo_{name}_rechecked.yml`): it ships only if it beats the "
         "defaults on the reporting seeds 100-104 (classic_control.py's ships? column). The row *base* is "
-        "the base section alone: HFQL's defaults, with the section's wrapper if it has one.",
+        "the base section alone: HFQL's defaults, with the section's wrapper if it has one; the row *shipped* "
+        "is hfql.yml's section for the task now, at the same budget (a candidate replaces it only if it "
+        "ranks above it here).",
         "",
         "| trial | zoo value | mean final return (seeds 0-4) | per seed |",
         "|---|---|---|---|",
@@ -161,7 +202,7 @@ def recheck(args: argparse.Namespace) -> list[dict]:
         ],
     ]
     (args.out_dir / f"zoo_{name}_recheck.md").write_text("\n".join(lines) + "\n")
-    best = {args.env: {**stored["section"], **rows[0]["hfql"]}}
+    best = {args.env: shipped if rows[0]["trial"] == "shipped" else {**stored["section"], **rows[0]["hfql"]}}
     (args.out_dir / f"zoo_{name}_rechecked.yml").write_text(yaml.safe_dump(best, sort_keys=False))
     print("\n".join(lines), file=sys.stderr)
     return rows
@@ -206,12 +247,38 @@ def main(argv: list[str] | None = None) -> list[dict]:
         "--storage", str(storage), "--study-name", study_name,
         "-f", str(args.out_dir / "logs"), "--no-optim-plots", "--verbose", "0",
     ]  # fmt: skip
+    os.environ[zoo.LEVERS_VARIABLE] = args.levers  # the zoo's sampler reads it
+    if args.enqueue_shipped:
+        enqueue_shipped(args, section, storage, study_name)
     if args.env in GROWN_ONLY:  # a uniform trial the memory cap refuses would end the zoo's study
         os.environ[zoo.RULE_BASES_VARIABLE] = "grown"
     started = time.perf_counter()
     zoo.main(command)
     minutes = (time.perf_counter() - started) / 60
     return report(args, storage, study_name, section, minutes)
+
+
+def enqueue_shipped(args: argparse.Namespace, section: dict, storage: Path, study_name: str) -> None:
+    """Put hfql.yml's section for the task first in the study (the zoo then loads the study)."""
+    import optuna
+
+    from sb3_hfql.hyperparams import tuned_hyperparameters
+
+    try:
+        shipped = tuned_hyperparameters(args.env)
+    except KeyError as error:
+        raise SystemExit(f"--enqueue-shipped: {error}") from None
+    if shipped.get("angle_inputs") == "auto" and section.get("env_wrapper") == ANGLES:
+        shipped.pop("angle_inputs")  # the base section's wrapper learns bit for bit the same
+    try:
+        params = zoo.sampler_params(shipped, zoo.sampled_levers(args.levers))
+    except ValueError as error:
+        raise SystemExit(f"--enqueue-shipped: {args.env}'s section: {error}") from None
+    journal = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage)))
+    study = optuna.create_study(
+        storage=journal, study_name=study_name, load_if_exists=True, direction="maximize"
+    )
+    study.enqueue_trial(params, skip_if_exists=True)
 
 
 def _relative(path: Path) -> str:
@@ -250,6 +317,8 @@ def report(
         f"Command: `python benchmarks/zoo_tuning.py --env {args.env} --trials {args.trials} --jobs {args.jobs}"
         + (f" --n-timesteps {args.n_timesteps}" if args.n_timesteps else "")
         + (f" --env-wrapper {args.env_wrapper}" if args.env_wrapper else "")
+        + (f" --levers {args.levers}" if args.levers else "")
+        + (" --enqueue-shipped" if args.enqueue_shipped else "")
         + f" --trial-seeds {args.trial_seeds} --eval-episodes {args.eval_episodes}"
         + (f" --out-dir {_relative(args.out_dir)}" if args.out_dir.resolve() != RESULTS.resolve() else "")
         + "` ("

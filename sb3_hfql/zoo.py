@@ -19,7 +19,10 @@ and scores each trial with :func:`experiment_manager_class`'s objective: the **m
 (default 20 here, more than 10 required) greedy episodes on held-out env seeds 500, 501, ...
 (the reporting runs of the benchmarks train on seeds 100+ and evaluate on env seeds 1000+).
 The zoo's own objective trains one unseeded model and scores its last 5-episode evaluation,
-which picks lucky trials. ``--storage`` shares one study between machines as for any zoo algorithm. The model is written
+which picks lucky trials. The sampler also tries the learner levers named in the environment
+variable ``SB3_HFQL_ZOO_LEVERS`` (some of ``step_size_decay``, ``exploration_visits``, ``replay``,
+``action_centres``, comma-separated; none by default), each with its off value among its choices.
+``--storage`` shares one study between machines as for any zoo algorithm. The model is written
 where the zoo writes it: ``<log-folder>/hfql/<env>_<run>/<env>.zip`` (a "/" in the env id becomes
 "-"); load it with ``HFQL.load``. Requires ``pip install "sb3-hfql[zoo]"``.
 
@@ -44,6 +47,7 @@ import os
 import stat
 import statistics
 import sys
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -63,6 +67,17 @@ SAMPLED_BUDGETS = (100, 300, 1000, 3000)
 # set SB3_HFQL_ZOO_RULE_BASES=grown.
 RULE_BASES_VARIABLE = "SB3_HFQL_ZOO_RULE_BASES"
 RULE_BASE_KINDS = ("uniform", "grown")
+# The learner levers (HFQL options that are ours, not the paper's) the sampler also tries, off by
+# default: SB3_HFQL_ZOO_LEVERS names some of SAMPLED_LEVERS, comma-separated. Each lever's choices
+# include its off value, so a joint search can still turn it off. action_centres is for Box actions
+# only (HFQL refuses it on a Discrete one, which would end the zoo's study).
+LEVERS_VARIABLE = "SB3_HFQL_ZOO_LEVERS"
+SAMPLED_LEVERS: dict[str, dict[str, tuple]] = {
+    "step_size_decay": {"step_size_decay": (0.0, 0.25, 0.5, 0.8)},
+    "exploration_visits": {"exploration_visits": (0.0, 1.0, 10.0, 100.0)},
+    "replay": {"replay_steps": (0, 1, 2, 4), "replay_buffer_size": (1_000, 5_000, 20_000)},
+    "action_centres": {"action_centres": (3, 5, 7)},
+}
 
 
 # The tuning objective (-optimize with --algo hfql): the median over this many training seeds.
@@ -91,6 +106,35 @@ def sampled_rule_bases() -> list[str]:
     return kinds
 
 
+def sampled_levers(text: str | None = None) -> list[str]:
+    """The learner levers ``sample_hfql_params`` also samples: those ``text`` names, by default
+    ``SB3_HFQL_ZOO_LEVERS``'s (none if unset)."""
+    text = os.environ.get(LEVERS_VARIABLE, "") if text is None else text
+    levers = [lever.strip() for lever in text.split(",") if lever.strip()]
+    unknown = [lever for lever in levers if lever not in SAMPLED_LEVERS]
+    if unknown or len(set(levers)) != len(levers):
+        raise ValueError(
+            f"{LEVERS_VARIABLE} must name some of {list(SAMPLED_LEVERS)}, comma-separated and each once "
+            f"(or be empty: no lever); got {text!r}"
+        )
+    return levers
+
+
+def _suggest_levers(trial: Any, levers: list[str]) -> dict[str, Any]:
+    params: dict[str, Any] = {}
+    for lever in levers:
+        if lever == "replay":
+            replay = SAMPLED_LEVERS["replay"]
+            params["replay_steps"] = trial.suggest_categorical("replay_steps", list(replay["replay_steps"]))
+            if params["replay_steps"]:  # no buffer to size when replay is off
+                sizes = list(replay["replay_buffer_size"])
+                params["replay_buffer_size"] = trial.suggest_categorical("replay_buffer_size", sizes)
+            continue
+        ((name, values),) = SAMPLED_LEVERS[lever].items()
+        params[name] = trial.suggest_categorical(name, list(values))
+    return params
+
+
 def default_config() -> Path:
     """The packaged hyperparameter file (RL Zoo format), used unless ``--conf-file`` is given."""
     return HYPERPARAMS_FILE
@@ -98,7 +142,12 @@ def default_config() -> Path:
 
 def sample_hfql_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """Optuna's suggestions for HFQL (the zoo's sampler signature): learning rate, discount, traces,
-    optimism, exploration, and a uniform or a grown rule base. Returns HFQL constructor arguments."""
+    optimism, exploration, a uniform or a grown rule base, and the levers ``SB3_HFQL_ZOO_LEVERS``
+    names (:data:`SAMPLED_LEVERS`). Returns HFQL constructor arguments."""
+    return _sample(trial, sampled_levers())  # refuse a bad variable before the first suggestion
+
+
+def _sample(trial: Any, levers: list[str]) -> dict[str, Any]:
     params: dict[str, Any] = {
         "learning_rate": trial.suggest_float("learning_rate", 0.01, 0.5, log=True),
         "one_minus_gamma": trial.suggest_float("one_minus_gamma", 0.001, 0.1, log=True),
@@ -114,7 +163,64 @@ def sample_hfql_params(trial: Any, n_actions: int, n_envs: int, additional_args:
     else:
         params["max_rules"] = trial.suggest_categorical("max_rules", list(SAMPLED_BUDGETS))
         params["expansion_policy"] = trial.suggest_categorical("expansion_policy", ["td_error", "variance"])
+    params.update(_suggest_levers(trial, levers))
     return convert_hfql_params(params)
+
+
+# The sampled settings a section must give explicitly to be enqueued (HFQL resolves some defaults later).
+_ENQUEUED = (
+    "learning_rate", "gamma", "trace_lambda", "trace_kind", "q_init",
+    "exploration_initial_eps", "exploration_fraction", "max_rules",
+)  # fmt: skip
+_LEVERS_OFF = {"step_size_decay": 0.0, "exploration_visits": 0.0, "action_centres": 3}
+
+
+def sampler_params(hfql_args: Mapping[str, Any], levers: Sequence[str] = ()) -> dict[str, Any]:
+    """HFQL arguments (a section of hfql.yml) as the sampler's raw parameters: the inverse of
+    :func:`convert_hfql_params`, to enqueue a known section as a study's first trial.
+
+    :raises ValueError: naming the setting, when one is missing, outside the sampler's choices or
+        ranges, or not sampled at all
+    """
+    import optuna
+
+    args = dict(hfql_args)
+    missing = [key for key in _ENQUEUED if key not in args]
+    if missing:
+        raise ValueError(f"a section to enqueue must give {missing} explicitly (they are sampled)")
+    raw = {key: args[key] for key in _ENQUEUED if key not in ("gamma", "max_rules")}
+    raw["one_minus_gamma"] = 1.0 - float(args["gamma"])
+    if args["max_rules"] is None:
+        raw.update(rule_base="uniform", grid=args.get("grid"))
+    else:
+        raw.update(
+            rule_base="grown", max_rules=args["max_rules"], expansion_policy=args.get("expansion_policy")
+        )
+    for lever in levers:
+        if lever == "replay":
+            raw["replay_steps"] = int(args.get("replay_steps", 1)) if args.get("replay_buffer_size", 0) else 0
+            if raw["replay_steps"]:
+                raw["replay_buffer_size"] = args["replay_buffer_size"]
+        else:
+            value = args.get(lever)
+            raw[lever] = _LEVERS_OFF[lever] if value is None else value
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # Optuna warns, and goes on, when a fixed value is out of range
+        try:
+            back = _sample(optuna.trial.FixedTrial(raw), list(levers))
+        except (ValueError, UserWarning) as error:
+            raise ValueError(f"the section is outside the sampler's space: {error}") from None
+    off = {"replay_steps": 1, "replay_buffer_size": 0, **_LEVERS_OFF}
+    unsampled = [
+        key
+        for key, value in args.items()
+        if key not in back and not (key in off and value in (off[key], None))
+    ]
+    if unsampled:
+        raise ValueError(
+            f"the section sets {unsampled}, which the sampler does not sample (levers: {list(levers)})"
+        )
+    return raw
 
 
 def convert_hfql_params(sampled: dict[str, Any]) -> dict[str, Any]:
@@ -128,6 +234,9 @@ def convert_hfql_params(sampled: dict[str, Any]) -> dict[str, Any]:
         params.pop("expansion_policy", None)
     elif rule_base == "grown":
         params.pop("grid", None)
+    if params.get("replay_steps") == 0:  # replay off: HFQL's defaults (no buffer, one step)
+        params.pop("replay_steps")
+        params.pop("replay_buffer_size", None)
     return params
 
 

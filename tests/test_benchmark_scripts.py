@@ -131,20 +131,31 @@ def test_first_use_quick(tmp_path):
     assert runs["warm"]["learn"] > 0 and runs["warm"]["notice"] <= 1  # 1 if this run filled the cache
 
 
-def test_zoo_tuning_quick():
-    result = run_script("zoo_tuning.py", "--env", "MountainCarContinuous-v0", "--quick")
+def test_zoo_tuning_quick(tmp_path):
+    """The CI smoke of the search, starting from hfql.yml's section and sampling a lever."""
+    from sb3_hfql.hyperparams import tuned_hyperparameters
+
+    result = run_script(
+        "zoo_tuning.py", "--env", "Pendulum-v1", "--quick", "--enqueue-shipped", "--levers", "replay",
+        "--out-dir", str(tmp_path),
+    )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
     assert "| trial | value | per seed | HFQL arguments |" in result.stderr
+    trials = {
+        t["trial"]: t["hfql"] for t in json.loads((tmp_path / "zoo_Pendulum-v1.json").read_text())["trials"]
+    }
+    shipped = tuned_hyperparameters("Pendulum-v1")
+    assert trials[0]["learning_rate"] == shipped["learning_rate"] and "replay_steps" not in trials[0]
 
 
 def test_zoo_tuning_wrapper_and_recheck(tmp_path):
-    """--env-wrapper puts the wrapper in the base section; --recheck scores the best trial and the
-    base section alone on seeds 0-4 and writes the better one as a candidate section."""
+    """--env-wrapper puts the wrapper in the base section; --recheck scores the best trial, the base
+    section alone and hfql.yml's section on seeds 0-4 and writes the best one as a candidate section."""
     wrapper = "sb3_hfql.wrappers.AngleObservation"
     search = run_script(
         "zoo_tuning.py",
         "--env",
-        "CartPole-v1",
+        "Pendulum-v1",
         "--quick",
         "--env-wrapper",
         "none",
@@ -152,15 +163,17 @@ def test_zoo_tuning_wrapper_and_recheck(tmp_path):
         str(tmp_path),
     )
     assert search.returncode == 0, search.stderr[-3000:]
-    assert "env_wrapper" not in json.loads((tmp_path / "zoo_CartPole-v1.json").read_text())["section"]
+    assert "env_wrapper" not in json.loads((tmp_path / "zoo_Pendulum-v1.json").read_text())["section"]
     recheck = run_script(
-        "zoo_tuning.py", "--env", "CartPole-v1", "--recheck", "1", "--out-dir", str(tmp_path)
+        "zoo_tuning.py", "--env", "Pendulum-v1", "--recheck", "1", "--out-dir", str(tmp_path)
     )
     assert recheck.returncode == 0, recheck.stderr[-3000:]
-    report = (tmp_path / "zoo_CartPole-v1_recheck.md").read_text()
-    assert "| base | - |" in report and report.count("\n| ") == 3  # header, the best trial, base
-    candidate = yaml.safe_load((tmp_path / "zoo_CartPole-v1_rechecked.yml").read_text())["CartPole-v1"]
-    assert candidate["n_timesteps"] == 1_000 and candidate["policy"] == "FuzzyPolicy"
+    report = (tmp_path / "zoo_Pendulum-v1_recheck.md").read_text()
+    # header, the best trial, base, and hfql.yml's section
+    assert "| base | - |" in report and "| shipped | - |" in report and report.count("\n| ") == 4
+    rechecked = yaml.safe_load((tmp_path / "zoo_Pendulum-v1_rechecked.yml").read_text())
+    candidate = rechecked["Pendulum-v1"]
+    assert candidate["policy"] == "FuzzyPolicy" and "n_timesteps" in candidate
     import zoo_tuning  # pyproject's pythonpath holds benchmarks/
 
     acrobot = zoo_tuning.parse_args(["--env", "Acrobot-v1", "--env-wrapper", wrapper])
@@ -171,6 +184,20 @@ def test_zoo_tuning_wrapper_and_recheck(tmp_path):
     }
     pendulum = zoo_tuning.parse_args(["--env", "Pendulum-v1", "--env-wrapper", "none"])
     assert "env_wrapper" not in zoo_tuning.base_section(pendulum)
+
+
+def test_zoo_tuning_levers_flag(capsys):
+    import zoo_tuning  # pyproject's pythonpath holds benchmarks/
+
+    args = zoo_tuning.parse_args(["--env", "Pendulum-v1", "--levers", "replay,action_centres"])
+    assert args.levers == "replay,action_centres"
+    for levers, message in [
+        ("action_centres", "action_centres is for Box actions"),
+        ("replay,tiles", "SB3_HFQL_ZOO_LEVERS must name some of"),
+    ]:
+        with pytest.raises(SystemExit):
+            zoo_tuning.parse_args(["--env", "CartPole-v1", "--levers", levers])
+        assert message in capsys.readouterr().err
 
 
 def test_classic_control_quick(tmp_path):

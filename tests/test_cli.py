@@ -475,6 +475,110 @@ def test_zoo_sampler_rule_base_kinds_follow_the_variable(monkeypatch):
         zoo.sample_hfql_params(study.ask(), 3, 1, {})
 
 
+def test_zoo_sampler_tries_the_levers_the_variable_names(monkeypatch):
+    optuna = pytest.importorskip("optuna")
+    from sb3_hfql import zoo
+
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    monkeypatch.delenv(zoo.LEVERS_VARIABLE, raising=False)
+    params = zoo.sample_hfql_params(study.ask(), 3, 1, {})
+    assert not {"step_size_decay", "exploration_visits", "replay_steps", "action_centres"} & set(params)
+    monkeypatch.setenv(zoo.LEVERS_VARIABLE, "replay, step_size_decay,exploration_visits,action_centres")
+    seen_replay = set()
+    for _ in range(24):
+        params = zoo.sample_hfql_params(study.ask(), 1, 1, {})
+        assert params["step_size_decay"] in zoo.SAMPLED_LEVERS["step_size_decay"]["step_size_decay"]
+        assert params["exploration_visits"] in zoo.SAMPLED_LEVERS["exploration_visits"]["exploration_visits"]
+        assert params["action_centres"] in (3, 5, 7)
+        # Replay off leaves HFQL's defaults; on, it comes with a buffer size.
+        seen_replay.add("replay_steps" in params)
+        assert ("replay_steps" in params) == ("replay_buffer_size" in params)
+        assert params.get("replay_steps", 1) in (1, 2, 4)
+    assert seen_replay == {True, False}
+    model = HFQL("Pendulum-v1", **{**params, "replay_steps": 2, "replay_buffer_size": 1000})
+    assert model.replay_steps == 2 and model.action_centres == params["action_centres"]
+
+
+@pytest.mark.parametrize("text", ["replay,tiles", "replay,replay", "grid"])
+def test_zoo_sampler_refuses_unknown_or_repeated_levers(text, monkeypatch):
+    optuna = pytest.importorskip("optuna")
+    from sb3_hfql import zoo
+
+    monkeypatch.setenv(zoo.LEVERS_VARIABLE, text)
+    study = optuna.create_study()
+    with pytest.raises(ValueError, match=r"SB3_HFQL_ZOO_LEVERS must name some of \['step_size_decay'"):
+        zoo.sample_hfql_params(study.ask(), 3, 1, {})
+
+
+def test_zoo_converter_turns_replay_off_into_the_defaults():
+    from sb3_hfql import zoo
+
+    params = zoo.convert_hfql_params({"rule_base": "grown", "max_rules": 100, "replay_steps": 0})
+    assert "replay_steps" not in params and "replay_buffer_size" not in params
+    params = zoo.convert_hfql_params({"replay_steps": 4, "replay_buffer_size": 5000})
+    assert (params["replay_steps"], params["replay_buffer_size"]) == (4, 5000)
+
+
+PENDULUM_LIKE = dict(
+    learning_rate=0.3, gamma=0.98, trace_lambda=0.9, trace_kind="replacing", q_init=10.0,
+    exploration_initial_eps=0.2, exploration_fraction=0.25, max_rules=3000, expansion_policy="variance",
+)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "section, levers",
+    [
+        (PENDULUM_LIKE, []),
+        (
+            {**PENDULUM_LIKE, "replay_buffer_size": 5000, "replay_steps": 2, "step_size_decay": 0.5},
+            ["replay", "step_size_decay"],
+        ),
+        (
+            {
+                **{k: v for k, v in PENDULUM_LIKE.items() if k != "expansion_policy"},
+                "max_rules": None,
+                "grid": 7,
+            },
+            ["replay", "action_centres"],
+        ),
+    ],
+)
+def test_zoo_sampler_params_invert_the_converter(section, levers):
+    """A section enqueued as sampler parameters comes back from the sampler as the same HFQL arguments."""
+    optuna = pytest.importorskip("optuna")
+    from sb3_hfql import zoo
+
+    raw = zoo.sampler_params(section, levers)
+    back = zoo.convert_hfql_params(zoo._sample(optuna.trial.FixedTrial(raw), levers))
+    for key, value in section.items():
+        assert back[key] == pytest.approx(value) if isinstance(value, float) else back[key] == value, key
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"q_init": 5.0}, "outside the sampler's space: '5.0' not in"),
+        (
+            {"learning_rate": 0.9},
+            "outside the sampler's space: The value 0.9 of the parameter 'learning_rate'",
+        ),
+        ({"max_rules": 250}, "outside the sampler's space"),
+        ({"tilings": 2}, "the section sets ['tilings'], which the sampler does not sample"),
+        ({"replay_buffer_size": 5000}, "the section sets ['replay_buffer_size']"),
+        ({"gamma": None}, "must give ['gamma'] explicitly"),
+        ({"grid": 5}, "the section sets ['grid']"),  # a grown section's start grid is not sampled
+    ],
+)
+def test_zoo_sampler_params_refuse_what_the_sampler_cannot_draw(change, message):
+    pytest.importorskip("optuna")
+    from sb3_hfql import zoo
+
+    section = {key: value for key, value in {**PENDULUM_LIKE, **change}.items() if value is not None}
+    with pytest.raises(ValueError) as error:
+        zoo.sampler_params(section)
+    assert message in str(error.value)
+
+
 def test_zoo_uniform_trials_stay_uniform_past_two_inputs():
     from sb3_hfql import zoo
 
