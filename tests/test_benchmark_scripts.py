@@ -136,7 +136,8 @@ def test_zoo_tuning_quick(tmp_path):
     from sb3_hfql.hyperparams import tuned_hyperparameters
 
     result = run_script(
-        "zoo_tuning.py", "--env", "Pendulum-v1", "--quick", "--enqueue-shipped", "--levers", "replay",
+        "zoo_tuning.py", "--env", "Pendulum-v1", "--quick", "--enqueue-shipped",
+        "--levers", "replay,exploration_visits",
         "--out-dir", str(tmp_path),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
@@ -145,7 +146,8 @@ def test_zoo_tuning_quick(tmp_path):
         t["trial"]: t["hfql"] for t in json.loads((tmp_path / "zoo_Pendulum-v1.json").read_text())["trials"]
     }
     shipped = tuned_hyperparameters("Pendulum-v1")
-    assert trials[0]["learning_rate"] == shipped["learning_rate"] and "replay_steps" not in trials[0]
+    assert trials[0]["learning_rate"] == shipped["learning_rate"]
+    assert trials[0]["replay_steps"] == shipped["replay_steps"] and "step_size_decay" not in trials[0]
 
 
 def test_zoo_tuning_wrapper_and_recheck(tmp_path):

@@ -78,24 +78,31 @@ sb3_hfql/LaneKeeping-v0:
   trace_kind: accumulating
 
 # Pendulum with its (cos, sin) pair read as the angle (angle_inputs: angle and velocity, two inputs,
-# so the grown rule base is fuzzy). From python benchmarks/zoo_tuning.py --env Pendulum-v1 --trials
-# 100 (the zoo's Optuna search, unseeded trials, with sb3_hfql.wrappers.AngleObservation, which
-# learns bit for bit what angle_inputs learns), then --recheck 6 (the six best retrained on seeds
-# 0-4): trial 65, -359 on seeds 0-4. Measured on training seeds 100-104 by
-# benchmarks/classic_control.py (see its results).
+# so the grown rule base is fuzzy), with two learner levers: 4 replays per step from the last 1,000
+# transitions, and per-rule exploration (c = 10). From a joint search of the settings and the levers
+# (python benchmarks/zoo_tuning.py --env Pendulum-v1 --trials 100 --jobs 2 --enqueue-shipped --levers
+# replay,step_size_decay,exploration_visits,action_centres --out-dir
+# benchmarks/results/tuning/joint_levers: each trial the median of 3 seeded runs, with
+# sb3_hfql.wrappers.AngleObservation, which learns bit for bit what angle_inputs learns), then
+# --recheck 8: trial 69, -257.3 +- 19.0 on seeds 0-4 against -374.1 +- 230.5 for the earlier section
+# (the study's trial 0). On reporting seeds 100-104 (env seeds 1000+) it reaches -297.6 +- 24.7 (worst
+# -316.3), against -364.9 +- 155.4 (worst -565.6) for the earlier section and -1309.5 for the defaults.
 Pendulum-v1:
   n_timesteps: !!float 2e4
   policy: FuzzyPolicy
   angle_inputs: auto
-  max_rules: 3000
+  max_rules: 300
   expansion_policy: variance
-  learning_rate: 0.487063513279626
-  gamma: 0.9852091161347973
+  learning_rate: 0.25424850458155024
+  gamma: 0.908207501820133
   trace_lambda: 0.9
   trace_kind: replacing
-  q_init: 10.0
-  exploration_initial_eps: 0.19656472846284465
-  exploration_fraction: 0.23817620630131067
+  q_init: 100.0
+  exploration_initial_eps: 0.2741241236535801
+  exploration_fraction: 0.37845319459204413
+  replay_buffer_size: 1000
+  replay_steps: 4
+  exploration_visits: 10.0
 
 # Acrobot with its two (cos, sin) pairs read as angles (4 inputs instead of 6), every other setting
 # at its default. From python benchmarks/zoo_tuning.py --env Acrobot-v1 --env-wrapper

@@ -1,0 +1,3 @@
+CartPole-v1:
+  policy: FuzzyPolicy
+  n_timesteps: 50000
