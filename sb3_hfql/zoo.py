@@ -150,7 +150,7 @@ def sample_hfql_params(trial: Any, n_actions: int, n_envs: int, additional_args:
 def _sample(trial: Any, levers: list[str]) -> dict[str, Any]:
     params: dict[str, Any] = {
         "learning_rate": trial.suggest_float("learning_rate", 0.01, 0.5, log=True),
-        "one_minus_gamma": trial.suggest_float("one_minus_gamma", 0.001, 0.1, log=True),
+        "one_minus_gamma": trial.suggest_float("one_minus_gamma", 0.001, 0.2, log=True),
         "trace_lambda": trial.suggest_categorical("trace_lambda", [0.0, 0.5, 0.8, 0.9, 0.95]),
         "trace_kind": trial.suggest_categorical("trace_kind", ["accumulating", "replacing"]),
         "q_init": trial.suggest_categorical("q_init", [0.0, 1.0, 10.0, 100.0]),

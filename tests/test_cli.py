@@ -394,7 +394,7 @@ def test_zoo_optimize_samples_hfql_settings(tmp_path, monkeypatch):
     study = optuna.load_study(study_name="hfql_smoke", storage=storage)
     assert len(study.trials) == 2
     params = zoo.convert_hfql_params(study.trials[0].params)
-    assert 0.9 <= params["gamma"] < 1.0 and "one_minus_gamma" not in params and "rule_base" not in params
+    assert 0.8 <= params["gamma"] < 1.0 and "one_minus_gamma" not in params and "rule_base" not in params
     assert HFQL("MountainCarContinuous-v0", **params).learning_rate == params["learning_rate"]
 
 
