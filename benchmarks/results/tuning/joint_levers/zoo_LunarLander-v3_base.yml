@@ -1,0 +1,3 @@
+LunarLander-v3:
+  n_timesteps: 300000
+  policy: FuzzyPolicy
