@@ -4,6 +4,8 @@ Run:
     .venv/bin/python benchmarks/growth_tuning.py --seed 1                 # every config, 4 trials x 10 runs
     .venv/bin/python benchmarks/growth_tuning.py --seed 2 --configs a,b   # some of them
     .venv/bin/python benchmarks/growth_tuning.py --list                   # the config names
+    .venv/bin/python benchmarks/growth_tuning.py --seed 3 --trials 10 --runs 20 --configs coarse --tag _coarse
+                       # issue 18: growth from 2 sets per input against the uniform grids of Table I's claim
 
 Each config is a row of ``paper_table1.py``'s protocol (the paper's mountain car, 500 episodes,
 the greedy test from the 10 x 10 grid of cell centres) with fewer trials and runs, and its
@@ -31,7 +33,11 @@ parser.add_argument("--trials", type=int, default=4)
 parser.add_argument("--runs", type=int, default=10, help="runs per trial")
 parser.add_argument("--episodes", type=int, default=500)
 parser.add_argument("--epsilon", type=float, default=0.1)
-parser.add_argument("--configs", default="all", help="comma-separated names, or 'all'")
+parser.add_argument(
+    "--configs",
+    default="all",
+    help="comma-separated names, 'all', or 'coarse' (issue 18's coarse-start screen)",
+)
 parser.add_argument("--list", action="store_true", help="print the config names and stop")
 parser.add_argument("--tag", default="", help="added to the output file names")
 parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results" / "tuning")
@@ -90,6 +96,30 @@ COMBINATIONS = {
     ),
     "mature+margin1.5": dict(split_maturity=True, min_samples=100, split_margin=1.5),
 }
+
+# Growth from the coarsest start, 2 sets per input (issue 18): HFQL's default growth (no growth
+# argument given) and one or two options moved, on the three rows Table I's claim compares.
+COARSE_START = {
+    "default": {},
+    "i5": dict(split_interval=5),
+    "i10": ONE_AT_A_TIME["i10"],
+    "i20": dict(split_interval=20),
+    "min 100": dict(min_samples=100),
+    "min 300": dict(min_samples=300),
+    "mature": dict(split_maturity=True),
+    "mature 100": ONE_AT_A_TIME["mature 100"],
+    "margin 2": ONE_AT_A_TIME["margin 2"],
+    "mature+margin": COMBINATIONS["mature+margin"],
+    "widest": ONE_AT_A_TIME["widest"],
+    "widest i5": dict(split_dims="widest", split_interval=5),
+    "td_error": ONE_AT_A_TIME["td_error"],
+    "window 200": ONE_AT_A_TIME["window 200"],
+    "step": ONE_AT_A_TIME["step"],
+}
+COARSE_ROWS = {"HQL 25": ("crisp", 25), "HFQL 25": ("triangular", 25), "HFQL 100": ("triangular", 100)}
+# The uniform grid of the same budget each coarse row must beat on both readings (Table I's claim).
+COARSE_REFERENCE = {"HQL 25": "QL 25", "HFQL 25": "FQL 25", "HFQL 100": "FQL 100"}
+
 
 CONFIGS: dict[str, tuple[int, dict]] = {
     "FQL 25": uniform("FQL", 25),
@@ -203,6 +233,14 @@ CONFIGS: dict[str, tuple[int, dict]] = {
             "widest i10": dict(split_dims="widest", split_interval=10),
         }.items()
     },
+    **{
+        f"coarse {row} {label}": (
+            budget,
+            dict(PAPER, membership=membership, grid=2, max_rules=budget, **growth),
+        )
+        for row, (membership, budget) in COARSE_ROWS.items()
+        for label, growth in COARSE_START.items()
+    },
 }
 
 
@@ -213,7 +251,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
         return []
     if args.seed == 0:
         parser.error("--seed 0 is the reporting seed of paper_table1.py; tune on --seed 1, 2, ...")
-    names = list(CONFIGS) if args.configs == "all" else [n.strip() for n in args.configs.split(",")]
+    if args.configs == "all":
+        names = list(CONFIGS)
+    elif args.configs == "coarse":  # the uniform references, then every coarse-start row
+        names = list(dict.fromkeys(COARSE_REFERENCE.values())) + [
+            n for n in CONFIGS if n.startswith("coarse ")
+        ]
+    else:
+        names = [n.strip() for n in args.configs.split(",")]
     unknown = [n for n in names if n not in CONFIGS]
     if unknown:
         parser.error(f"unknown configs {unknown}; --list shows the names")
@@ -247,6 +292,33 @@ def line_of(s: dict) -> str:
             f"  wall {100 * g['wall_share']:.0f}% goal {100 * g['goal_share']:.0f}%"
         )
     return text
+
+
+def claim_lines(rows: list[dict]) -> list[str]:
+    """Each coarse-start row against the uniform grid of its budget, where both are in ``rows``:
+    Table I's claim, read as at least the uniform row's % reached and % reward > 0."""
+    by_name = {s["row"]: s for s in rows}
+    lines = []
+    for s in rows:
+        parts = s["row"].split(" ")
+        if parts[0] != "coarse" or " ".join(parts[1:3]) not in COARSE_REFERENCE:
+            continue
+        reference = by_name.get(COARSE_REFERENCE[" ".join(parts[1:3])])
+        if reference is None:
+            continue
+        reached = s["completed"] - reference["completed"]
+        positive = s["positive"] - reference["positive"]
+        verdict = "**beats it on both**" if reached >= 0 and positive >= 0 else "not met"
+        lines.append(
+            f"- {s['row']} against {reference['row']}: reached {reached:+.1f}, reward > 0 {positive:+.1f} points: {verdict}"
+        )
+    if lines:
+        lines = [
+            "",
+            "Against the uniform grid of the same budget (Table I's claim, both readings):",
+            "",
+        ] + lines
+    return lines
 
 
 def write(args, rows: list[dict]) -> None:
@@ -288,6 +360,7 @@ def write(args, rows: list[dict]) -> None:
             f"{fmt(s['positive'], s['positive_ci'])} | {s['rules']:.1f} | {growth} | "
             f"{s['env_steps_per_second'] / 1e6:.1f} |"
         )
+    lines += claim_lines(rows)
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     raw = {"args": arguments_record(args), "rows": rows}
     (out / f"{stem}.json").write_text(json.dumps(raw, indent=1, default=float))

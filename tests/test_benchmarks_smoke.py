@@ -313,6 +313,30 @@ def test_paper_table1_start_grid_changes_only_the_hierarchical_rows():
     )
 
 
+def test_growth_tuning_coarse_rows_grow_from_two_sets_and_are_judged_against_their_uniform_grid(tmp_path):
+    import growth_tuning
+
+    budget, kwargs = growth_tuning.CONFIGS["coarse HFQL 100 default"]
+    assert budget == 100 and kwargs["grid"] == 2 and kwargs["max_rules"] == 100
+    assert not set(kwargs) & set(growth_tuning.COARSE_START["i10"])  # "default": HFQL's own growth
+    assert growth_tuning.CONFIGS["coarse HQL 25 i10"][1]["split_interval"] == 10
+    row = {"steps": 1.0, "steps_ci": 0.0, "completed_ci": 0.0, "positive_ci": 0.0, "rules": 25.0}
+    rows = [
+        dict(row, row="QL 25", completed=90.0, positive=70.0, env_steps_per_second=1e6),
+        dict(row, row="coarse HQL 25 i5", completed=91.0, positive=70.0, env_steps_per_second=1e6),
+        dict(row, row="coarse HQL 25 i10", completed=95.0, positive=69.5, env_steps_per_second=1e6),
+        dict(row, row="coarse HFQL 25 i5", completed=99.0, positive=99.0, env_steps_per_second=1e6),
+    ]
+    lines = growth_tuning.claim_lines(rows)
+    assert any(
+        "coarse HQL 25 i5 against QL 25: reached +1.0, reward > 0 +0.0" in line and "beats" in line
+        for line in lines
+    )
+    assert any("coarse HQL 25 i10" in line and line.endswith("not met") for line in lines)
+    assert not any("HFQL 25" in line for line in lines)  # its reference row (FQL 25) was not run
+    assert growth_tuning.claim_lines(rows[:1]) == []
+
+
 def test_levers_quick_tunes_then_reports_and_keeps_the_other_levers(tmp_path):
     import levers
 
