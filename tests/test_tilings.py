@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import pytest
 
 from sb3_hfql import HFQL
+from sb3_hfql.config import MAX_TILINGS
 from sb3_hfql.learning.kernels import find_match_set, make_workspace
-from sb3_hfql.rulebase.geometry import UNIT, RuleBaseLayout, initial_arrays, tiling_offsets
+from sb3_hfql.rulebase.geometry import (
+    UNIT,
+    RuleBaseLayout,
+    initial_arrays,
+    tiling_displacements,
+    tiling_offsets,
+)
 from sb3_hfql.rulebase.index import make_rulebase
 from sb3_hfql.rulebase.match import memberships_reference
 
@@ -58,6 +66,19 @@ def test_copies_are_shifted_on_every_input_by_distinct_lattice_fractions():
         assert len(set(offsets[:, k].tolist())) == 8
     centre = initial_arrays(layout)["centre"]
     np.testing.assert_array_equal(centre[81:162] - centre[:81], np.broadcast_to(offsets[1], (81, 4)))
+
+
+@pytest.mark.parametrize("tiles", range(2, MAX_TILINGS + 1))
+def test_every_tiling_count_shifts_every_input_to_distinct_places(tiles):
+    layout = RuleBaseLayout("crisp", (2,) * 6, None, tiles)
+    offsets = tiling_offsets(layout)
+    for k in range(6):  # 2i + 1 alone would leave input 1 unshifted at 3, 6, 9, ... copies
+        assert len(set(offsets[:, k].tolist())) == tiles, (tiles, k, offsets[:, k])
+    displacement = tiling_displacements(6, tiles)
+    assert all(math.gcd(int(d), tiles) == 1 and d % 2 == 1 for d in displacement)
+    assert np.all(np.diff(displacement) > 0)
+    if tiles & (tiles - 1) == 0:  # a power of two: the classic 1, 3, 5, ... (the measured 4 and 8)
+        np.testing.assert_array_equal(displacement, 2 * np.arange(6) + 1)
 
 
 def test_defaults_with_tilings_are_a_uniform_tiled_grid_that_learns_saves_and_copies(tmp_path):

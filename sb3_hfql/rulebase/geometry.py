@@ -208,9 +208,12 @@ def check_memory(
 
 
 # Fuzzy tile coding (ours, issue 18's learner levers; not the paper's): T copies of the uniform grid,
-# copy k shifted on input i by ((k * (2 i + 1)) mod T) / T of a set's spacing, the asymmetric
-# displacement of tile coding (Miller & Glanz 1996; Sutton & Barto 2018, section 9.5.4), so that no
-# two copies share a set boundary on any input. The shifts are rounded onto the integer lattice.
+# copy k shifted on input i by ((k * d_i) mod T) / T of a set's spacing, the asymmetric displacement
+# of tile coding (Miller & Glanz 1996; Sutton & Barto 2018, section 9.5.4). d_i is the i-th odd
+# number coprime with T (1, 3, 5, 7, ... for a power of two; 1, 5, 7, 11, ... for T = 3 or 6), so
+# that on every input the T copies sit at T distinct shifts and no two of them share a set boundary
+# (with 2 i + 1 itself, T = 3 would leave input 1 unshifted in every copy). The shifts are rounded
+# onto the integer lattice.
 # Every rule is a triangle (or cell) as before, and the match set is the union of the copies' with
 # activations normalised over all of them (kernels.find_match_set): Q(x, a) is the average of the
 # copies' values, weighted by how well each covers x. Copies shifted upwards leave the strip below
@@ -218,11 +221,22 @@ def check_memory(
 # unshifted copy 0 carries more of the weight; sets past the top bound are cut by the clipping.
 
 
+def tiling_displacements(n_dims: int, tiles: int) -> np.ndarray:
+    """(n_dims,) displacement of each input: the first ``n_dims`` odd numbers coprime with ``tiles``."""
+    found: list[int] = []
+    candidate = 1
+    while len(found) < n_dims:
+        if math.gcd(candidate, tiles) == 1:
+            found.append(candidate)
+        candidate += 2
+    return np.array(found, dtype=np.int64)
+
+
 def tiling_offsets(layout: RuleBaseLayout) -> np.ndarray:
     """(tilings, d) lattice shift of each copy of the grid (row 0 is 0: the grid itself)."""
     tiles = int(layout.tilings)
     k = np.arange(tiles, dtype=np.int64)[:, None]
-    displacement = 2 * np.arange(layout.n_dims, dtype=np.int64)[None, :] + 1
+    displacement = tiling_displacements(layout.n_dims, tiles)[None, :]
     return np.round(((k * displacement) % tiles) / tiles * UNIT).astype(np.float64)
 
 
