@@ -55,6 +55,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/classic_control.py --workers 1
 	$(BIN)/python benchmarks/vs_baselines.py --workers 1
 	$(BIN)/python benchmarks/tabular.py
+	$(BIN)/python benchmarks/tabular_defaults.py --phase tune --workers 1 --candidates "q100 (0.2's default);q0;q1;q0, eps 1 over 50 %;q100, eps 1 over 50 %"
+	$(BIN)/python benchmarks/tabular_defaults.py --phase report --workers 1 --candidates "q100 (0.2's default);q1"
 	$(BIN)/python benchmarks/first_use.py
 	$(BIN)/python benchmarks/lane_keeping_holdout.py
 	$(BIN)/python benchmarks/levers.py --workers 1

@@ -112,12 +112,13 @@ def hfql_q_learning(task: Task, seed: int, steps: int, n_envs: int) -> HFQL:
     return model.learn(steps)
 
 
-def evaluate(task: Task, act: Callable[[Any], int], episodes: int) -> float:
-    """Mean return of ``act`` (state -> action) over ``episodes`` episodes on held-out env seeds."""
+def evaluate(task: Task, act: Callable[[Any], int], episodes: int, seed_base: int = EVAL_SEED_BASE) -> float:
+    """Mean return of ``act`` (state -> action) over ``episodes`` episodes on held-out env seeds
+    ``seed_base + k``."""
     env = task.make()
     returns = []
     for k in range(episodes):
-        state, _ = env.reset(seed=EVAL_SEED_BASE + k)
+        state, _ = env.reset(seed=seed_base + k)
         total, done = 0.0, False
         while not done:
             state, reward, terminated, truncated, _ = env.step(act(state))

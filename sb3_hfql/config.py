@@ -53,6 +53,23 @@ SCALED_DEFAULTS: dict[str, tuple[Any, Any]] = {
 }
 
 
+# q_init's default (None) by the observation space (ours; the paper's q starts at 0). Over continuous
+# inputs an optimistic 100 (MountainCarContinuous needs it: its +100 goal lies past a hill that a
+# pessimistic table never climbs). Over a tabular space 1: with gamma 0.99 a table starting at 100
+# takes hundreds of sweeps to lower its optimism below what ending an episode is worth, so until
+# then the greedy policy avoids the goal (Taxi-v4 -444, CliffWalking-v1 looping to its 200-step
+# limit); 1 is optimistic for tasks whose rewards are at most 1 a step and deflates in a few sweeps
+# (chosen on training seeds 0-4 by benchmarks/tabular_defaults.py, reported on 100-104).
+Q_INIT_DEFAULTS: dict[str, float] = {"continuous": 100.0, "tabular": 1.0}
+
+
+def default_q_init(value: Any, tabular: bool) -> Any:
+    """``value``, or when it is None q_init's default for a tabular or continuous observation."""
+    if value is not None:
+        return value
+    return Q_INIT_DEFAULTS["tabular" if tabular else "continuous"]
+
+
 def scaled_default(name: str, value: Any, n_dims: int) -> Any:
     """``value``, or when it is None the default of ``name`` for ``n_dims`` inputs (SCALED_DEFAULTS)."""
     if value is not None:
@@ -172,7 +189,12 @@ SETTINGS: tuple[Setting, ...] = (
         metavar="T",
     ),
     Setting(
-        "q_init", 100.0, "real", "initial q of every rule (optimistic values drive exploration)", metavar="Q"
+        "q_init",
+        None,
+        "real",
+        "initial q of every rule (optimistic values drive exploration); default: 100 over continuous "
+        "inputs, 1 over a tabular observation",
+        metavar="Q",
     ),
     Setting(
         "trace_lambda",
@@ -766,7 +788,8 @@ class RuleBaseConfig:
     :param max_rules: rule budget of a hierarchical rule base; None keeps the grid uniform
     :param action_centres: Box actions: candidates per dimension (a count or values); None: 3
     :param observation_bounds: ``(low, high)`` overriding the observation space's bounds
-    :param q_init: initial q of every rule and candidate action
+    :param q_init: initial q of every rule and candidate action (HFQL's None resolves by the
+        observation space: ``Q_INIT_DEFAULTS``)
     :param angle_pairs: (cos index, sin index) pairs of observation inputs that the rule base reads as
         one angle each (:mod:`sb3_hfql.angles`); () reads every input as it is
     :param tilings: shifted copies of the uniform grid, their values averaged (fuzzy tile coding,
@@ -778,7 +801,7 @@ class RuleBaseConfig:
     max_rules: int | None = None
     action_centres: int | tuple | None = None
     observation_bounds: tuple | None = None
-    q_init: float = SETTING_DEFAULTS["q_init"]
+    q_init: float = Q_INIT_DEFAULTS["continuous"]
     angle_pairs: tuple[tuple[int, int], ...] = ()
     tilings: int = 1
 
@@ -846,7 +869,7 @@ def rule_base_config_of(
             max_rules=None,
             action_centres=model.action_centres,
             observation_bounds=None,
-            q_init=model.q_init,
+            q_init=default_q_init(model.q_init, tabular=True),
         )
     max_rules = check_max_rules(model.max_rules)
     grows = model.variant is not None and VARIANTS[model.variant]["hierarchical"]
@@ -859,7 +882,7 @@ def rule_base_config_of(
         max_rules=max_rules,
         action_centres=model.action_centres,
         observation_bounds=bounds,
-        q_init=model.q_init,
+        q_init=default_q_init(model.q_init, tabular=False),
         angle_pairs=angle_pairs,
         tilings=tilings,
     )
@@ -868,6 +891,7 @@ def rule_base_config_of(
 __all__ = [
     "MAX_ANGLE_INDEX",
     "MAX_TILINGS",
+    "Q_INIT_DEFAULTS",
     "AnglePairs",
     "DEFAULT_MEMORY_LIMIT",
     "EXPANSION_POLICIES",
@@ -906,6 +930,7 @@ __all__ = [
     "check_seed",
     "checked_learning_rate",
     "default_grid",
+    "default_q_init",
     "resolve_rule_base",
     "check_angle_inputs",
     "check_pairs",

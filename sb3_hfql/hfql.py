@@ -118,7 +118,9 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         not grow: ``max_rules="auto"`` then means the tiled uniform grid, and the default grid counts
         the rules of every copy (at most 4096 in all, at least 2 sets per input)
     :param q_init: initial q of every rule and action; optimistic values make the agent try
-        what it has not tried (MountainCarContinuous needs it)
+        what it has not tried. None: 100 over continuous inputs (MountainCarContinuous needs it)
+        and 1 over a tabular observation, where 100 would take too long to fall below what reaching
+        the goal is worth (``config.Q_INIT_DEFAULTS``)
     :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the
         paper's FQL; None: 0 up to two inputs, 0.9 past two
     :param trace_kind: ``"accumulating"`` (Glorennec & Jouffe's FQL(lambda)) or ``"replacing"``
@@ -187,7 +189,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         observation_bounds: tuple | str | None = None,
         angle_inputs: str | list | tuple | None = None,
         tilings: int = 1,
-        q_init: float = 100.0,
+        q_init: float | None = None,
         trace_lambda: float | None = None,
         trace_kind: str | None = None,
         exploration_fraction: float = 0.1,

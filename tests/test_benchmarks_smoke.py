@@ -202,6 +202,33 @@ def test_tabular_quick_run_writes_table_and_json(tmp_path):
     assert "| Taxi-v4 | 300 | HFQL QL, 1 env |" in table and "python benchmarks/tabular.py --quick" in table
 
 
+def test_tabular_defaults_quick_report_adds_the_defaults_row_and_refuses_unknown_candidates(tmp_path):
+    import tabular_defaults
+
+    record = tabular_defaults.main(
+        [
+            "--quick",
+            "--phase",
+            "report",
+            "--candidates",
+            "q100 (0.2's default)",
+            "--workers",
+            "1",
+            "--out-dir",
+            str(tmp_path),
+        ]
+    )
+    assert record["candidates"] == ["q100 (0.2's default)", "defaults"] and record["seeds"] == [100]
+    assert {(run["candidate"], run["q_init"]) for run in record["runs"]} == {
+        ("q100 (0.2's default)", 100.0),
+        ("defaults", 1.0),  # what HFQL(env) builds over a tabular space
+    }
+    table = (tmp_path / "tabular_defaults_report_quick.md").read_text()
+    assert "| defaults |" in table and "env seeds 10000+" in table
+    with pytest.raises(SystemExit):
+        tabular_defaults.main(["--quick", "--candidates", "q2", "--out-dir", str(tmp_path)])
+
+
 def test_tabular_reference_is_q_learning():
     """The numpy reference learns the deterministic 4x4 FrozenLake (a check on the baseline itself)."""
     import tabular

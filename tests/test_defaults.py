@@ -126,7 +126,7 @@ def test_the_settings_table_is_the_signature():
     import inspect
 
     from sb3_hfql import HFQL, cli
-    from sb3_hfql.config import SETTINGS, RuleBaseConfig
+    from sb3_hfql.config import Q_INIT_DEFAULTS, SETTINGS, RuleBaseConfig, default_q_init
 
     parameters = inspect.signature(HFQL.__init__).parameters
     own = [name for name in parameters if name in {setting.name for setting in SETTINGS}]
@@ -134,7 +134,8 @@ def test_the_settings_table_is_the_signature():
     for setting in SETTINGS:
         assert parameters[setting.name].default == setting.default, setting.name
         assert f":param {setting.name}:" in (HFQL.__doc__ or ""), setting.name
-    assert RuleBaseConfig().q_init == parameters["q_init"].default
+    assert parameters["q_init"].default is None  # resolved by the observation space:
+    assert RuleBaseConfig().q_init == default_q_init(None, tabular=False) == Q_INIT_DEFAULTS["continuous"]
     flags = {setting.name for setting in SETTINGS if setting.flag is not None}
     assert set(cli._HYPER_OPTIONS) == flags
     parser = cli.build_parser()

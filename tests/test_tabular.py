@@ -300,6 +300,30 @@ def test_ql_learns_the_optimal_path_on_frozen_lake_4x4():
     assert rules[15 - 1].action_label == "action 2"  # next to the goal (state 15): move right
 
 
+def test_q_init_defaults_to_1_over_a_table_and_to_100_over_continuous_inputs(tmp_path):
+    table = HFQL("FrozenLake-v1", seed=0)
+    assert table.q_init == 1.0 and float(table.policy.q.max()) == 1.0
+    assert HFQL("MountainCarContinuous-v0", seed=0).q_init == 100.0
+    assert HFQL("FrozenLake-v1", q_init=100.0, seed=0).q_init == 100.0  # given: kept
+    table.save(tmp_path / "table.zip")
+    assert HFQL.load(tmp_path / "table.zip").q_init == 1.0  # saved resolved
+
+
+def test_defaults_walk_the_cliff_path_in_20k_steps():
+    """CliffWalking-v1 (-1 a step, 200-step episodes) with nothing set: the 13-step path along the
+    cliff. With q starting at 100 the greedy policy still avoided the goal after 100k steps."""
+    env = gym.make("CliffWalking-v1", max_episode_steps=200)
+    model = HFQL(env, seed=0).learn(20_000)
+    observation, _ = env.reset(seed=1)
+    total, done = 0.0, False
+    while not done:
+        observation, reward, terminated, truncated, _ = env.step(
+            int(model.predict(observation, deterministic=True)[0])
+        )
+        total, done = total + float(reward), terminated or truncated
+    assert total == -13.0
+
+
 def test_rules_written_by_hand_name_the_states_as_rules_prints_them():
     spec = {
         "membership": "crisp",
