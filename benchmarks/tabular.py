@@ -5,7 +5,7 @@ the registered env has no time limit, and a greedy policy that walks into a wall
 Both learners run the same env steps with the same alpha, gamma, initial q and epsilon schedule
 (SB3's linear schedule: from ``eps_initial`` to ``eps_final`` over the first ``eps_fraction`` of
 the steps), on training seeds 100-104; each trained table is then run greedily for
-``EVAL_EPISODES`` episodes on held-out env seeds (``EVAL_SEED_BASE + k``), the same for both.
+``EVAL_EPISODES`` episodes on held-out env seeds (``tasks.TABULAR_EVAL_SEED_BASE + k``), the same for both.
 
 The reference is :func:`reference_q_learning`: the textbook loop on one ``gym.make`` env. HFQL
 learns through SB3's usual path: ``make_vec_env`` (a DummyVecEnv of Monitor-wrapped envs, with 1
@@ -25,48 +25,23 @@ import pathlib
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from harness import interval95
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.utils import LinearSchedule
+from tasks import OUT_DIR as RESULTS
+from tasks import TABULAR_EVAL_EPISODES as EVAL_EPISODES
+from tasks import TABULAR_SEEDS as SEEDS
+from tasks import TABULAR_TASKS as TASKS
+from tasks import TabularTask as Task
+from tasks import evaluate_table as evaluate
 
 from sb3_hfql import HFQL
 
-RESULTS = pathlib.Path(__file__).parent / "results"
-SEEDS = (100, 101, 102, 103, 104)
-EVAL_EPISODES = 100
-EVAL_SEED_BASE = 10_000
 VEC_ENVS = 8
-
-
-@dataclass(frozen=True)
-class Task:
-    """One environment and the learning settings both learners share."""
-
-    env_id: str
-    steps: int
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    alpha: float = 0.1
-    gamma: float = 0.99
-    q_init: float = 0.0
-    eps_initial: float = 1.0
-    eps_final: float = 0.05
-    eps_fraction: float = 0.5
-
-    def make(self) -> gym.Env:
-        return gym.make(self.env_id, **self.env_kwargs)
-
-
-TASKS: dict[str, Task] = {
-    "FrozenLake-v1 4x4": Task("FrozenLake-v1", 100_000, {"map_name": "4x4", "is_slippery": True}),
-    "FrozenLake-v1 8x8": Task("FrozenLake-v1", 400_000, {"map_name": "8x8", "is_slippery": True}),
-    "Taxi-v4": Task("Taxi-v4", 200_000, eps_fraction=0.3),
-    "CliffWalking-v1": Task("CliffWalking-v1", 50_000, {"max_episode_steps": 200}, eps_fraction=0.3),
-}
 LEARNERS = ("reference", "HFQL QL, 1 env", f"HFQL QL, {VEC_ENVS} envs")
 
 
@@ -110,22 +85,6 @@ def hfql_q_learning(task: Task, seed: int, steps: int, n_envs: int) -> HFQL:
         seed=seed,
     )
     return model.learn(steps)
-
-
-def evaluate(task: Task, act: Callable[[Any], int], episodes: int, seed_base: int = EVAL_SEED_BASE) -> float:
-    """Mean return of ``act`` (state -> action) over ``episodes`` episodes on held-out env seeds
-    ``seed_base + k``."""
-    env = task.make()
-    returns = []
-    for k in range(episodes):
-        state, _ = env.reset(seed=seed_base + k)
-        total, done = 0.0, False
-        while not done:
-            state, reward, terminated, truncated, _ = env.step(act(state))
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
-    return float(np.mean(returns))
 
 
 def timed(train: Callable[[], Any]) -> tuple[Any, float, float]:

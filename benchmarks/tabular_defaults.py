@@ -28,7 +28,12 @@ from typing import Any
 import numpy as np
 from harness import arguments_record, command_line, interval95, run_jobs
 from stable_baselines3.common.env_util import make_vec_env
-from tabular import EVAL_EPISODES, EVAL_SEED_BASE, RESULTS, SEEDS, TASKS, evaluate
+from tasks import OUT_DIR as RESULTS
+from tasks import TABULAR_EVAL_EPISODES as EVAL_EPISODES
+from tasks import TABULAR_EVAL_SEED_BASE as EVAL_SEED_BASE
+from tasks import TABULAR_SEEDS as SEEDS
+from tasks import TABULAR_TASKS as TASKS
+from tasks import evaluate_table as evaluate
 
 from sb3_hfql import HFQL
 

@@ -3,7 +3,9 @@
 - ``TASKS``: RobotNav, LaneKeeping, Racetrack and the mountain cars against DQN and SAC
   (benchmarks/vs_baselines.py, benchmarks/robot_nav_tuning.py);
 - ``TARGETS``, ``task_for``, ``random_score``: the six classic control tasks with their goals
-  (benchmarks/classic_control.py, benchmarks/defaults_sweep.py, benchmarks/zoo_tuning.py).
+  (benchmarks/classic_control.py, benchmarks/defaults_sweep.py, benchmarks/zoo_tuning.py);
+- ``TABULAR_TASKS``, ``evaluate_table``: FrozenLake, Taxi and CliffWalking (benchmarks/tabular.py,
+  benchmarks/tabular_defaults.py).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -251,3 +254,55 @@ def random_score(name: str, quick: bool) -> float:
         envs = [gym.wrappers.TimeLimit(env, task.eval_max_steps) for env in envs]
     mean, _, _ = evaluate(Random(envs[0].action_space), envs)
     return mean
+
+
+# --- The tabular tasks (benchmarks/tabular.py, benchmarks/tabular_defaults.py) -------------------
+
+TABULAR_SEEDS = (100, 101, 102, 103, 104)
+TABULAR_EVAL_EPISODES = 100
+TABULAR_EVAL_SEED_BASE = 10_000
+
+
+@dataclass(frozen=True)
+class TabularTask:
+    """One tabular environment and the learning settings tabular.py's two learners share."""
+
+    env_id: str
+    steps: int
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    alpha: float = 0.1
+    gamma: float = 0.99
+    q_init: float = 0.0
+    eps_initial: float = 1.0
+    eps_final: float = 0.05
+    eps_fraction: float = 0.5
+
+    def make(self) -> gym.Env:
+        return gym.make(self.env_id, **self.env_kwargs)
+
+
+TABULAR_TASKS: dict[str, TabularTask] = {
+    "FrozenLake-v1 4x4": TabularTask("FrozenLake-v1", 100_000, {"map_name": "4x4", "is_slippery": True}),
+    "FrozenLake-v1 8x8": TabularTask("FrozenLake-v1", 400_000, {"map_name": "8x8", "is_slippery": True}),
+    "Taxi-v4": TabularTask("Taxi-v4", 200_000, eps_fraction=0.3),
+    # the registered env has no time limit, and a greedy policy that walks into a wall never ends
+    "CliffWalking-v1": TabularTask("CliffWalking-v1", 50_000, {"max_episode_steps": 200}, eps_fraction=0.3),
+}
+
+
+def evaluate_table(
+    task: TabularTask, act: Callable[[Any], int], episodes: int, seed_base: int = TABULAR_EVAL_SEED_BASE
+) -> float:
+    """Mean return of ``act`` (state -> action) over ``episodes`` episodes on held-out env seeds
+    ``seed_base + k``."""
+    env = task.make()
+    returns = []
+    for k in range(episodes):
+        state, _ = env.reset(seed=seed_base + k)
+        total, done = 0.0, False
+        while not done:
+            state, reward, terminated, truncated, _ = env.step(act(state))
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
