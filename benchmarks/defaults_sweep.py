@@ -21,7 +21,9 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
         --candidates "ac section;ac alpha 0.2;ac alpha 0.05;ac lambda 0.8;ac lambda 0.95;ac q_init 0;ac fuzzy"
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
-two inputs the defaults stay the uniform 7 x 7 FQL grid, chosen on the mountain cars. It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
+two inputs the defaults are a uniform 12 x 12 grid with lambda 0.95 traces, chosen on the
+mountain cars by ``--envs MountainCar,MountainCarContinuous --seeds 5 --stem defaults_sweep_2d_grid``
+(before 0.3: the 7 x 7 grid and the paper's update). It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
 scored on 50 held-out episodes as the share of the way from a random policy to the zoo's
 published score. The episodes' env seeds are the tuning ones, 500+ (``sb3_hfql.zoo``'s
 ``TUNING_EVAL_SEED_BASE``); the sweeps committed before 2026-12-18 (``defaults_sweep.md``,
@@ -96,11 +98,19 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "1000d": dict(max_rules=1000 * n_dims),
         "uniform": dict(max_rules=None),  # the scaled uniform default grid (7, fewer past 4,096 rules)
         "v0.1": dict(max_rules=None, grid=7, **NO_TRACES),  # the old default: a uniform 7^d triangular grid
-        # up to two inputs (run with --envs MountainCar,MountainCarContinuous): traces on the 7 x 7 grid
-        "lambda 0.9": dict(trace_lambda=0.9, trace_kind="accumulating"),
-        "lambda 0.9 replacing": dict(trace_lambda=0.9, trace_kind="replacing"),
-        "lambda 0.5": dict(trace_lambda=0.5, trace_kind="accumulating"),
+        # up to two inputs (run with --envs MountainCar,MountainCarContinuous): the uniform grid's
+        # default before 0.3 (7 x 7, the paper's update), traces on it, and finer grids; "current"
+        # is 0.3's "grid 12 lambda 0.95" (defaults_sweep_2d_grid.md chose it)
+        "7 x 7, no traces (0.2)": dict(grid=7, **NO_TRACES),
+        "lambda 0.9": dict(grid=7, trace_lambda=0.9, trace_kind="accumulating"),
+        "lambda 0.9 replacing": dict(grid=7, trace_lambda=0.9, trace_kind="replacing"),
+        "lambda 0.5": dict(grid=7, trace_lambda=0.5, trace_kind="accumulating"),
         "grid 12 lambda 0.9": dict(grid=12, trace_lambda=0.9, trace_kind="accumulating"),
+        "grid 12, no traces": dict(grid=12, **NO_TRACES),
+        "grid 10 lambda 0.9": dict(grid=10, trace_lambda=0.9, trace_kind="accumulating"),
+        "grid 14 lambda 0.9": dict(grid=14, trace_lambda=0.9, trace_kind="accumulating"),
+        "grid 12 lambda 0.95": dict(grid=12, trace_lambda=0.95, trace_kind="accumulating"),
+        "grid 12 lambda 0.9 replacing": dict(grid=12, trace_lambda=0.9, trace_kind="replacing"),
         # (cos, sin) pairs read as angles (run with --envs Pendulum,Acrobot: the tasks that have them)
         "angle": dict(angle_inputs="auto"),
         # fuzzy tile coding (the tilings lever; run with --envs CartPole and the angle ones with
@@ -207,7 +217,10 @@ def main(argv: list[str] | None = None) -> None:
             target = TARGETS[name]
             share = (mean - randoms[name]) / (target.zoo_score - randoms[name])
             met += bool(share >= target.default_share)
-            cells.append(f"{mean:.1f} ({100 * share:.0f} %)" if np.isfinite(mean) else "refused (memory cap)")
+            worst = f"; worst {min(finals):.1f}" if len(finals) > 1 and np.isfinite(mean) else ""
+            cells.append(
+                f"{mean:.1f} ({100 * share:.0f} %{worst})" if np.isfinite(mean) else "refused (memory cap)"
+            )
             rows.append(dict(candidate=label, task=name, finals=finals, share=share))
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {met} / {len(names)} |")
     lines += [

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from harness import arguments_record
-from paper_protocol import BANG_BANG, OLD_GROWTH, RULE_BASES, Row, fmt, protocol_inputs
+from paper_protocol import BANG_BANG, OLD_GROWTH, PAPER_UPDATE, RULE_BASES, Row, fmt, protocol_inputs
 
 from sb3_hfql.batched import run_batch, test_grid
 
@@ -42,7 +42,7 @@ parser.add_argument("--list", action="store_true", help="print the config names 
 parser.add_argument("--tag", default="", help="added to the output file names")
 parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results" / "tuning")
 
-PAPER = dict(learning_rate=0.1, gamma=0.98, q_init=0.0)
+PAPER = dict(learning_rate=0.1, gamma=0.98, q_init=0.0, **PAPER_UPDATE)
 # The growth of the rows before issue 10: split at every episode start, evidence of 5 samples.
 OLD = dict(OLD_GROWTH, splits_per_episode=1)
 

@@ -36,7 +36,7 @@ parser.add_argument("--timed-episodes", type=int, default=50)
 parser.add_argument("--repeats", type=int, default=3)
 parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results")
 
-COMMON = dict(q_init=0.0, learning_rate=0.1, gamma=0.98)
+COMMON = dict(q_init=0.0, learning_rate=0.1, gamma=0.98, trace_lambda=0.0)  # the paper's update
 GROWN = dict(expansion_policy="variance", min_samples=5)
 RULE_BASES = {
     "QL 100 (crisp 10 x 10)": dict(membership="crisp", grid=10),

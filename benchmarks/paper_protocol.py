@@ -17,11 +17,15 @@ from sb3_hfql.batched import BatchResult, random_starts
 # growth_tuning.py). Crisp rows start from 2 x 2 cells. A triangular grid with an even number of sets
 # per input puts no rule at velocity 0, where the car's best push flips sign; 4 x 4 and 6 x 6 do.
 START_GRID = {("HQL", 25): 2, ("HQL", 100): 2, ("HFQL", 25): 4, ("HFQL", 100): 6}
+# The paper's update, FQL without traces, pinned on the uniform rows: since 0.3 HFQL's own uniform
+# grid over two inputs defaults to lambda 0.95 traces (sb3_hfql.config.SCALED_DEFAULTS); the grown
+# rows' default is the paper's.
+PAPER_UPDATE = dict(trace_lambda=0.0)
 RULE_BASES = {
-    ("QL", 25): dict(membership="crisp", grid=5),
-    ("QL", 100): dict(membership="crisp", grid=10),
-    ("FQL", 25): dict(membership="triangular", grid=5),
-    ("FQL", 100): dict(membership="triangular", grid=10),
+    ("QL", 25): dict(membership="crisp", grid=5, **PAPER_UPDATE),
+    ("QL", 100): dict(membership="crisp", grid=10, **PAPER_UPDATE),
+    ("FQL", 25): dict(membership="triangular", grid=5, **PAPER_UPDATE),
+    ("FQL", 100): dict(membership="triangular", grid=10, **PAPER_UPDATE),
     ("HQL", 25): dict(membership="crisp", grid=START_GRID[("HQL", 25)], max_rules=25),
     ("HQL", 100): dict(membership="crisp", grid=START_GRID[("HQL", 100)], max_rules=100),
     ("HFQL", 25): dict(membership="triangular", grid=START_GRID[("HFQL", 25)], max_rules=25),

@@ -40,6 +40,7 @@ from paper_protocol import (
     GROWTH_ARGUMENTS,
     GROWTH_OPTIONS,
     OLD_GROWTH,
+    PAPER_UPDATE,
     RULE_BASES,
     START_GRID,
     WALL_REGION,
@@ -131,9 +132,9 @@ def default_growth() -> dict:
     """HFQL's defaults for the growth arguments (what a hierarchical rule base grows with)."""
     signature = inspect.signature(HFQL.__init__)
     defaults = {name: signature.parameters[name].default for name in GROWTH_ARGUMENTS}
-    # None: the default for the car's two inputs (sb3_hfql.config.SCALED_DEFAULTS)
+    # None: the default of a grown rule base over the car's two inputs (sb3_hfql.config.SCALED_DEFAULTS)
     return {
-        name: scaled_default(name, value, 2) if name in SCALED_DEFAULTS else value
+        name: scaled_default(name, value, "paper") if name in SCALED_DEFAULTS else value
         for name, value in defaults.items()
     }
 
@@ -264,7 +265,7 @@ def main() -> None:
     suffix = "_quick" if args.quick else ""
     if args.start_grid is not None:
         suffix += f"_start{args.start_grid}_seed{args.seed}"
-    base = dict(learning_rate=args.alpha, gamma=args.gamma, q_init=0.0)
+    base = dict(learning_rate=args.alpha, gamma=args.gamma, q_init=0.0, **PAPER_UPDATE)
     levers = lever_settings(args.lever)
     base.update(levers)
     for name, value in levers.items():

@@ -22,6 +22,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from harness import DQN_ZOO_MOUNTAIN_CAR, run_jobs
@@ -41,7 +42,11 @@ parser.add_argument("--speed-steps", type=int, default=30_000)
 parser.add_argument("--workers", type=int, default=2)
 parser.add_argument("--output-dir", type=Path, default=Path(__file__).parent / "results")
 
-# MountainCar-v0: the tuned settings shipped in the package.
+# The speed table's second HFQL row: MountainCarContinuous-v0 with the two-input defaults before 0.3.
+OLD_TWO_INPUT_DEFAULTS: dict[str, Any] = dict(grid=7, trace_lambda=0.0)
+
+# MountainCar-v0: the tuned settings shipped in the package (its grid names the plotted curve).
+MC_GRID = tuned_hyperparameters("MountainCar-v0")["grid"]
 
 
 def _one_thread() -> None:
@@ -130,8 +135,8 @@ def measure_speed(steps: int, repeats: int = 3) -> dict:
             env.step(action)
         return n / (time.perf_counter() - tic)
 
-    def hfql_rate(n: int) -> float:
-        model = HFQL("MountainCarContinuous-v0", seed=0)
+    def hfql_rate(n: int, **settings: Any) -> float:
+        model = HFQL("MountainCarContinuous-v0", seed=0, **settings)
         model.learn(2_000)  # compile (or load the cache) outside the timing
         tic = time.perf_counter()
         model.learn(n, reset_num_timesteps=False)
@@ -144,14 +149,16 @@ def measure_speed(steps: int, repeats: int = 3) -> dict:
         model.learn(n, reset_num_timesteps=False)
         return n / (time.perf_counter() - tic)
 
-    fixed, hfql, dqn = [], [], []
+    fixed, hfql, old, dqn = [], [], [], []
     for _ in range(repeats):  # interleaved repeats: the machine is shared, medians are steadier
         fixed.append(fixed_action_rate(steps))
         hfql.append(hfql_rate(steps))
+        old.append(hfql_rate(steps, **OLD_TWO_INPUT_DEFAULTS))
         dqn.append(dqn_rate(max(steps // 5, 2_000)))
     return {
         "fixed_action_steps_per_s": float(np.median(fixed)),
         "hfql_steps_per_s": float(np.median(hfql)),
+        "hfql_02_defaults_steps_per_s": float(np.median(old)),
         "dqn_steps_per_s": float(np.median(dqn)),
         "hfql_over_fixed": float(np.median(hfql) / np.median(fixed)),
     }
@@ -245,6 +252,8 @@ def main() -> None:
         "|---|---|",
         f"| DummyVecEnv + Monitor, MountainCarContinuous-v0, fixed action | {speed['fixed_action_steps_per_s']:,.0f} |",
         f"| HFQL.learn, MountainCarContinuous-v0 | {speed['hfql_steps_per_s']:,.0f} |",
+        f"| HFQL.learn, MountainCarContinuous-v0, 0.2's defaults (7 x 7, no traces) | "
+        f"{speed.get('hfql_02_defaults_steps_per_s', float('nan')):,.0f} |",
         f"| DQN.learn (zoo settings), MountainCar-v0 | {speed['dqn_steps_per_s']:,.0f} |",
         "",
         f"HFQL.learn runs at **{100 * speed['hfql_over_fixed']:.0f} %** of the bare env loop (bar: >= 50 %), "
@@ -262,7 +271,7 @@ def plot_curves(mc: list, dqn: list, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for runs, label, colour in [
-        (mc, "HFQL (FQL(lambda), 12x12 grid)", "tab:blue"),
+        (mc, f"HFQL (FQL(lambda), {MC_GRID}x{MC_GRID} grid)", "tab:blue"),
         (dqn, "DQN (RL Zoo settings)", "tab:orange"),
     ]:
         curves = [np.array(r["curve"]) for r in runs if len(r["curve"])]

@@ -35,22 +35,44 @@ VARIANTS: dict[str, dict[str, Any]] = {
 # quarter of the budget), split one input at a time. No default ever builds 7^d rules.
 VARIANT_DEFAULT_MAX_RULES = 25
 RULES_PER_INPUT = 500
-UNIFORM_DEFAULT_GRID = 7  # sets per input of a default uniform grid, up to ...
-UNIFORM_DEFAULT_RULES = 4096  # ... this many rules: past it, fewer sets per input (at least 2)
+# Sets per input of a default uniform grid, by regime (default_regime): 12 for HFQL(env)'s own grid
+# over up to two inputs (with the lambda 0.95 traces below), 7 for variant QL/FQL there and past two
+# inputs; fewer past UNIFORM_DEFAULT_RULES rules (at least 2). Before 0.3 every default grid was 7,
+# and a model saved then stored grid=None: loading one resolves it as the "paper" regime does.
+UNIFORM_DEFAULT_GRID: dict[str, int] = {"uniform": 12, "paper": 7, "wide": 7}
+UNIFORM_DEFAULT_RULES = 4096
 AUTO = "auto"
-# Learning settings whose default (None) also follows the input count: (up to two inputs, past two).
-# Past two inputs the default rule base is a crisp table grown from a coarse grid, and a table learns
-# faster with Q(lambda)-style replacing traces and splits where the TD error is (chosen on CartPole,
-# Acrobot, Pendulum and LunarLander with seeds 0 and 1 by benchmarks/defaults_sweep.py); up to two
-# inputs the defaults stay the paper's FQL update and variance policy. The growth pacing options
-# (split_maturity, split_margin, split_interval, ...) stay off at every input count: on the paper's
-# car none moved completion beyond the trial-to-trial noise on the tuning seeds 1 and 2
-# (benchmarks/growth_tuning.py); the grid a rule base grows from did.
-SCALED_DEFAULTS: dict[str, tuple[Any, Any]] = {
-    "expansion_policy": ("variance", "td_error"),
-    "trace_lambda": (0.0, 0.9),
-    "trace_kind": ("accumulating", "replacing"),
+# Learning settings whose default (None) also follows the input count, by regime (default_regime):
+# "uniform", HFQL(env)'s uniform grid over up to two continuous inputs; "paper", over up to two
+# inputs a grown rule base (the paper's Table I), any rule base a variant names, or a table;
+# "wide", past two inputs.
+# - wide: the default rule base is a crisp table grown from a coarse grid, and a table learns faster
+#   with Q(lambda)-style replacing traces and splits where the TD error is (chosen on CartPole,
+#   Acrobot, Pendulum and LunarLander with seeds 0 and 1 by benchmarks/defaults_sweep.py).
+# - uniform: accumulating traces with lambda 0.95 on the 12 x 12 grid (before 0.3 the paper's update
+#   on a 7 x 7 grid): chosen on the mountain cars with tuning seeds 0-4 (defaults_sweep_2d_grid.md;
+#   MountainCar-v0 90 % of the way to the zoo against 48 %, MountainCarContinuous-v0 unchanged). The
+#   finer grid needs the traces (without them it fails both cars); replacing traces fail on it too.
+# - paper: the paper's FQL update (no traces) and variance policy, so variant="FQL" is the paper's FQL.
+# The growth pacing options (split_maturity, split_margin, split_interval, ...) stay off in every
+# regime: on the paper's car none moved completion beyond the trial-to-trial noise on the tuning
+# seeds 1 and 2 (benchmarks/growth_tuning.py); the grid a rule base grows from did.
+REGIMES = ("uniform", "paper", "wide")
+SCALED_DEFAULTS: dict[str, dict[str, Any]] = {
+    "expansion_policy": {"uniform": "variance", "paper": "variance", "wide": "td_error"},
+    "trace_lambda": {"uniform": 0.95, "paper": 0.0, "wide": 0.9},
+    "trace_kind": {"uniform": "accumulating", "paper": "accumulating", "wide": "replacing"},
 }
+
+
+def default_regime(n_dims: int, hierarchical: bool, tabular: bool = False, variant: str | None = None) -> str:
+    """Which column of SCALED_DEFAULTS (and UNIFORM_DEFAULT_GRID) a rule base over ``n_dims`` inputs
+    takes (see REGIMES)."""
+    if tabular:
+        return "paper"  # a table learns by one-step Q-learning whatever its number of inputs
+    if n_dims > 2:
+        return "wide"
+    return "paper" if hierarchical or variant is not None else "uniform"
 
 
 # q_init's default (None) by the observation space (ours; the paper's q starts at 0). Over continuous
@@ -70,12 +92,11 @@ def default_q_init(value: Any, tabular: bool) -> Any:
     return Q_INIT_DEFAULTS["tabular" if tabular else "continuous"]
 
 
-def scaled_default(name: str, value: Any, n_dims: int) -> Any:
-    """``value``, or when it is None the default of ``name`` for ``n_dims`` inputs (SCALED_DEFAULTS)."""
+def scaled_default(name: str, value: Any, regime: str) -> Any:
+    """``value``, or when it is None the default of ``name`` in ``regime`` (SCALED_DEFAULTS)."""
     if value is not None:
         return value
-    low, high = SCALED_DEFAULTS[name]
-    return low if n_dims <= 2 else high
+    return SCALED_DEFAULTS[name][check_choice("regime", regime, REGIMES)]
 
 
 MEMBERSHIPS: dict[str, int] = {"crisp": 0, "triangular": 1}  # codes of rulebase.geometry
@@ -624,16 +645,22 @@ def hyperparameter_names(algorithm_class: type) -> list[str]:
 
 
 # -- the rule base's settings, as one object -----------------------------------------------------------
-def default_grid(n_dims: int, max_rules: int | None, membership: str = "triangular", tilings: int = 1) -> int:
+def default_grid(
+    n_dims: int,
+    max_rules: int | None,
+    membership: str = "triangular",
+    tilings: int = 1,
+    regime: str | None = None,
+) -> int:
     """Initial sets per input when ``grid`` is not given.
 
-    Uniform: 7 (``UNIFORM_DEFAULT_GRID``), fewer past ``UNIFORM_DEFAULT_RULES`` rules (at least 2),
-    counting the rules of every tiling.
+    Uniform: ``UNIFORM_DEFAULT_GRID[regime]`` (None: "uniform" up to two inputs, else "wide"; 12
+    and 7), fewer past ``UNIFORM_DEFAULT_RULES`` rules (at least 2), counting the rules of every tiling.
     Hierarchical: 2 to grow from; crisp cells start from 1 (one cell, split one input at a time)
     where 2^d would take more than a quarter of the budget.
     """
     if max_rules is None:
-        grid = UNIFORM_DEFAULT_GRID
+        grid = UNIFORM_DEFAULT_GRID[regime or default_regime(n_dims, hierarchical=False)]
         while grid > 2 and tilings * grid**n_dims > UNIFORM_DEFAULT_RULES:
             grid -= 1
         return grid
@@ -663,9 +690,10 @@ def check_hyperparameters(model: Any, n_dims: int | None, tabular: bool = False)
     model.angle_inputs = check_angle_inputs(model.angle_inputs)
     budget = None if model.max_rules is None or isinstance(model.max_rules, str) else model.max_rules
     model.tilings = check_tilings(getattr(model, "tilings", 1), budget)
-    if n_dims is not None:  # None (the default): by the input count (config.SCALED_DEFAULTS)
+    if n_dims is not None:  # None (the default): by the regime (config.SCALED_DEFAULTS)
+        regime = default_regime(n_dims, model.max_rules is not None, tabular, model.variant)
         for name in SCALED_DEFAULTS:
-            setattr(model, name, scaled_default(name, getattr(model, name), 1 if tabular else n_dims))
+            setattr(model, name, scaled_default(name, getattr(model, name), regime))
     if model.expansion_policy is not None:
         model.expansion_policy = check_choice(
             "expansion_policy", model.expansion_policy, list(EXPANSION_POLICIES)
@@ -843,11 +871,17 @@ class RuleBaseConfig:
 
 
 def rule_base_config_of(
-    model: Any, n_dims: int | None, sizes: tuple[int, ...] | None, angle_pairs: AnglePairs = ()
+    model: Any,
+    n_dims: int | None,
+    sizes: tuple[int, ...] | None,
+    angle_pairs: AnglePairs = (),
+    saved_before_03: bool = False,
 ) -> RuleBaseConfig:
     """The :class:`RuleBaseConfig` of ``model``'s arguments (an HFQL's) over ``n_dims`` inputs, or
     over a table of ``sizes`` values per input (a tabular observation); ``angle_pairs``: the pairs
-    ``angle_inputs`` resolved to (:func:`sb3_hfql.angles.resolve_pairs`)."""
+    ``angle_inputs`` resolved to (:func:`sb3_hfql.angles.resolve_pairs`). The grid is resolved
+    (``default_grid``, by the regime) so the model stores it; ``saved_before_03``: a loaded model's
+    ``grid=None`` is what 0.2 resolved it to (7 sets per input for a uniform grid)."""
     bounds: Any = model.observation_bounds
     if bounds is None or (isinstance(bounds, str) and bounds == "auto"):
         bounds = model.measured_observation_bounds  # None: the observation space's own bounds
@@ -876,9 +910,14 @@ def rule_base_config_of(
     if tilings > 1 and isinstance(max_rules, str) and not grows:
         max_rules = None  # "auto" with tilings: the tiled uniform grid (tilings do not grow)
     membership, max_rules = resolve_rule_base(n_dims, model.membership, max_rules, hierarchical_variant=grows)
+    sets: int | tuple[int, ...] | None = model.grid
+    if sets is None:
+        hierarchical = max_rules is not None
+        regime = "paper" if saved_before_03 else default_regime(n_dims, hierarchical, variant=model.variant)
+        sets = default_grid(n_dims, max_rules, membership, tilings, regime)
     return RuleBaseConfig(
         membership=membership,
-        grid=model.grid,
+        grid=sets,
         max_rules=max_rules,
         action_centres=model.action_centres,
         observation_bounds=bounds,
@@ -901,6 +940,7 @@ __all__ = [
     "AUTO",
     "RULES_PER_INPUT",
     "RuleBaseConfig",
+    "REGIMES",
     "SCALED_DEFAULTS",
     "SEED_LIMIT",
     "SETTINGS",
@@ -931,6 +971,7 @@ __all__ = [
     "checked_learning_rate",
     "default_grid",
     "default_q_init",
+    "default_regime",
     "resolve_rule_base",
     "check_angle_inputs",
     "check_pairs",

@@ -28,8 +28,9 @@ from sb3_hfql.config import (
     policy_and_env,
     rule_base_config_of,
 )
+from sb3_hfql.files.sb3_zip import LOADING
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise
-from sb3_hfql.learning.kernels import Settings, make_replay, make_workspace, replay_bytes
+from sb3_hfql.learning.kernels import Settings, clear_traces, make_replay, make_workspace, replay_bytes
 from sb3_hfql.learning.locking import rule_base_lock
 from sb3_hfql.policies import FuzzyQPolicy, checked_layout, kernel_device
 from sb3_hfql.rollout import Rollout, RolloutSteps
@@ -66,8 +67,8 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
     :param membership: ``"triangular"`` (fuzzy) or ``"crisp"`` (tabular); None: the
         ``variant``'s, else crisp for a grown rule base past two inputs and triangular otherwise
     :param grid: initial partitions per observation dimension (int, or one per dimension);
-        default for a uniform rule base 7 (fewer past 4,096 rules, at least 2), for a
-        hierarchical one 2 (crisp past ``max_rules / 4`` roots: 1)
+        default for a uniform rule base 12 up to two inputs and 7 past two (fewer past 4,096 rules,
+        at least 2), for a hierarchical one 2 (crisp past ``max_rules / 4`` roots: 1)
     :param max_rules: rule budget; ``None`` keeps the uniform grid (QL/FQL); ``"auto"`` (the
         default): ``None`` up to two inputs (25 for variant HQL/HFQL), ``500 * d`` past two
     :param expansion_policy: which rule to split: ``"variance"`` (the paper: raw-score SD of the
@@ -122,10 +123,11 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         and 1 over a tabular observation, where 100 would take too long to fall below what reaching
         the goal is worth (``config.Q_INIT_DEFAULTS``)
     :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the
-        paper's FQL; None: 0 up to two inputs, 0.9 past two
+        paper's FQL; None: 0.95 for a uniform grid over up to two inputs, 0 for a grown one over
+        up to two (the paper's) or a table, 0.9 past two inputs (``config.SCALED_DEFAULTS``)
     :param trace_kind: ``"accumulating"`` (Glorennec & Jouffe's FQL(lambda)) or ``"replacing"``
-        traces (Singh & Sutton); crisp rule bases with lambda near 1 want replacing ones; None:
-        accumulating up to two inputs, replacing past two
+        traces (Singh & Sutton); crisp rule bases with lambda near 1 want replacing ones, fuzzy
+        grids accumulating ones; None: accumulating up to two inputs, replacing past two
     :param exploration_fraction: fraction of training over which epsilon falls linearly (0: the
         final epsilon from the start)
     :param exploration_initial_eps: epsilon at the start
@@ -213,7 +215,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         kernel_device(device)  # the CPU; a warning where SB3 would have chosen another device
         # SB3's own arguments are checked before SB3 stores them (and before the env is made).
         super().__init__(
-            policy,  # type: ignore[arg-type]  # policy_and_env resolved the env-first call form
+            policy,  # policy_and_env resolved the env-first call form
             env,
             learning_rate=check_learning_rate(learning_rate),
             policy_kwargs=check_policy_kwargs(policy_kwargs),
@@ -279,10 +281,13 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
     @property
     def rule_base_config(self) -> RuleBaseConfig:
         """The rule base's settings, from this model's arguments: what its policy is built from."""
-        return rule_base_config_of(self, self._n_inputs(), self._tabular_sizes(), self._angle_pairs())
+        saved_before_03 = LOADING.get()  # grid=None in a file: saved before 0.3 stored the grid resolved
+        return rule_base_config_of(
+            self, self._n_inputs(), self._tabular_sizes(), self._angle_pairs(), saved_before_03
+        )
 
     def resolved(self, name: str) -> Any:
-        """A setting whose default (None) follows the input count (``config.SCALED_DEFAULTS``), as
+        """A setting whose default (None) follows the input count and the rule base (``config.SCALED_DEFAULTS``), as
         this model resolved it; a ValueError before the model has an observation space."""
         value = getattr(self, name)
         if value is None:
@@ -477,11 +482,16 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
 
         :param log_interval: episodes between two log dumps
         """
+        # SB3's _setup_learn resets the env when it starts over or has no last observation (a loaded
+        # model): the episodes then are new, and a trace left by the last learn call must not reach them.
+        new_episodes = reset_num_timesteps or self._last_obs is None
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
         callback.on_training_start(locals(), globals())
         rollout = self._start_rollout()
+        if new_episodes:
+            clear_traces(rollout.workspace)
         # What DQN's collect_rollouts also hands its callbacks (they stay in callback.locals).
         callback.update_locals({"env": rollout.env, "callback": callback, "log_interval": log_interval})
         lock = rule_base_lock(self)  # save/export/get_parameters in another thread snapshot under it

@@ -58,7 +58,9 @@ def test_auto_finds_the_pairs_and_the_defaults_follow_the_input_count():
         high[2:], gym.make("Acrobot-v1").observation_space.high[4:].astype(np.float64)
     )
     pendulum = HFQL("Pendulum-v1", angle_inputs="auto")
-    assert pendulum.policy.layout.n_dims == 2 and not pendulum.hierarchical  # two inputs: the 7 x 7 grid
+    assert (
+        pendulum.policy.layout.n_dims == 2 and not pendulum.hierarchical
+    )  # two inputs: the default uniform grid
     assert HFQL("Pendulum-v1").policy.layout.n_dims == 3  # off by default
 
 

@@ -8,7 +8,7 @@ import pytest
 from gymnasium import spaces
 
 from sb3_hfql import HFQL
-from sb3_hfql.config import RULES_PER_INPUT, default_grid, resolve_rule_base
+from sb3_hfql.config import RULES_PER_INPUT, default_grid, default_regime, resolve_rule_base, scaled_default
 
 
 class BoxEnv(gym.Env):
@@ -31,10 +31,72 @@ class BoxEnv(gym.Env):
 
 
 @pytest.mark.parametrize("n_dims", [1, 2])
-def test_up_to_two_inputs_the_default_is_the_uniform_7_grid(n_dims):
+def test_up_to_two_inputs_the_default_is_a_12_grid_with_lambda_traces(n_dims):
     model = HFQL(BoxEnv(n_dims), seed=0)
     assert (model.membership, model.max_rules, model.hierarchical) == ("triangular", None, False)
-    assert model.n_rules == 7**n_dims
+    assert model.n_rules == 12**n_dims and model.grid == 12  # stored resolved, so a save keeps it
+    assert (model.trace_lambda, model.trace_kind, model.expansion_policy) == (
+        0.95,
+        "accumulating",
+        "variance",
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs, grid, n_rules",
+    [
+        (dict(variant="FQL"), 7, 49),  # the paper's FQL: its update, the grid before 0.3
+        (dict(variant="QL"), 7, 49),
+        (dict(variant="HFQL"), 2, 4),  # grown from 2 x 2 within the paper's 25 rules
+        (dict(max_rules=100), 2, 4),
+    ],
+)
+def test_up_to_two_inputs_a_variant_or_a_grown_rule_base_keeps_the_papers_update(kwargs, grid, n_rules):
+    model = HFQL(BoxEnv(2), seed=0, **kwargs)
+    assert (model.grid, model.n_rules, model.trace_lambda, model.trace_kind) == (
+        grid,
+        n_rules,
+        0.0,
+        "accumulating",
+    )
+
+
+def test_given_traces_and_grid_override_the_two_input_defaults():
+    model = HFQL(BoxEnv(2), grid=7, trace_lambda=0.0, seed=0)
+    assert (model.n_rules, model.trace_lambda) == (49, 0.0)
+    assert HFQL(BoxEnv(2), variant="FQL", trace_lambda=0.9, seed=0).trace_lambda == 0.9
+
+
+def test_the_regimes_of_the_scaled_defaults():
+    assert default_regime(2, hierarchical=False) == "uniform"
+    assert default_regime(1, hierarchical=False, variant="FQL") == "paper"
+    assert default_regime(2, hierarchical=True) == "paper"
+    assert default_regime(1, hierarchical=False, tabular=True) == "paper"
+    assert default_regime(5, hierarchical=False, tabular=True) == "paper"  # MultiBinary(5): still a table
+    assert default_regime(3, hierarchical=False) == "wide"
+    assert scaled_default("trace_lambda", None, "uniform") == 0.95
+    assert scaled_default("trace_lambda", 0.3, "uniform") == 0.3
+    with pytest.raises(
+        ValueError, match=r"regime must be one of \['uniform', 'paper', 'wide'\], got 'narrow'"
+    ):
+        scaled_default("trace_lambda", None, "narrow")
+
+
+def test_a_model_saved_before_0_3_loads_with_the_grid_it_was_built_with(tmp_path):
+    # 0.2 stored grid=None and built 7 x 7 from it; 0.3 resolves None to 12 x 12. The file below is
+    # what 0.2 wrote: a 7 x 7 rule base and grid=None.
+    model = HFQL(BoxEnv(2), grid=7, trace_lambda=0.0, seed=0)
+    model.learn(300)
+    model.grid = None
+    model.save(tmp_path / "old.zip")
+    loaded = HFQL.load(tmp_path / "old.zip", env=BoxEnv(2))
+    assert (loaded.grid, loaded.n_rules, loaded.trace_lambda) == (7, 49, 0.0)
+    obs = np.random.default_rng(0).uniform(-1, 1, (32, 2)).astype(np.float32)
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
+    loaded.save(tmp_path / "again.zip")  # now with the resolved grid
+    assert HFQL.load(tmp_path / "again.zip", env=BoxEnv(2)).grid == 7
 
 
 @pytest.mark.parametrize("n_dims", [3, 4, 6, 8, 10, 16])
@@ -72,7 +134,7 @@ def test_variants_resolve_the_auto_budget(variant, n_dims, membership, max_rules
     assert (model.membership, model.max_rules) == (membership, max_rules)
 
 
-@pytest.mark.parametrize("n_dims, grid", [(2, 7), (4, 7), (5, 5), (6, 4), (8, 2), (20, 2)])
+@pytest.mark.parametrize("n_dims, grid", [(2, 12), (4, 7), (5, 5), (6, 4), (8, 2), (20, 2)])
 def test_a_uniform_default_grid_stays_near_4096_rules(n_dims, grid):
     assert default_grid(n_dims, None) == grid
 

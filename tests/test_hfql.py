@@ -95,12 +95,14 @@ def test_variants(variant):
     model.learn(1000)
     assert model.n_rules == 49 if not hierarchical else 4 <= model.n_rules <= 25
 
-    # The same settings spelled out give the same model.
+    # The same settings spelled out give the same model (up to two inputs a variant learns by the
+    # paper's update on the grid 0.2 used; HFQL's own default grid is finer and has traces).
     same = HFQL(
         "MountainCar-v0",
         membership=VARIANTS[variant]["membership"],
         max_rules=25 if hierarchical else None,
         seed=0,
+        **({} if hierarchical else dict(grid=7, trace_lambda=0.0)),
     )
     same.learn(1000)
     assert th.equal(model.policy.q, same.policy.q)
@@ -194,7 +196,7 @@ def test_vec_normalize_warns_with_the_space_bounds_and_works_with_auto():
         UserWarning, match=r"% of the last 2,000 observations fell outside .*observation_bounds='auto'"
     ):
         model.learn(4_000)
-    assert model._clipped_fraction > 0.5
+    assert model._clipped_fraction > 0.25
     auto = HFQL(normalised(), observation_bounds="auto", seed=0)
     np.testing.assert_array_equal(auto.policy.obs_low.numpy(), [-10.0, -10.0])  # -clip_obs
     with warnings.catch_warnings():
@@ -475,9 +477,10 @@ def assert_same_model(a: HFQL, b: HFQL) -> None:
     assert np.array_equal(a.predict(obs, deterministic=True)[0], b.predict(obs, deterministic=True)[0])
 
 
-def test_save_load_continue(tmp_path):
+@pytest.mark.parametrize("env_id", ["MountainCarContinuous-v0", "CartPole-v1"])  # both learn with traces
+def test_save_load_continue(tmp_path, env_id):
     def make_env():
-        return make_vec_env("MountainCarContinuous-v0", n_envs=2)
+        return make_vec_env(env_id, n_envs=2)
 
     model = HFQL(make_env(), seed=3).learn(2000)
     model.save(tmp_path / "model.zip")

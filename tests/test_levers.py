@@ -25,7 +25,14 @@ from sb3_hfql.learning.kernels import (
 
 def crisp_model(**kwargs):
     return HFQL(
-        "MountainCarContinuous-v0", membership="crisp", grid=4, max_rules=None, q_init=0.0, seed=0, **kwargs
+        "MountainCarContinuous-v0",
+        membership="crisp",
+        grid=4,
+        max_rules=None,
+        q_init=0.0,
+        trace_lambda=0.0,  # the one-step update these tests check (a two-input grid's default has traces)
+        seed=0,
+        **kwargs,
     )
 
 

@@ -8,20 +8,14 @@ default:
   n_timesteps: !!float 1e5
   policy: FuzzyPolicy
 
-# measured: 94.9 and 95.2 mean return over 5 episodes (solved: 90). Optimistic q_init is what
-# makes it leave the start: with q = 0 every push looks worse than standing still.
+# The defaults at the zoo's budget. Its section until 0.3 pinned 0.2's defaults (7 x 7, no traces,
+# q_init 100): on the reporting seeds 100-104 it lost to 0.3's defaults (12 x 12, lambda 0.95),
+# 94.3 +- 0.4 against 95.2 +- 1.0, so it moved to benchmarks/results/tuning/not_shipped.yml.
+# Optimistic q_init (the default, 100) is what makes the car leave the start.
 MountainCarContinuous-v0:
   n_timesteps: !!float 5e4
   policy: FuzzyPolicy
-  grid: 7
-  q_init: 100.0
 
-# FQL(lambda) on a 14 x 14 grid, q starting at 0, at the zoo's 120k steps. The earlier section (12 x 12,
-# 100k steps) and four neighbours were run on tuning seeds 0-4, env seeds 500+ (python
-# benchmarks/defaults_sweep.py --workers 2 --envs MountainCar --seeds 5 --candidates "mc section;mc
-# grid 10;mc grid 14;mc lambda 0.95;mc alpha 0.2" --stem defaults_sweep_mc): 14 x 14 scored -103.1
-# against the old section's -111.5 at 120k steps. On reporting seeds 100-104 (env seeds 1000+) it
-# reaches -103.0 +- 4.0 (worst -107.6), against -107.3 for the old section and -168.0 for the defaults.
 MountainCar-v0:
   n_timesteps: !!float 1.2e5
   policy: FuzzyPolicy

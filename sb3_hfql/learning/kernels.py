@@ -606,6 +606,13 @@ def make_workspace(n_envs, n_dims, capacity, child_capacity, n_actions, traces):
     )
 
 
+def clear_traces(ws) -> None:
+    """Forget every eligibility trace of ``ws``: the episodes that follow are new ones (an env reset
+    at the start of ``learn``), so no earlier transition shares their credit."""
+    ws.trace[...] = 0.0
+    ws.trace_count[...] = 0
+
+
 def replay_bytes(size: int, n_dims: int, action_width: int) -> int:
     """The bytes make_replay allocates for a buffer of ``size`` transitions."""
     return 8 * (max(size, 1) * (2 * n_dims + action_width + 2) + 2)

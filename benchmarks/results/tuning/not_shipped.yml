@@ -2,9 +2,10 @@
 #
 # The rule (issue 18): a tuned section enters hfql.yml only if it beats the defaults on the
 # reporting seeds 100-104 (training seeds 100-104, 50 final episodes on env seeds 1000+,
-# benchmarks/classic_control.py). These two lost there, so their tasks keep the defaults:
+# benchmarks/classic_control.py). These lost there, so their tasks keep the defaults:
 #   CartPole-v1: tuned 422.4 +- 108.4 (worst seed 296.9) vs defaults 439.3 +- 104.5 (worst 303.5)
 #   Acrobot-v1:  tuned -230.2 +- 190.4 (worst seed -482.6) vs defaults -154.2 +- 48.1 (worst -219.3)
+#   MountainCarContinuous-v0: 0.2's defaults 94.3 +- 0.4 (worst 93.7) vs 0.3's 95.2 +- 1.0 (worst 94.2)
 # Both were picked by the zoo's old objective (one unseeded 10-episode evaluation per trial).
 # classic_control.py --configs tuned still runs them (labelled "tuned, not shipped") so the
 # committed numbers can be reproduced.
@@ -43,3 +44,16 @@ Acrobot-v1:
   max_rules: 1000
   expansion_policy: variance
   gamma: 0.9988703252688627
+
+# MountainCarContinuous: hfql.yml's section until 0.3, which pinned 0.2's defaults (the 7 x 7 grid
+# and the paper's update; the grid was chosen on this task). 0.3's defaults (12 x 12, lambda 0.95
+# traces, chosen on both mountain cars with seeds 0-4 by benchmarks/defaults_sweep.py --stem
+# defaults_sweep_2d_grid) beat it on training seeds 100-104. Run it with python
+# benchmarks/classic_control.py --envs MountainCarContinuous --configs tuned --tuned-file
+# benchmarks/results/tuning/not_shipped.yml --out-dir benchmarks/results/tuning/mcc_02_defaults.
+MountainCarContinuous-v0:
+  n_timesteps: !!float 5e4
+  policy: FuzzyPolicy
+  grid: 7
+  q_init: 100.0
+  trace_lambda: 0.0
