@@ -82,7 +82,9 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
     :param min_samples: observations a rule needs before the expansion policy may split it
         (visits, and raw-score samples of its greedy action for ``"variance"``)
     :param split_maturity: a rule may split only once its greedy action has converged by eq. 9
-        and gathered ``min_samples`` raw-score samples since the rule was made (any policy)
+        and gathered ``min_samples`` raw-score samples since the rule was made (any policy). The
+        ``"variance"`` policy already asks this (its raw scores start once a rule converged), so
+        with ``min_samples >= 1`` the option changes only ``"td_error"`` and ``"disagreement"``
     :param split_margin: split only when the best rule's score is at least this many times the
         median score of the rules with evidence; 0 splits whenever a rule qualifies
     :param split_interval: split only at the start of (or, with ``split_timing="step"``,

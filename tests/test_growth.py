@@ -158,6 +158,25 @@ def test_split_timing_step_splits_during_episodes():
     assert not mid_episode
 
 
+def _rule_history(kwargs) -> list[tuple[int, int]]:
+    record = RulesPerStep()
+    HFQL(paper_car(), **dict(GROWN, **kwargs)).learn(4000, callback=record)
+    return record.rows
+
+
+def test_split_maturity_is_implied_by_the_variance_policy_and_delays_td_error():
+    """eq. 7's raw scores start only once a rule converged (Algorithm 2), and eq. 9's estimate only
+    rises, so a rule the variance policy may split is already mature: the option changes nothing
+    there (as Table I's growth rows measure) and delays the splits of the other policies."""
+    assert _rule_history(dict(split_maturity=True)) == _rule_history(dict(split_maturity=False))
+    eager = _rule_history(dict(expansion_policy="td_error", split_maturity=False))
+    mature = _rule_history(dict(expansion_policy="td_error", split_maturity=True))
+    first_split = [
+        next(step for step, (_, rules) in enumerate(rows) if rules > rows[0][1]) for rows in (eager, mature)
+    ]
+    assert first_split[0] < first_split[1]
+
+
 def test_growth_due_counts_episodes_from_zero():
     growth = make_growth(interval=4)
     assert [growth_due(growth, e) for e in range(6)] == [True, False, False, False, True, False]
