@@ -13,6 +13,10 @@ Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now buil
         --candidates "angle;angle, tiled 4;angle, tiled 4 crisp" --seeds 5 --stem defaults_sweep_tiled_acrobot
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar --seeds 5 \
         --candidates "mc section;mc grid 10;mc grid 14;mc lambda 0.95;mc alpha 0.2" --stem defaults_sweep_mc
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous \
+        --seed-list 0-4,10-14 --stem defaults_sweep_2d_ten --candidates "current;grid 14 lambda 0.95;\
+grid 16 lambda 0.95;grid 12 lambda 0.97;grid 14 lambda 0.97;grid 12 lambda 0.95 alpha 0.2;\
+grid 12 lambda 0.95 alpha 0.05;mc grid 14"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seeds 5 \
         --candidates "current;alpha 0.2;alpha 0.05;lambda 0.95 replacing;250d;1000d" --stem defaults_sweep_cartpole
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seeds 5 --stem defaults_sweep_pendulum \
@@ -29,7 +33,8 @@ published score. The episodes' env seeds are the tuning ones, 500+ (``sb3_hfql.z
 ``TUNING_EVAL_SEED_BASE``); the sweeps committed before 2026-12-18 (``defaults_sweep.md``,
 ``defaults_sweep_2d.md``, ``defaults_sweep_angle.md``) used 1000+, the reporting runs' env seeds,
 though never their training seeds; ``benchmarks/classic_control.py`` then reports the chosen defaults on training
-seeds 100-104, which this sweep never used. ``--candidates 'a;b'`` runs some; ``--quick`` is a smoke.
+seeds 100-104, which this sweep never used. ``--candidates 'a;b'`` runs some; ``--seed-list 0-4,10-14`` trains on those tuning seeds instead of
+0 to ``--seeds`` - 1 (it refuses the reporting seeds, 100 and up); ``--quick`` is a smoke.
 """
 
 from __future__ import annotations
@@ -49,6 +54,7 @@ from sb3_hfql.hyperparams import tuned_hyperparameters
 from sb3_hfql.zoo import TUNING_EVAL_SEED_BASE
 
 OUT_DIR = Path(__file__).resolve().parent / "results"
+REPORTING_SEED_BASE = 100  # classic_control.py reports on 100-104 (and 105-109): no sweep trains on them
 NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating")
 
 
@@ -111,6 +117,18 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "grid 14 lambda 0.9": dict(grid=14, trace_lambda=0.9, trace_kind="accumulating"),
         "grid 12 lambda 0.95": dict(grid=12, trace_lambda=0.95, trace_kind="accumulating"),
         "grid 12 lambda 0.9 replacing": dict(grid=12, trace_lambda=0.9, trace_kind="replacing"),
+        # neighbours of 0.3's two-input default, scored on ten tuning seeds (--seed-list 0-4,10-14;
+        # defaults_sweep_2d_ten.md) after its first reporting run missed the 90 % goal on MountainCar-v0
+        "grid 14 lambda 0.95": dict(grid=14, trace_lambda=0.95, trace_kind="accumulating"),
+        "grid 16 lambda 0.95": dict(grid=16, trace_lambda=0.95, trace_kind="accumulating"),
+        "grid 12 lambda 0.97": dict(grid=12, trace_lambda=0.97, trace_kind="accumulating"),
+        "grid 14 lambda 0.97": dict(grid=14, trace_lambda=0.97, trace_kind="accumulating"),
+        "grid 12 lambda 0.95 alpha 0.2": dict(
+            grid=12, trace_lambda=0.95, trace_kind="accumulating", learning_rate=0.2
+        ),
+        "grid 12 lambda 0.95 alpha 0.05": dict(
+            grid=12, trace_lambda=0.95, trace_kind="accumulating", learning_rate=0.05
+        ),
         # (cos, sin) pairs read as angles (run with --envs Pendulum,Acrobot: the tasks that have them)
         "angle": dict(angle_inputs="auto"),
         # fuzzy tile coding (the tilings lever; run with --envs CartPole and the angle ones with
@@ -134,6 +152,12 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "alpha 0.05": dict(learning_rate=0.05),
         "lambda 0.95 replacing": dict(trace_lambda=0.95, trace_kind="replacing"),
         "250d": dict(max_rules=250 * n_dims),
+        # exploration past the first tenth of training (the default falls to epsilon 0 there; SB3's
+        # DQN keeps 0.05): screened on CartPole, the wide task nearest its goal, then on the others
+        "eps end 0.02": dict(exploration_final_eps=0.02),
+        "eps end 0.05": dict(exploration_final_eps=0.05),
+        "explore 0.3": dict(exploration_fraction=0.3),
+        "explore 0.3, eps end 0.02": dict(exploration_fraction=0.3, exploration_final_eps=0.02),
     }
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
         candidates.update(
@@ -142,6 +166,35 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
     return candidates[name]
+
+
+def seed_list(text: str) -> list[int]:
+    """``"0-4,10-14"`` -> [0, 1, 2, 3, 4, 10, 11, 12, 13, 14]: whole numbers and ranges, each at most once."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            low, _, high = part.strip().partition("-")
+            seeds += range(int(low), int(high or low) + 1)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a seed list such as 0-4,10-14") from None
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} names no seed, a seed twice or a negative one")
+    if max(seeds) >= REPORTING_SEED_BASE:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} names a reporting seed ({REPORTING_SEED_BASE}+, classic_control.py's); tune below it"
+        )
+    return seeds
+
+
+def seed_text(seeds: list[int]) -> str:
+    """[0, 1, 2, 10, 11] -> "0-2, 10-11": the inverse of seed_list, for the report."""
+    runs: list[list[int]] = []
+    for seed in seeds:
+        if runs and seed == runs[-1][-1] + 1:
+            runs[-1].append(seed)
+        else:
+            runs.append([seed])
+    return ", ".join(f"{r[0]}-{r[-1]}" if len(r) > 1 else str(r[0]) for r in runs)
 
 
 CANDIDATES = ("current", "variance, no traces", "td_error, no traces", "fuzzy", "q0", "1000d", "uniform")
@@ -177,7 +230,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--envs", default="CartPole,Acrobot,Pendulum,LunarLander", help="the tasks past two inputs"
     )
-    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seeds", type=int, default=2, help="tuning seeds 0 to N - 1")
+    parser.add_argument(
+        "--seed-list", type=seed_list, default=None, help="the tuning seeds instead, e.g. 0-4,10-14"
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--stem", default="defaults_sweep", help="name of the report files")
@@ -186,9 +242,8 @@ def main(argv: list[str] | None = None) -> None:
     labels = [c.strip() for c in args.candidates.split(";")]
     names = [n.strip() for n in args.envs.split(",")]
     started = time.perf_counter()
-    jobs = [
-        (name, label, seed, args.quick) for label in labels for name in names for seed in range(args.seeds)
-    ]
+    seeds = args.seed_list if args.seed_list is not None else list(range(args.seeds))
+    jobs = [(name, label, seed, args.quick) for label in labels for name in names for seed in seeds]
     results = run_jobs(
         run_job,
         jobs,
@@ -200,7 +255,7 @@ def main(argv: list[str] | None = None) -> None:
         "# Choosing HFQL's defaults",
         "",
         f"Command: `{command_line('defaults_sweep.py', sys.argv[1:] if argv is None else argv)}` "
-        f"({(time.perf_counter() - started) / 60:.1f} min). Tuning seeds 0-{args.seeds - 1}, the zoo's budget per "
+        f"({(time.perf_counter() - started) / 60:.1f} min). Tuning seeds {seed_text(seeds)}, the zoo's budget per "
         f"task, final return on held-out env seeds {TUNING_EVAL_SEED_BASE}+; *share*: of the way from random to the zoo's score "
         "(the issue's default goals: 90 % on CartPole, MountainCar-v0 and MountainCarContinuous-v0, 50 % on "
         "the rest).",

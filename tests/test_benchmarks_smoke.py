@@ -411,3 +411,22 @@ def test_external_tasks_quick_writes_table_and_json(tmp_path):
     table = (tmp_path / "external_tasks_quick.md").read_text()
     assert "| InvertedPendulum-v5 | HFQL (defaults) | 600 |" in table
     assert "chosen on 2026-12-18" in table
+
+
+def test_defaults_sweep_seed_lists_refuse_reporting_seeds():
+    import argparse
+
+    import defaults_sweep
+
+    assert defaults_sweep.seed_list("0-4,10-14") == [0, 1, 2, 3, 4, 10, 11, 12, 13, 14]
+    assert defaults_sweep.seed_list("3") == [3]
+    assert defaults_sweep.seed_text([0, 1, 2, 3, 4, 10, 11, 12, 13, 14]) == "0-4, 10-14"
+    assert defaults_sweep.seed_text([0, 2]) == "0, 2"
+    for text, match in (
+        ("0-4,100-104", "names a reporting seed"),
+        ("0-4,3", "a seed twice"),
+        ("five", "not a seed list"),
+        ("4-2", "names no seed"),
+    ):
+        with pytest.raises(argparse.ArgumentTypeError, match=match):
+            defaults_sweep.seed_list(text)
