@@ -25,8 +25,9 @@ grid 12 lambda 0.95 alpha 0.05;mc grid 14"
         --candidates "ac section;ac alpha 0.2;ac alpha 0.05;ac lambda 0.8;ac lambda 0.95;ac q_init 0;ac fuzzy"
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
-two inputs the defaults are a uniform 12 x 12 grid with lambda 0.95 traces, chosen on the
+two inputs the defaults are a uniform 14 x 14 grid with lambda 0.95 traces, chosen on the
 mountain cars by ``--envs MountainCar,MountainCarContinuous --seeds 5 --stem defaults_sweep_2d_grid``
+(12 x 12) and then ``--seed-list 0-4,10-14 --stem defaults_sweep_2d_ten`` (14 x 14)
 (before 0.3: the 7 x 7 grid and the paper's update). It trains on the tuning seeds 0 and 1 (``--seeds``) at the RL Zoo's budget for each task and is
 scored on 50 held-out episodes as the share of the way from a random policy to the zoo's
 published score. The episodes' env seeds are the tuning ones, 500+ (``sb3_hfql.zoo``'s
@@ -106,7 +107,8 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "v0.1": dict(max_rules=None, grid=7, **NO_TRACES),  # the old default: a uniform 7^d triangular grid
         # up to two inputs (run with --envs MountainCar,MountainCarContinuous): the uniform grid's
         # default before 0.3 (7 x 7, the paper's update), traces on it, and finer grids; "current"
-        # is 0.3's "grid 12 lambda 0.95" (defaults_sweep_2d_grid.md chose it)
+        # was "grid 12 lambda 0.95" in defaults_sweep_2d_grid.md and defaults_sweep_2d_ten.md (the first
+        # chose it) and is "grid 14 lambda 0.95" since (the second chose it)
         "7 x 7, no traces (0.2)": dict(grid=7, **NO_TRACES),
         "lambda 0.9": dict(grid=7, trace_lambda=0.9, trace_kind="accumulating"),
         "lambda 0.9 replacing": dict(grid=7, trace_lambda=0.9, trace_kind="replacing"),

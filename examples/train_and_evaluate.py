@@ -14,7 +14,7 @@ from sb3_hfql import HFQL
 
 output = Path("runs/examples/train_and_evaluate")
 
-# The default rule base: a uniform 12 x 12 grid of triangular sets learning by FQL(lambda 0.95),
+# The default rule base: a uniform 14 x 14 grid of triangular sets learning by FQL(lambda 0.95),
 # q starting at 100.
 model = HFQL("MountainCarContinuous-v0", seed=0)
 model.learn(total_timesteps=50_000)

@@ -35,11 +35,11 @@ VARIANTS: dict[str, dict[str, Any]] = {
 # quarter of the budget), split one input at a time. No default ever builds 7^d rules.
 VARIANT_DEFAULT_MAX_RULES = 25
 RULES_PER_INPUT = 500
-# Sets per input of a default uniform grid, by regime (default_regime): 12 for HFQL(env)'s own grid
+# Sets per input of a default uniform grid, by regime (default_regime): 14 for HFQL(env)'s own grid
 # over up to two inputs (with the lambda 0.95 traces below), 7 for variant QL/FQL there and past two
 # inputs; fewer past UNIFORM_DEFAULT_RULES rules (at least 2). Before 0.3 every default grid was 7,
 # and a model saved then stored grid=None: loading one resolves it as the "paper" regime does.
-UNIFORM_DEFAULT_GRID: dict[str, int] = {"uniform": 12, "paper": 7, "wide": 7}
+UNIFORM_DEFAULT_GRID: dict[str, int] = {"uniform": 14, "paper": 7, "wide": 7}
 UNIFORM_DEFAULT_RULES = 4096
 AUTO = "auto"
 # Learning settings whose default (None) also follows the input count, by regime (default_regime):
@@ -49,10 +49,12 @@ AUTO = "auto"
 # - wide: the default rule base is a crisp table grown from a coarse grid, and a table learns faster
 #   with Q(lambda)-style replacing traces and splits where the TD error is (chosen on CartPole,
 #   Acrobot, Pendulum and LunarLander with seeds 0 and 1 by benchmarks/defaults_sweep.py).
-# - uniform: accumulating traces with lambda 0.95 on the 12 x 12 grid (before 0.3 the paper's update
-#   on a 7 x 7 grid): chosen on the mountain cars with tuning seeds 0-4 (defaults_sweep_2d_grid.md;
-#   MountainCar-v0 90 % of the way to the zoo against 48 %, MountainCarContinuous-v0 unchanged). The
-#   finer grid needs the traces (without them it fails both cars); replacing traces fail on it too.
+# - uniform: accumulating traces with lambda 0.95 on the 14 x 14 grid (before 0.3 the paper's update
+#   on a 7 x 7 grid): lambda 0.95 on 12 x 12 was chosen on the mountain cars with tuning seeds 0-4
+#   (defaults_sweep_2d_grid.md; MountainCar-v0 90 % of the way to the zoo against 48 %); it reached 84 %
+#   on the reporting seeds, and its neighbours on ten tuning seeds (0-4, 10-14: defaults_sweep_2d_ten.md)
+#   chose 14 x 14 (93 % against 86 %, MountainCarContinuous-v0 95.0 both). The finer grid needs the
+#   traces (without them 12 x 12 fails both cars); replacing traces fail on it too.
 # - paper: the paper's FQL update (no traces) and variance policy, so variant="FQL" is the paper's FQL.
 # The growth pacing options (split_maturity, split_margin, split_interval, ...) stay off in every
 # regime: on the paper's car none moved completion beyond the trial-to-trial noise on the tuning
@@ -654,7 +656,7 @@ def default_grid(
 ) -> int:
     """Initial sets per input when ``grid`` is not given.
 
-    Uniform: ``UNIFORM_DEFAULT_GRID[regime]`` (None: "uniform" up to two inputs, else "wide"; 12
+    Uniform: ``UNIFORM_DEFAULT_GRID[regime]`` (None: "uniform" up to two inputs, else "wide"; 14
     and 7), fewer past ``UNIFORM_DEFAULT_RULES`` rules (at least 2), counting the rules of every tiling.
     Hierarchical: 2 to grow from; crisp cells start from 1 (one cell, split one input at a time)
     where 2^d would take more than a quarter of the budget.

@@ -67,7 +67,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
     :param membership: ``"triangular"`` (fuzzy) or ``"crisp"`` (tabular); None: the
         ``variant``'s, else crisp for a grown rule base past two inputs and triangular otherwise
     :param grid: initial partitions per observation dimension (int, or one per dimension);
-        default for a uniform rule base 12 up to two inputs and 7 past two (fewer past 4,096 rules,
+        default for a uniform rule base 14 up to two inputs and 7 past two (fewer past 4,096 rules,
         at least 2), for a hierarchical one 2 (crisp past ``max_rules / 4`` roots: 1)
     :param max_rules: rule budget; ``None`` keeps the uniform grid (QL/FQL); ``"auto"`` (the
         default): ``None`` up to two inputs (25 for variant HQL/HFQL), ``500 * d`` past two

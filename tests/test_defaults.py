@@ -31,10 +31,10 @@ class BoxEnv(gym.Env):
 
 
 @pytest.mark.parametrize("n_dims", [1, 2])
-def test_up_to_two_inputs_the_default_is_a_12_grid_with_lambda_traces(n_dims):
+def test_up_to_two_inputs_the_default_is_a_14_grid_with_lambda_traces(n_dims):
     model = HFQL(BoxEnv(n_dims), seed=0)
     assert (model.membership, model.max_rules, model.hierarchical) == ("triangular", None, False)
-    assert model.n_rules == 12**n_dims and model.grid == 12  # stored resolved, so a save keeps it
+    assert model.n_rules == 14**n_dims and model.grid == 14  # stored resolved, so a save keeps it
     assert (model.trace_lambda, model.trace_kind, model.expansion_policy) == (
         0.95,
         "accumulating",
@@ -83,7 +83,7 @@ def test_the_regimes_of_the_scaled_defaults():
 
 
 def test_a_model_saved_before_0_3_loads_with_the_grid_it_was_built_with(tmp_path):
-    # 0.2 stored grid=None and built 7 x 7 from it; 0.3 resolves None to 12 x 12. The file below is
+    # 0.2 stored grid=None and built 7 x 7 from it; 0.3 resolves None to 14 x 14. The file below is
     # what 0.2 wrote: a 7 x 7 rule base and grid=None.
     model = HFQL(BoxEnv(2), grid=7, trace_lambda=0.0, seed=0)
     model.learn(300)
@@ -134,7 +134,7 @@ def test_variants_resolve_the_auto_budget(variant, n_dims, membership, max_rules
     assert (model.membership, model.max_rules) == (membership, max_rules)
 
 
-@pytest.mark.parametrize("n_dims, grid", [(2, 12), (4, 7), (5, 5), (6, 4), (8, 2), (20, 2)])
+@pytest.mark.parametrize("n_dims, grid", [(2, 14), (4, 7), (5, 5), (6, 4), (8, 2), (20, 2)])
 def test_a_uniform_default_grid_stays_near_4096_rules(n_dims, grid):
     assert default_grid(n_dims, None) == grid
 

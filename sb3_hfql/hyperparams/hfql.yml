@@ -9,8 +9,9 @@ default:
   policy: FuzzyPolicy
 
 # The defaults at the zoo's budget. Its section until 0.3 pinned 0.2's defaults (7 x 7, no traces,
-# q_init 100): on the reporting seeds 100-104 it lost to 0.3's defaults (12 x 12, lambda 0.95),
-# 94.3 +- 0.4 against 95.2 +- 1.0, so it moved to benchmarks/results/tuning/not_shipped.yml.
+# q_init 100): on the reporting seeds 100-104 it lost to 0.3's defaults (14 x 14, lambda 0.95),
+# 94.3 +- 0.4 against 94.5 +- 0.7 (and to their first choice, 12 x 12: 95.2 +- 1.0), so it moved
+# to benchmarks/results/tuning/not_shipped.yml.
 # Optimistic q_init (the default, 100) is what makes the car leave the start.
 MountainCarContinuous-v0:
   n_timesteps: !!float 5e4

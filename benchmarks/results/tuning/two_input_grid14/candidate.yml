@@ -1,0 +1,18 @@
+# A candidate two-input default: 0.3's uniform grid (12 x 12, lambda 0.95 accumulating traces, the
+# optimistic q_init 100) on 14 x 14 sets, the best of seven neighbours on ten tuning seeds (0-4 and
+# 10-14, env seeds 500+), each task at the zoo's budget:
+# python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous \
+#   --seed-list 0-4,10-14 --stem defaults_sweep_2d_ten --candidates "current;grid 14 lambda 0.95;..."
+# Reported against the defaults on seeds 100-104 and on 105-109, which no choice has seen:
+# python benchmarks/classic_control.py --envs MountainCar,MountainCarContinuous --configs default,tuned \
+#   --tuned-file benchmarks/results/tuning/two_input_grid14/candidate.yml --seeds 10 --workers 2 \
+#   --out-dir benchmarks/results/tuning/two_input_grid14
+MountainCar-v0:
+  n_timesteps: !!float 1.2e5
+  policy: FuzzyPolicy
+  grid: 14
+
+MountainCarContinuous-v0:
+  n_timesteps: !!float 5e4
+  policy: FuzzyPolicy
+  grid: 14
