@@ -19,6 +19,15 @@ grid 16 lambda 0.95;grid 12 lambda 0.97;grid 14 lambda 0.97;grid 12 lambda 0.95 
 grid 12 lambda 0.95 alpha 0.05;mc grid 14"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seeds 5 \
         --candidates "current;alpha 0.2;alpha 0.05;lambda 0.95 replacing;250d;1000d" --stem defaults_sweep_cartpole
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_wide_explore --candidates "current;eps end 0.02;eps end 0.05;explore 0.3;\
+explore 0.3, eps end 0.02"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_wide_more --candidates "current;gamma 0.995;gamma 0.98;10 samples;\
+50 samples;lambda 0.8 replacing"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_wide_schedule --candidates "current;alpha 0.1 to 0.01;alpha 0.1 to 0;\
+alpha 0.2 to 0.02"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seeds 5 --stem defaults_sweep_pendulum \
         --candidates "pd section;pd alpha 0.3;pd lambda 0.8;pd lambda 0.95;pd q_init 0;pd 1000 rules;pd td_error"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seeds 5 --stem defaults_sweep_acrobot \
@@ -84,6 +93,19 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
         },
     ),
 }
+
+
+class LinearRate:
+    """An SB3 learning-rate schedule from ``start`` to ``end``, linear in the progress (named in reports)."""
+
+    def __init__(self, start: float, end: float) -> None:
+        self.start, self.end = start, end
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.end + (self.start - self.end) * progress_remaining
+
+    def __repr__(self) -> str:
+        return f"linear {self.start} -> {self.end}"
 
 
 def _neighbours(prefix: str, base: dict[str, Any], changes: dict[str, dict[str, Any]]) -> dict[str, dict]:
@@ -160,6 +182,17 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "eps end 0.05": dict(exploration_final_eps=0.05),
         "explore 0.3": dict(exploration_fraction=0.3),
         "explore 0.3, eps end 0.02": dict(exploration_fraction=0.3, exploration_final_eps=0.02),
+        # more neighbours of the wide defaults, screened on CartPole the same way
+        "gamma 0.995": dict(gamma=0.995),
+        "gamma 0.98": dict(gamma=0.98),
+        "10 samples": dict(min_samples=10),
+        "50 samples": dict(min_samples=50),
+        "lambda 0.8 replacing": dict(trace_lambda=0.8, trace_kind="replacing"),
+        # step sizes that fall with training time (SB3's learning_rate schedules), so the final
+        # policy settles: alpha from a to b, linear in the progress
+        "alpha 0.1 to 0.01": dict(learning_rate=LinearRate(0.1, 0.01)),
+        "alpha 0.1 to 0": dict(learning_rate=LinearRate(0.1, 0.0)),
+        "alpha 0.2 to 0.02": dict(learning_rate=LinearRate(0.2, 0.02)),
     }
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
         candidates.update(
