@@ -28,6 +28,8 @@ explore 0.3, eps end 0.02"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
         --stem defaults_sweep_wide_schedule --candidates "current;alpha 0.1 to 0.01;alpha 0.1 to 0;\
 alpha 0.2 to 0.02"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --seed-list 0-4 --candidates "current;q10;q30" \
+        --stem defaults_sweep_wide_q
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seeds 5 --stem defaults_sweep_pendulum \
         --candidates "pd section;pd alpha 0.3;pd lambda 0.8;pd lambda 0.95;pd q_init 0;pd 1000 rules;pd td_error"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seeds 5 --stem defaults_sweep_acrobot \
@@ -124,6 +126,8 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "td_error, no traces": dict(trace_lambda=0.0, trace_kind="accumulating"),
         "fuzzy": dict(membership="triangular"),
         "q0": dict(q_init=0.0),
+        "q10": dict(q_init=10.0),
+        "q30": dict(q_init=30.0),
         "1000d": dict(max_rules=1000 * n_dims),
         "uniform": dict(max_rules=None),  # the scaled uniform default grid (7, fewer past 4,096 rules)
         "v0.1": dict(max_rules=None, grid=7, **NO_TRACES),  # the old default: a uniform 7^d triangular grid
