@@ -17,6 +17,9 @@ MountainCarContinuous-v0:
   n_timesteps: !!float 5e4
   policy: FuzzyPolicy
 
+# The defaults' 14 x 14 grid (pinned here) with lambda 0.9 and q_init 0: a step costs -1, so q = 0 is
+# already optimistic, and 100 takes longer to deflate. Chosen on tuning seeds 0-4 (defaults_sweep_mc.md);
+# on the reporting seeds 100-104: -103.0 +- 4.0 against the defaults' -107.3 +- 6.4 (classic_control.md).
 MountainCar-v0:
   n_timesteps: !!float 1.2e5
   policy: FuzzyPolicy
