@@ -28,7 +28,8 @@ never used in training):
 
 The shipping rule: a tuned section belongs in hfql.yml only if its mean final return on these
 seeds beats the defaults'; the table's *ships?* column says whether it does, and the report marks
-a shipped section that loses as a broken rule (also printed on stderr). ``--report-only`` rewrites
+a shipped section that loses as a broken rule (also printed on stderr); with ``--tuned-file`` the
+candidate's sections are judged as candidates ("would ship" or not). ``--report-only`` rewrites
 the report from the stored JSON.
 
 A random policy is scored on the same 50 final episodes. Output: ``classic_control.md`` (tables and
@@ -62,6 +63,7 @@ from tasks import (
     OUT_DIR,
     TARGETS,
     TUNED_FILE_VARIABLE,
+    from_candidate_file,
     random_score,
     task_for,
     tuned_section,
@@ -143,6 +145,13 @@ def ships(name: str) -> bool:
     return True
 
 
+def tuned_label(name: str) -> str:
+    """What the tuned rows of a task ran: hfql.yml's section, a --tuned-file candidate or the rejected one."""
+    if from_candidate_file(TARGETS[name].env_id):
+        return "tuned, candidate"
+    return "tuned" if ships(name) else "tuned, not shipped"
+
+
 def has_tuned_settings(name: str) -> bool:
     return tuned_section(TARGETS[name].env_id) is not None
 
@@ -152,7 +161,8 @@ def shipping_verdict(name: str, cells: dict[str, dict]) -> dict[str, Any] | None
     tuned, default = cells.get("tuned"), cells.get("default")
     if tuned is None or default is None:
         return None
-    shipped = ships(name)
+    candidate = from_candidate_file(TARGETS[name].env_id)  # a --tuned-file section, not hfql.yml's
+    shipped = ships(name) and not candidate
     difference = tuned["final_mean"] - default["final_mean"]
     same = tuned["per_seed"] == default["per_seed"] and tuned["seeds"] == default["seeds"]
     beats = difference > 0
@@ -162,7 +172,10 @@ def shipping_verdict(name: str, cells: dict[str, dict]) -> dict[str, Any] | None
         short = f"{'yes' if beats else 'no'}: {difference:+.1f}"
     # A section identical to the defaults on every seed only pins their values: shipping it is harmless.
     broken = shipped and not beats and not same
-    kept = "shipped" if shipped else "not shipped"
+    if candidate:
+        kept = "candidate: " + ("would ship" if beats or same else "would not ship")
+    else:
+        kept = "shipped" if shipped else "not shipped"
     text = (
         f"{TARGETS[name].env_id}: tuned {_ci(tuned)} (worst seed {tuned['worst']:.1f}) vs defaults "
         f"{_ci(default)} (worst seed {default['worst']:.1f}): "
@@ -365,8 +378,8 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
     for name, target in TARGETS.items():
         for config, cell in summary.get(name, {}).items():
             label = config if config != "baseline" else f"{target.baseline.upper()} (zoo)"
-            if config == "tuned" and not ships(name):
-                label = "tuned, not shipped"
+            if config == "tuned":
+                label = tuned_label(name)
             verdict = verdicts[name]
             shipping = verdict["short"] if config == "tuned" and verdict is not None else ""
             steps = cell["median_steps_to_threshold"]
@@ -410,7 +423,7 @@ def write_reports(out_dir: Path, stem: str, results: list[dict], randoms: dict, 
         for config in ("tuned", "baseline"):
             if config in summary[name] and config in settings:
                 text = ", ".join(f"{k}={v}" for k, v in settings[config].items()) or "defaults"
-                label = "tuned, not shipped" if config == "tuned" and not ships(name) else config
+                label = tuned_label(name) if config == "tuned" else config
                 lines.append(f"- {TARGETS[name].env_id} {label}: `{text}` ({budgets[config]:,} steps)")
     (out_dir / f"{stem}.md").write_text("\n".join(lines).rstrip() + "\n")
     for name in summary:

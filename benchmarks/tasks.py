@@ -237,6 +237,12 @@ def tuned_section(env_id: str) -> dict[str, Any] | None:
     return dict(rejected[env_id]) if env_id in rejected else None
 
 
+def from_candidate_file(env_id: str) -> bool:
+    """Whether ``tuned_section(env_id)`` comes from a --tuned-file candidate, not from hfql.yml."""
+    candidates = os.environ.get(TUNED_FILE_VARIABLE)
+    return bool(candidates) and env_id in load_hyperparameter_file(candidates)
+
+
 def random_score(name: str, quick: bool) -> float:
     """The mean return of uniformly random actions on the final evaluation episodes."""
     task, _, _ = task_for(name, quick)

@@ -288,6 +288,20 @@ def test_a_candidate_file_comes_before_the_packaged_sections(tmp_path, monkeypat
     packaged = tuned_hyperparameters("MountainCar-v0", with_run_keys=True)
     assert classic_control.tuned_section("MountainCar-v0") == packaged  # not in the file: hfql.yml's
     assert not classic_control.ships("CartPole")  # a candidate is not shipped
+    loses = {"tuned": _cell([1.0, 2.0]), "default": _cell([3.0, 4.0])}
+    verdict = classic_control.shipping_verdict("CartPole", loses)
+    assert not verdict["broken"] and verdict["short"] == "no: -2.0 (candidate: would not ship)"
+    assert classic_control.tuned_label("CartPole") == "tuned, candidate"
+    assert classic_control.tuned_label("MountainCar") == "tuned"  # hfql.yml's, the file has none
+    both = tmp_path / "mc.yml"  # a candidate for a task hfql.yml ships a section for
+    both.write_text("MountainCar-v0:\n  n_timesteps: 1000\n  policy: FuzzyPolicy\n  grid: 16\n")
+    monkeypatch.setenv(classic_control.TUNED_FILE_VARIABLE, str(both))
+    verdict = classic_control.shipping_verdict("MountainCar", loses)
+    assert not verdict["broken"] and verdict["text"].endswith("candidate: would not ship")
+    beats = {"tuned": _cell([5.0, 6.0]), "default": _cell([3.0, 4.0])}
+    assert (
+        classic_control.shipping_verdict("MountainCar", beats)["short"] == "yes: +2.0 (candidate: would ship)"
+    )
     with pytest.raises(SystemExit, match="--tuned-file .*: no such file"):
         classic_control.main(["--tuned-file", str(tmp_path / "none.yml")])
 

@@ -7,11 +7,10 @@
 # python benchmarks/classic_control.py --envs MountainCar,MountainCarContinuous --configs default,tuned \
 #   --tuned-file benchmarks/results/tuning/two_input_grid14/candidate.yml --seeds 10 --workers 2 \
 #   --out-dir benchmarks/results/tuning/two_input_grid14
-# classic_control.md here judges this file as if it were hfql.yml: its "default" rows are 12 x 12 (the
-# defaults when it ran), its "tuned" rows 14 x 14. Its "RULE BROKEN" line says that on
-# MountainCarContinuous-v0 14 x 14 is 0.3 below 12 x 12 over the ten seeds (94.6 against 95.0). 14 x 14
-# shipped as the default grid on MountainCar-v0's gain (+5.7 over the ten seeds); both grids stay at 100 %
-# of the way on MountainCarContinuous-v0.
+# In classic_control.md here the "default" rows are 12 x 12 (the defaults when it ran) and the "tuned,
+# candidate" rows 14 x 14. On MountainCarContinuous-v0 14 x 14 is 0.3 below 12 x 12 over the ten seeds
+# (94.6 against 95.0: "would not ship" as a section). 14 x 14 became the default grid for MountainCar-v0's
+# gain (+5.7 over the ten seeds); both grids stay at 100 % of the way on MountainCarContinuous-v0.
 MountainCar-v0:
   n_timesteps: !!float 1.2e5
   policy: FuzzyPolicy
