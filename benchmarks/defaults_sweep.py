@@ -197,6 +197,11 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "alpha 0.1 to 0.01": dict(learning_rate=LinearRate(0.1, 0.01)),
         "alpha 0.1 to 0": dict(learning_rate=LinearRate(0.1, 0.0)),
         "alpha 0.2 to 0.02": dict(learning_rate=LinearRate(0.2, 0.02)),
+        # the paper's variance policy on the wide rule base, keeping its traces (the first sweep
+        # tried it only without them; Pendulum-v1's section failed with td_error: defaults_sweep_pendulum)
+        "variance": dict(expansion_policy="variance"),
+        "variance, 10 samples": dict(expansion_policy="variance", min_samples=10),
+        "variance, 50 samples": dict(expansion_policy="variance", min_samples=50),
     }
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
         candidates.update(

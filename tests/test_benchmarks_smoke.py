@@ -246,7 +246,21 @@ def _cell(per_seed):
     )
 
 
-def test_the_shipping_rule_flags_a_shipped_section_that_loses():
+def _without_section(monkeypatch, env_id: str) -> None:
+    """The packaged hfql.yml as if it shipped no section for ``env_id`` (today every task has one)."""
+    import classic_control
+    import tasks
+
+    def lookup(name, *args, **kwargs):
+        if name == env_id:
+            raise KeyError(name)
+        return tuned_hyperparameters(name, *args, **kwargs)
+
+    monkeypatch.setattr(classic_control, "tuned_hyperparameters", lookup)
+    monkeypatch.setattr(tasks, "tuned_hyperparameters", lookup)
+
+
+def test_the_shipping_rule_flags_a_shipped_section_that_loses(monkeypatch):
     import classic_control
 
     loses = {"tuned": _cell([1.0, 2.0]), "default": _cell([3.0, 4.0])}
@@ -256,7 +270,8 @@ def test_the_shipping_rule_flags_a_shipped_section_that_loses():
     assert not classic_control.shipping_verdict("MountainCar", beats)["broken"]
     tie = {"tuned": _cell([3.0, 4.0]), "default": _cell([3.0, 4.0])}
     assert classic_control.shipping_verdict("MountainCar", tie)["short"].startswith("tie")
-    assert not classic_control.shipping_verdict("CartPole", loses)["broken"]  # CartPole ships none
+    _without_section(monkeypatch, "CartPole-v1")
+    assert not classic_control.shipping_verdict("CartPole", loses)["broken"]  # a task that ships none
     assert classic_control.shipping_verdict("CartPole", {"default": _cell([1.0, 2.0])}) is None
 
 
@@ -272,8 +287,17 @@ def test_every_shipped_section_beats_the_defaults_on_the_reporting_seeds():
         assert cells["tuned"]["seeds"] == [100, 101, 102, 103, 104]
         verdict = classic_control.shipping_verdict(name, cells)
         assert not verdict["broken"], verdict["text"]
-    assert not classic_control.ships("CartPole") and classic_control.ships("Acrobot")
-    assert classic_control.has_tuned_settings("CartPole")  # the rejected section still runs (not_shipped.yml)
+    assert classic_control.ships("CartPole") and classic_control.ships("Acrobot")
+
+
+def test_a_task_without_a_shipped_section_runs_its_rejected_one(monkeypatch):
+    import classic_control
+
+    _without_section(monkeypatch, "CartPole-v1")
+    assert not classic_control.ships("CartPole")
+    rejected = classic_control.tuned_section("CartPole-v1")  # not_shipped.yml's, which lost in 2026-12
+    assert rejected is not None and rejected["expansion_policy"] == "variance" and "max_rules" in rejected
+    assert classic_control.tuned_label("CartPole") == "tuned, not shipped"
 
 
 def test_a_candidate_file_comes_before_the_packaged_sections(tmp_path, monkeypatch):
@@ -287,7 +311,7 @@ def test_a_candidate_file_comes_before_the_packaged_sections(tmp_path, monkeypat
     assert budgets["tuned"] == 1000 and settings["tuned"] == {"grid": 4}
     packaged = tuned_hyperparameters("MountainCar-v0", with_run_keys=True)
     assert classic_control.tuned_section("MountainCar-v0") == packaged  # not in the file: hfql.yml's
-    assert not classic_control.ships("CartPole")  # a candidate is not shipped
+    assert classic_control.ships("CartPole")  # hfql.yml's section, which the candidate replaces here
     loses = {"tuned": _cell([1.0, 2.0]), "default": _cell([3.0, 4.0])}
     verdict = classic_control.shipping_verdict("CartPole", loses)
     assert not verdict["broken"] and verdict["short"] == "no: -2.0 (candidate: would not ship)"

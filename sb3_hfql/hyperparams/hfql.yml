@@ -113,11 +113,19 @@ Acrobot-v1:
   policy: FuzzyPolicy
   angle_inputs: auto
 
-# CartPole-v1 has no section: its tuned sections lost to the defaults on the reporting seeds
-# 100-104 (422.4 vs 439.3 for the zoo's search, 370.2 for the median-of-3 search; see
-# benchmarks/results/classic_control.md), so it keeps the defaults. A tuned section enters this
-# file only if it beats the defaults there. The rejected sections are kept, with their numbers, in
-# benchmarks/results/tuning/not_shipped.yml (Acrobot's old one: -230.2 vs -154.2).
+# CartPole: the defaults past two inputs (a crisp rule base grown to 500 * d rules, replacing traces
+# with lambda 0.9) splitting by the paper's variance policy instead of the TD error. The best CartPole
+# row of python benchmarks/defaults_sweep.py --seed-list 0-4 --stem defaults_sweep_wide_variance
+# (468.6 against the defaults' 443.8; it loses Acrobot and LunarLander, so it is no default), held on
+# CartPole's ten tuning seeds (--seed-list 0-4,10-14 --stem defaults_sweep_cartpole_variance: 457.8
+# against 450.6). Measured on training seeds 100-104 by benchmarks/classic_control.py (460.0 against
+# the defaults' 439.3; on 105-109, which no choice saw, 412.8 against 357.1:
+# benchmarks/results/tuning/cartpole_variance/). CartPole's two earlier tuned sections lost to the
+# defaults there and are kept, with their numbers, in benchmarks/results/tuning/not_shipped.yml.
+CartPole-v1:
+  n_timesteps: !!float 5e4
+  policy: FuzzyPolicy
+  expansion_policy: variance
 
 # LunarLander: 8 inputs (6 positions and velocities, two leg contacts), a crisp rule base grown
 # one input at a time, 300k steps (the issue allows up to 1M). From python

@@ -2,13 +2,15 @@
 #
 # The rule (issue 18): a tuned section enters hfql.yml only if it beats the defaults on the
 # reporting seeds 100-104 (training seeds 100-104, 50 final episodes on env seeds 1000+,
-# benchmarks/classic_control.py). These lost there, so their tasks keep the defaults:
+# benchmarks/classic_control.py). These lost there, so they did not ship (each task has shipped
+# a later section since; CartPole-v1's, the defaults with the variance policy, 460.0 +- 65.8):
 #   CartPole-v1: tuned 422.4 +- 108.4 (worst seed 296.9) vs defaults 439.3 +- 104.5 (worst 303.5)
 #   Acrobot-v1:  tuned -230.2 +- 190.4 (worst seed -482.6) vs defaults -154.2 +- 48.1 (worst -219.3)
 #   MountainCarContinuous-v0: 0.2's defaults 94.3 +- 0.4 (worst 93.7) vs 0.3's 95.2 +- 1.0 (worst 94.2)
 # Both were picked by the zoo's old objective (one unseeded 10-episode evaluation per trial).
-# classic_control.py --configs tuned still runs them (labelled "tuned, not shipped") so the
-# committed numbers can be reproduced.
+# classic_control.py --configs tuned runs one (labelled "tuned, not shipped") for a task that
+# hfql.yml ships no section for; --tuned-file benchmarks/results/tuning/not_shipped.yml runs them
+# all, so the committed numbers can be reproduced.
 
 # CartPole: 4 inputs, the velocities' range measured by the default warm-up. From python
 # benchmarks/zoo_tuning.py --env CartPole-v1 --trials 100 (the zoo's Optuna search, unseeded
