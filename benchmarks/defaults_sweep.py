@@ -34,6 +34,17 @@ alpha 0.2 to 0.02"
         --candidates "pd section;pd alpha 0.3;pd lambda 0.8;pd lambda 0.95;pd q_init 0;pd 1000 rules;pd td_error"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seeds 5 --stem defaults_sweep_acrobot \
         --candidates "ac section;ac alpha 0.2;ac alpha 0.05;ac lambda 0.8;ac lambda 0.95;ac q_init 0;ac fuzzy"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --seed-list 0-4 --stem defaults_sweep_wide_variance \
+        --candidates "current;variance;variance, 10 samples;variance, 50 samples"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_variance --candidates "current;variance;variance, 10 samples;variance, 50 samples"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_ten --candidates "pd section;pd 5 actions;pd 150 rules;pd 600 rules;\
+pd gamma 0.93;pd gamma 0.95;pd alpha 0.15;pd alpha 0.35;pd 8 replays;pd 2 replays;pd visits 30;pd crisp;\
+pd lambda 0.8;pd lambda 0.95"
+
+A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
+defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran).
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults are a uniform 14 x 14 grid with lambda 0.95 traces, chosen on the
@@ -84,6 +95,18 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
             "alpha 0.3": dict(learning_rate=0.3),
             "1000 rules": dict(max_rules=1000),
             "td_error": dict(expansion_policy="td_error"),
+            # neighbours of the joint search's section (2026-12-23, ten tuning seeds)
+            "5 actions": dict(action_centres=5),
+            "150 rules": dict(max_rules=150),
+            "600 rules": dict(max_rules=600),
+            "gamma 0.93": dict(gamma=0.93),
+            "gamma 0.95": dict(gamma=0.95),
+            "alpha 0.15": dict(learning_rate=0.15),
+            "alpha 0.35": dict(learning_rate=0.35),
+            "8 replays": dict(replay_steps=8),
+            "2 replays": dict(replay_steps=2),
+            "visits 30": dict(exploration_visits=30.0),
+            "crisp": dict(membership="crisp"),  # the section is fuzzy (triangular)
         },
     ),
     "ac": (  # its section: the defaults reading the angles
