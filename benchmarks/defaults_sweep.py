@@ -42,9 +42,17 @@ alpha 0.2 to 0.02"
         --stem defaults_sweep_pendulum_ten --candidates "pd section;pd 5 actions;pd 150 rules;pd 600 rules;\
 pd gamma 0.93;pd gamma 0.95;pd alpha 0.15;pd alpha 0.35;pd 8 replays;pd 2 replays;pd visits 30;pd crisp;\
 pd lambda 0.8;pd lambda 0.95"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs LunarLander --seed-list 0-4 \
+        --stem defaults_sweep_lunarlander --candidates "ll section;ll gamma 0.99;ll gamma 0.98;ll q_init 10;ll variance"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4 \
+        --stem defaults_sweep_acrobot_more --candidates "ac section;ac variance;ac 10 samples;ac 50 samples;\
+ac gamma 0.98;ac eps end 0.02;ac 2 replays;ac visits 10"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 10-14 \
+        --stem defaults_sweep_acrobot_more_check --candidates "ac section;ac 2 replays;ac eps end 0.02"
 
 A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
-defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran).
+defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
+a section's neighbours train at the section's budget (its ``n_timesteps``), not the zoo's.
 
 Each candidate is a set of HFQL arguments on top of the defaults (no per-env settings); up to
 two inputs the defaults are a uniform 14 x 14 grid with lambda 0.95 traces, chosen on the
@@ -83,6 +91,7 @@ NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accu
 
 # A packaged section (hfql.yml's) and neighbours of it, each one change away: "<prefix> section",
 # "<prefix> <change>" (run with --envs Pendulum or --envs Acrobot).
+BUDGET_KEY = "n_timesteps"  # a candidate's own budget (a section's neighbours train at the section's)
 NEIGHBOUR_CHANGES: dict[str, dict[str, Any]] = {  # tried on every section below
     "lambda 0.8": dict(trace_lambda=0.8),
     "lambda 0.95": dict(trace_lambda=0.95),
@@ -109,12 +118,34 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
             "crisp": dict(membership="crisp"),  # the section is fuzzy (triangular)
         },
     ),
+    "ll": (  # its section came from the zoo's old objective (one unseeded evaluation per trial)
+        "LunarLander-v3",
+        {
+            "gamma 0.99": dict(gamma=0.99),
+            "gamma 0.98": dict(gamma=0.98),
+            "variance": dict(expansion_policy="variance"),
+            "1000 rules": dict(max_rules=1000),
+            "q_init 10": dict(q_init=10.0),
+            "alpha 0.1": dict(learning_rate=0.1),
+            "lambda 0.9": dict(trace_lambda=0.9),
+            "eps 0.1": dict(exploration_initial_eps=0.1),
+            "2 replays": dict(replay_buffer_size=1000, replay_steps=2),
+        },
+    ),
     "ac": (  # its section: the defaults reading the angles
         "Acrobot-v1",
         {
             "alpha 0.2": dict(learning_rate=0.2),
             "alpha 0.05": dict(learning_rate=0.05),
             "fuzzy": dict(membership="triangular"),
+            # more neighbours, on ten tuning seeds (2026-12-23)
+            "variance": dict(expansion_policy="variance"),
+            "10 samples": dict(min_samples=10),
+            "50 samples": dict(min_samples=50),
+            "gamma 0.98": dict(gamma=0.98),
+            "eps end 0.02": dict(exploration_final_eps=0.02),
+            "2 replays": dict(replay_buffer_size=1000, replay_steps=2),
+            "visits 10": dict(exploration_visits=10.0),
         },
     ),
 }
@@ -227,9 +258,9 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "variance, 50 samples": dict(expansion_policy="variance", min_samples=50),
     }
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
-        candidates.update(
-            _neighbours(prefix, tuned_hyperparameters(env_id), {**NEIGHBOUR_CHANGES, **changes})
-        )
+        section = tuned_hyperparameters(env_id, with_run_keys=True)
+        base = {**tuned_hyperparameters(env_id), BUDGET_KEY: int(section[BUDGET_KEY])}  # the section's budget
+        candidates.update(_neighbours(prefix, base, {**NEIGHBOUR_CHANGES, **changes}))
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
     return candidates[name]
@@ -267,6 +298,13 @@ def seed_text(seeds: list[int]) -> str:
 CANDIDATES = ("current", "variance, no traces", "td_error, no traces", "fuzzy", "q0", "1000d", "uniform")
 
 
+def split_budget(params: dict[str, Any], zoo_budget: int, quick: bool) -> tuple[dict[str, Any], int]:
+    """A candidate's HFQL arguments and its budget: its ``n_timesteps`` (a section's), else the zoo's
+    (``--quick``: always the smoke's)."""
+    arguments = {key: value for key, value in params.items() if key != BUDGET_KEY}
+    return arguments, zoo_budget if quick else int(params.get(BUDGET_KEY, zoo_budget))
+
+
 def run_job(job: tuple[str, str, int, bool]) -> dict:
     import time as clock
 
@@ -274,13 +312,14 @@ def run_job(job: tuple[str, str, int, bool]) -> dict:
     task, budgets, _ = task_for(name, quick)
     n_dims = gym.make(task.env_id).observation_space.shape[0]
     params = candidate(label, n_dims)
+    arguments, budget = split_budget(params, budgets["default"], quick)
     try:
         result = run(
             task,
             "hfql",
             seed,
-            hyperparams=params,
-            budget=budgets["default"],
+            hyperparams=arguments,
+            budget=budget,
             clock=clock.process_time,
             eval_seed_base=TUNING_EVAL_SEED_BASE,
         )
@@ -323,7 +362,7 @@ def main(argv: list[str] | None = None) -> None:
         "",
         f"Command: `{command_line('defaults_sweep.py', sys.argv[1:] if argv is None else argv)}` "
         f"({(time.perf_counter() - started) / 60:.1f} min). Tuning seeds {seed_text(seeds)}, the zoo's budget per "
-        f"task, final return on held-out env seeds {TUNING_EVAL_SEED_BASE}+; *share*: of the way from random to the zoo's score "
+        f"task (a row whose settings name `n_timesteps`: that budget), final return on held-out env seeds {TUNING_EVAL_SEED_BASE}+; *share*: of the way from random to the zoo's score "
         "(the issue's default goals: 90 % on CartPole, MountainCar-v0 and MountainCarContinuous-v0, 50 % on "
         "the rest).",
         "",

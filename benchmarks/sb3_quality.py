@@ -125,14 +125,45 @@ def measure_speed(steps: int, repeats: int = 3) -> dict:
     from sb3_hfql import HFQL
 
     _one_thread()
+    episodes: dict[str, int] = {}  # episodes ended in the timed steps of each env loop (the last repeat)
 
     def fixed_action_rate(n: int) -> float:
         env = DummyVecEnv([lambda: Monitor(gym.make("MountainCarContinuous-v0"))])
         env.reset()
         action = np.array([[0.5]], dtype=np.float32)
+        ends = 0
         tic = time.perf_counter()
         for _ in range(n):
+            ends += int(env.step(action)[2][0])
+        episodes["fixed"] = ends
+        return n / (time.perf_counter() - tic)
+
+    def replayed_action_rate(n: int) -> float:
+        """The same env loop stepping the actions HFQL.learn took (so its episodes, and their resets)."""
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class Record(BaseCallback):
+            def _on_step(self) -> bool:
+                taken.append(np.array(self.locals["actions"], dtype=np.float32))
+                ended.append(bool(self.locals["dones"][0]))
+                return True
+
+        taken: list[np.ndarray] = []
+        ended: list[bool] = []
+        model = HFQL("MountainCarContinuous-v0", seed=0)
+        model.learn(2_000, callback=Record())
+        model.learn(n, reset_num_timesteps=False, callback=Record())
+        env = DummyVecEnv([lambda: Monitor(gym.make("MountainCarContinuous-v0"))])
+        env.seed(0)  # as HFQL(..., seed=0) seeds its env: the replay retraces its episodes
+        env.reset()
+        for action in taken[:-n]:
             env.step(action)
+        ends = 0
+        tic = time.perf_counter()
+        for action in taken[-n:]:
+            ends += int(env.step(action)[2][0])
+        episodes["replayed"] = ends
+        episodes["hfql"] = sum(ended[-n:])  # the replay's must match: it retraced HFQL's episodes
         return n / (time.perf_counter() - tic)
 
     def hfql_rate(n: int, **settings: Any) -> float:
@@ -149,9 +180,10 @@ def measure_speed(steps: int, repeats: int = 3) -> dict:
         model.learn(n, reset_num_timesteps=False)
         return n / (time.perf_counter() - tic)
 
-    fixed, hfql, old, dqn = [], [], [], []
+    fixed, replayed, hfql, old, dqn = [], [], [], [], []
     for _ in range(repeats):  # interleaved repeats: the machine is shared, medians are steadier
         fixed.append(fixed_action_rate(steps))
+        replayed.append(replayed_action_rate(steps))
         hfql.append(hfql_rate(steps))
         old.append(hfql_rate(steps, **OLD_TWO_INPUT_DEFAULTS))
         dqn.append(dqn_rate(max(steps // 5, 2_000)))
@@ -161,6 +193,11 @@ def measure_speed(steps: int, repeats: int = 3) -> dict:
         "hfql_02_defaults_steps_per_s": float(np.median(old)),
         "dqn_steps_per_s": float(np.median(dqn)),
         "hfql_over_fixed": float(np.median(hfql) / np.median(fixed)),
+        "replayed_action_steps_per_s": float(np.median(replayed)),
+        "hfql_over_replayed": float(np.median(hfql) / np.median(replayed)),
+        "fixed_action_episodes": episodes["fixed"],
+        "replayed_action_episodes": episodes["replayed"],
+        "hfql_episodes": episodes["hfql"],
     }
 
 
@@ -251,13 +288,18 @@ def main() -> None:
         "| loop | env steps / s |",
         "|---|---|",
         f"| DummyVecEnv + Monitor, MountainCarContinuous-v0, fixed action | {speed['fixed_action_steps_per_s']:,.0f} |",
+        "| DummyVecEnv + Monitor, MountainCarContinuous-v0, replaying HFQL.learn's actions (its episodes "
+        f"and resets) | {speed['replayed_action_steps_per_s']:,.0f} |",
         f"| HFQL.learn, MountainCarContinuous-v0 | {speed['hfql_steps_per_s']:,.0f} |",
         f"| HFQL.learn, MountainCarContinuous-v0, 0.2's defaults (7 x 7, no traces) | "
         f"{speed.get('hfql_02_defaults_steps_per_s', float('nan')):,.0f} |",
         f"| DQN.learn (zoo settings), MountainCar-v0 | {speed['dqn_steps_per_s']:,.0f} |",
         "",
         f"HFQL.learn runs at **{100 * speed['hfql_over_fixed']:.0f} %** of the bare env loop (bar: >= 50 %), "
-        f"{speed['hfql_steps_per_s'] / speed['dqn_steps_per_s']:.0f}x DQN's steps per second.",
+        f"{speed['hfql_steps_per_s'] / speed['dqn_steps_per_s']:.0f}x DQN's steps per second; at "
+        f"{100 * speed['hfql_over_replayed']:.0f} % of the same loop replaying its own actions, whose episodes "
+        f"end (and reset) where HFQL's do: {speed['replayed_action_episodes']:,} episodes in the "
+        f"{args.speed_steps:,} timed steps, against {speed['fixed_action_episodes']:,} with the fixed action.",
     ]
     (out / f"sb3_quality{suffix}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

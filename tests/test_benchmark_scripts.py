@@ -67,8 +67,12 @@ def test_sb3_quality_quick(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     raw = json.loads((tmp_path / "sb3_quality_quick.json").read_text())
     assert len(raw["mountaincar_continuous"]) == 2 and len(raw["mountaincar"]) == 2
-    assert raw["speed"]["hfql_steps_per_s"] > 0 and raw["speed"]["fixed_action_steps_per_s"] > 0
-    assert "HFQL.learn runs at" in (tmp_path / "sb3_quality_quick.md").read_text()
+    speed = raw["speed"]
+    assert speed["hfql_steps_per_s"] > 0 and speed["fixed_action_steps_per_s"] > 0
+    assert speed["replayed_action_steps_per_s"] > 0
+    assert speed["replayed_action_episodes"] == speed["hfql_episodes"]  # the replay retraced HFQL's episodes
+    report = (tmp_path / "sb3_quality_quick.md").read_text()
+    assert "HFQL.learn runs at" in report and "replaying its own actions" in report
 
 
 def test_soak_quick(tmp_path):

@@ -468,3 +468,16 @@ def test_defaults_sweep_seed_lists_refuse_reporting_seeds():
     ):
         with pytest.raises(argparse.ArgumentTypeError, match=match):
             defaults_sweep.seed_list(text)
+
+
+def test_a_section_s_neighbours_train_at_the_section_s_budget():
+    import defaults_sweep
+
+    section = tuned_hyperparameters("LunarLander-v3", with_run_keys=True)
+    neighbour = defaults_sweep.candidate("ll gamma 0.99", n_dims=8)
+    arguments, budget = defaults_sweep.split_budget(neighbour, zoo_budget=100_000, quick=False)
+    assert budget == int(section["n_timesteps"]) != 100_000  # LunarLander's section trains 300k steps
+    assert "n_timesteps" not in arguments and arguments["gamma"] == 0.99
+    assert arguments == {**tuned_hyperparameters("LunarLander-v3"), "gamma": 0.99}
+    assert defaults_sweep.split_budget(neighbour, zoo_budget=300, quick=True)[1] == 300  # the smoke's
+    assert defaults_sweep.split_budget(defaults_sweep.candidate("current", 8), 100_000, False) == ({}, 100_000)

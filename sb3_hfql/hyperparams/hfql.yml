@@ -102,16 +102,22 @@ Pendulum-v1:
   replay_steps: 4
   exploration_visits: 10.0
 
-# Acrobot with its two (cos, sin) pairs read as angles (4 inputs instead of 6), every other setting
-# at its default. From python benchmarks/zoo_tuning.py --env Acrobot-v1 --env-wrapper
+# Acrobot with its two (cos, sin) pairs read as angles (4 inputs instead of 6) and exploration kept at
+# epsilon 0.02 after the first tenth of training (the defaults fall to 0), every other setting at its
+# default. The angles: from python benchmarks/zoo_tuning.py --env Acrobot-v1 --env-wrapper
 # sb3_hfql.wrappers.AngleObservation --trials 30 (the zoo's Optuna search, each trial scored by the
 # median of 3 seeded runs), then --recheck 4: the base section alone, -132.0 on seeds 0-4, beat the
-# four best trials (-138.4 to -205.9; benchmarks/results/tuning/median_of_3/). Measured on training
-# seeds 100-104 by benchmarks/classic_control.py (see its results).
+# four best trials (-138.4 to -205.9; benchmarks/results/tuning/median_of_3/); it shipped, -146.6 on
+# the reporting seeds against the defaults' -154.2. The epsilon: the best of seven neighbours of that
+# section on tuning seeds 0-4 that held on 10-14 (python benchmarks/defaults_sweep.py --envs Acrobot
+# --stem defaults_sweep_acrobot_more, then defaults_sweep_acrobot_more_check: -154.9 against -170.2
+# over the ten seeds); on training seeds 100-104 -128.2 against the defaults' -154.2, on 105-109
+# -126.7 against -175.0 (benchmarks/results/tuning/acrobot_eps_end/, benchmarks/classic_control.py).
 Acrobot-v1:
   n_timesteps: !!float 1e5
   policy: FuzzyPolicy
   angle_inputs: auto
+  exploration_final_eps: 0.02
 
 # CartPole: the defaults past two inputs (a crisp rule base grown to 500 * d rules, replacing traces
 # with lambda 0.9) splitting by the paper's variance policy instead of the TD error. The best CartPole
