@@ -480,4 +480,7 @@ def test_a_section_s_neighbours_train_at_the_section_s_budget():
     assert "n_timesteps" not in arguments and arguments["gamma"] == 0.99
     assert arguments == {**tuned_hyperparameters("LunarLander-v3"), "gamma": 0.99}
     assert defaults_sweep.split_budget(neighbour, zoo_budget=300, quick=True)[1] == 300  # the smoke's
-    assert defaults_sweep.split_budget(defaults_sweep.candidate("current", 8), 100_000, False) == ({}, 100_000)
+    assert defaults_sweep.split_budget(defaults_sweep.candidate("current", 8), 100_000, False) == (
+        {},
+        100_000,
+    )
