@@ -38,6 +38,9 @@ alpha 0.2 to 0.02"
         --candidates "current;variance;variance, 10 samples;variance, 50 samples"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
         --stem defaults_sweep_cartpole_variance --candidates "current;variance;variance, 10 samples;variance, 50 samples"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_section --candidates "cp section;cp eps end 0.01;cp explore 0.2;\
+cp alpha 0.05;cp alpha 0.15;cp gamma 0.995;cp 30 samples;cp 2 replays;cp lambda 0.95"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
         --stem defaults_sweep_pendulum_ten --candidates "pd section;pd 5 actions;pd 150 rules;pd 600 rules;\
 pd gamma 0.93;pd gamma 0.95;pd alpha 0.15;pd alpha 0.35;pd 8 replays;pd 2 replays;pd visits 30;pd crisp;\
@@ -129,6 +132,18 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
             "alpha 0.1": dict(learning_rate=0.1),
             "lambda 0.9": dict(trace_lambda=0.9),
             "eps 0.1": dict(exploration_initial_eps=0.1),
+            "2 replays": dict(replay_buffer_size=1000, replay_steps=2),
+        },
+    ),
+    "cp": (  # its section: the defaults with the variance policy (2026-12-23)
+        "CartPole-v1",
+        {
+            "eps end 0.01": dict(exploration_final_eps=0.01),
+            "explore 0.2": dict(exploration_fraction=0.2),
+            "alpha 0.05": dict(learning_rate=0.05),
+            "alpha 0.15": dict(learning_rate=0.15),
+            "gamma 0.995": dict(gamma=0.995),
+            "30 samples": dict(min_samples=30),
             "2 replays": dict(replay_buffer_size=1000, replay_steps=2),
         },
     ),

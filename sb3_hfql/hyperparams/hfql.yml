@@ -120,18 +120,23 @@ Acrobot-v1:
   exploration_final_eps: 0.02
 
 # CartPole: the defaults past two inputs (a crisp rule base grown to 500 * d rules, replacing traces
-# with lambda 0.9) splitting by the paper's variance policy instead of the TD error. The best CartPole
-# row of python benchmarks/defaults_sweep.py --seed-list 0-4 --stem defaults_sweep_wide_variance
+# with lambda 0.9) splitting by the paper's variance policy instead of the TD error, and exploring at
+# epsilon 0.01 after the first tenth of training (the defaults fall to 0). The policy: the best
+# CartPole row of python benchmarks/defaults_sweep.py --seed-list 0-4 --stem defaults_sweep_wide_variance
 # (468.6 against the defaults' 443.8; it loses Acrobot and LunarLander, so it is no default), held on
 # CartPole's ten tuning seeds (--seed-list 0-4,10-14 --stem defaults_sweep_cartpole_variance: 457.8
-# against 450.6). Measured on training seeds 100-104 by benchmarks/classic_control.py (460.0 against
-# the defaults' 439.3; on 105-109, which no choice saw, 412.8 against 357.1:
-# benchmarks/results/tuning/cartpole_variance/). CartPole's two earlier tuned sections lost to the
+# against 450.6); alone it reached 460.0 on training seeds 100-104 against the defaults' 439.3
+# (benchmarks/results/tuning/cartpole_variance/). The epsilon: the best of nine neighbours of that
+# section on the ten tuning seeds (--stem defaults_sweep_cartpole_section: 468.0, worst 412.6, against
+# 457.8, worst 346.6). Measured by benchmarks/classic_control.py: 467.4 (worst 413.9) on seeds 100-104
+# and 475.3 (worst 430.3) on 105-109, against the defaults' 439.3 and 357.1
+# (benchmarks/results/tuning/cartpole_eps_end/). CartPole's two earlier tuned sections lost to the
 # defaults there and are kept, with their numbers, in benchmarks/results/tuning/not_shipped.yml.
 CartPole-v1:
   n_timesteps: !!float 5e4
   policy: FuzzyPolicy
   expansion_policy: variance
+  exploration_final_eps: 0.01
 
 # LunarLander: 8 inputs (6 positions and velocities, two leg contacts), a crisp rule base grown
 # one input at a time, 300k steps (the issue allows up to 1M). From python

@@ -3,7 +3,8 @@
 # The rule (issue 18): a tuned section enters hfql.yml only if it beats the defaults on the
 # reporting seeds 100-104 (training seeds 100-104, 50 final episodes on env seeds 1000+,
 # benchmarks/classic_control.py). These lost there, so they did not ship (each task has shipped
-# a later section since; CartPole-v1's, the defaults with the variance policy, 460.0 +- 65.8):
+# a later section since; CartPole-v1's, the defaults with the variance policy and epsilon ending at
+# 0.01, 467.4 +- 41.9):
 #   CartPole-v1: tuned 422.4 +- 108.4 (worst seed 296.9) vs defaults 439.3 +- 104.5 (worst 303.5)
 #   Acrobot-v1:  tuned -230.2 +- 190.4 (worst seed -482.6) vs defaults -154.2 +- 48.1 (worst -219.3)
 #   MountainCarContinuous-v0: 0.2's defaults 94.3 +- 0.4 (worst 93.7) vs 0.3's 95.2 +- 1.0 (worst 94.2)
