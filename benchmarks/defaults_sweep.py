@@ -93,77 +93,111 @@ NO_TRACES = dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accu
 
 
 # A packaged section (hfql.yml's) and neighbours of it, each one change away: "<prefix> section",
-# "<prefix> <change>" (run with --envs Pendulum or --envs Acrobot).
+# "<prefix> <change>" (run with --envs set to the section's task). A change is named by what it sets
+# (neighbour_change reads the name): "<setting> <value>" or "<value> <setting>" as below, or a word.
 BUDGET_KEY = "n_timesteps"  # a candidate's own budget (a section's neighbours train at the section's)
-NEIGHBOUR_CHANGES: dict[str, dict[str, Any]] = {  # tried on every section below
-    "lambda 0.8": dict(trace_lambda=0.8),
-    "lambda 0.95": dict(trace_lambda=0.95),
-    "q_init 0": dict(q_init=0.0),
+VALUE_AFTER: dict[str, str] = {  # "gamma 0.98" -> gamma=0.98 (floats)
+    "alpha": "learning_rate",
+    "gamma": "gamma",
+    "lambda": "trace_lambda",
+    "q_init": "q_init",
+    "eps end": "exploration_final_eps",
+    "eps": "exploration_initial_eps",
+    "explore": "exploration_fraction",
+    "visits": "exploration_visits",
 }
-SECTION_NEIGHBOURS: dict[str, tuple[str, dict[str, dict[str, Any]]]] = {
+VALUE_BEFORE: dict[str, str] = {  # "600 rules" -> max_rules=600 (whole numbers)
+    "rules": "max_rules",
+    "samples": "min_samples",
+    "actions": "action_centres",
+    "replays": "replay_steps",
+}
+WORD_CHANGES: dict[str, dict[str, Any]] = {
+    "variance": dict(expansion_policy="variance"),
+    "td_error": dict(expansion_policy="td_error"),
+    "crisp": dict(membership="crisp"),
+    "fuzzy": dict(membership="triangular"),
+}
+REPLAY_BUFFER = 1_000  # the buffer "<k> replays" adds to a section without one (Pendulum's size)
+NEIGHBOUR_CHANGES = ("lambda 0.8", "lambda 0.95", "q_init 0")  # tried on every section below
+SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
+    # Pendulum's first neighbours (defaults_sweep_pendulum.md), then those of the joint search's
+    # section (2026-12-23, ten tuning seeds; the section is fuzzy, so "crisp")
     "pd": (
         "Pendulum-v1",
-        {
-            "alpha 0.3": dict(learning_rate=0.3),
-            "1000 rules": dict(max_rules=1000),
-            "td_error": dict(expansion_policy="td_error"),
-            # neighbours of the joint search's section (2026-12-23, ten tuning seeds)
-            "5 actions": dict(action_centres=5),
-            "150 rules": dict(max_rules=150),
-            "600 rules": dict(max_rules=600),
-            "gamma 0.93": dict(gamma=0.93),
-            "gamma 0.95": dict(gamma=0.95),
-            "alpha 0.15": dict(learning_rate=0.15),
-            "alpha 0.35": dict(learning_rate=0.35),
-            "8 replays": dict(replay_steps=8),
-            "2 replays": dict(replay_steps=2),
-            "visits 30": dict(exploration_visits=30.0),
-            "crisp": dict(membership="crisp"),  # the section is fuzzy (triangular)
-        },
+        (
+            "alpha 0.3",
+            "1000 rules",
+            "td_error",
+            "5 actions",
+            "150 rules",
+            "600 rules",
+            "gamma 0.93",
+            "gamma 0.95",
+            "alpha 0.15",
+            "alpha 0.35",
+            "8 replays",
+            "2 replays",
+            "visits 30",
+            "crisp",
+        ),
     ),
-    "ll": (  # its section came from the zoo's old objective (one unseeded evaluation per trial)
+    # its section came from the zoo's old objective (one unseeded evaluation per trial)
+    "ll": (
         "LunarLander-v3",
-        {
-            "gamma 0.99": dict(gamma=0.99),
-            "gamma 0.98": dict(gamma=0.98),
-            "variance": dict(expansion_policy="variance"),
-            "1000 rules": dict(max_rules=1000),
-            "q_init 10": dict(q_init=10.0),
-            "alpha 0.1": dict(learning_rate=0.1),
-            "lambda 0.9": dict(trace_lambda=0.9),
-            "eps 0.1": dict(exploration_initial_eps=0.1),
-            "2 replays": dict(replay_buffer_size=1000, replay_steps=2),
-        },
+        (
+            "gamma 0.99",
+            "gamma 0.98",
+            "variance",
+            "1000 rules",
+            "q_init 10",
+            "alpha 0.1",
+            "lambda 0.9",
+            "eps 0.1",
+            "2 replays",
+        ),
     ),
-    "cp": (  # its section: the defaults with the variance policy (2026-12-23)
+    # its section: the defaults with the variance policy (2026-12-23)
+    "cp": (
         "CartPole-v1",
-        {
-            "eps end 0.01": dict(exploration_final_eps=0.01),
-            "explore 0.2": dict(exploration_fraction=0.2),
-            "alpha 0.05": dict(learning_rate=0.05),
-            "alpha 0.15": dict(learning_rate=0.15),
-            "gamma 0.995": dict(gamma=0.995),
-            "30 samples": dict(min_samples=30),
-            "2 replays": dict(replay_buffer_size=1000, replay_steps=2),
-        },
+        ("eps end 0.01", "explore 0.2", "alpha 0.05", "alpha 0.15", "gamma 0.995", "30 samples", "2 replays"),
     ),
-    "ac": (  # its section: the defaults reading the angles
+    # its section: the defaults reading the angles; the second row of names on ten tuning seeds (2026-12-23)
+    "ac": (
         "Acrobot-v1",
-        {
-            "alpha 0.2": dict(learning_rate=0.2),
-            "alpha 0.05": dict(learning_rate=0.05),
-            "fuzzy": dict(membership="triangular"),
-            # more neighbours, on ten tuning seeds (2026-12-23)
-            "variance": dict(expansion_policy="variance"),
-            "10 samples": dict(min_samples=10),
-            "50 samples": dict(min_samples=50),
-            "gamma 0.98": dict(gamma=0.98),
-            "eps end 0.02": dict(exploration_final_eps=0.02),
-            "2 replays": dict(replay_buffer_size=1000, replay_steps=2),
-            "visits 10": dict(exploration_visits=10.0),
-        },
+        (
+            "alpha 0.2",
+            "alpha 0.05",
+            "fuzzy",
+            "variance",
+            "10 samples",
+            "50 samples",
+            "gamma 0.98",
+            "eps end 0.02",
+            "2 replays",
+            "visits 10",
+        ),
     ),
 }
+
+
+def neighbour_change(name: str, base: dict[str, Any]) -> dict[str, Any]:
+    """The settings one named change makes to ``base``: ``"gamma 0.98"``, ``"600 rules"``, ``"crisp"``."""
+    if name in WORD_CHANGES:
+        return dict(WORD_CHANGES[name])
+    head, _, last = name.rpartition(" ")
+    if head in VALUE_AFTER:
+        return {VALUE_AFTER[head]: float(last)}
+    value, _, tail = name.partition(" ")
+    if tail in VALUE_BEFORE:
+        change: dict[str, Any] = {VALUE_BEFORE[tail]: int(value)}
+        if tail == "replays" and not base.get("replay_buffer_size"):
+            change["replay_buffer_size"] = REPLAY_BUFFER
+        return change
+    raise SystemExit(
+        f"unknown change {name!r}: name a setting and its value as {list(VALUE_AFTER)} "
+        f"'<setting> <value>' or {list(VALUE_BEFORE)} '<value> <setting>', or {list(WORD_CHANGES)}"
+    )
 
 
 class LinearRate:
@@ -179,9 +213,10 @@ class LinearRate:
         return f"linear {self.start} -> {self.end}"
 
 
-def _neighbours(prefix: str, base: dict[str, Any], changes: dict[str, dict[str, Any]]) -> dict[str, dict]:
+def _neighbours(prefix: str, base: dict[str, Any], changes: tuple[str, ...]) -> dict[str, dict]:
     """``"<prefix> section"``: ``base``; ``"<prefix> <change>"``: ``base`` with one change."""
-    return {f"{prefix} section": dict(base), **{f"{prefix} {k}": {**base, **v} for k, v in changes.items()}}
+    neighbours = {f"{prefix} {name}": {**base, **neighbour_change(name, base)} for name in changes}
+    return {f"{prefix} section": dict(base), **neighbours}
 
 
 def candidate(name: str, n_dims: int) -> dict[str, Any]:
@@ -275,7 +310,7 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
         section = tuned_hyperparameters(env_id, with_run_keys=True)
         base = {**tuned_hyperparameters(env_id), BUDGET_KEY: int(section[BUDGET_KEY])}  # the section's budget
-        candidates.update(_neighbours(prefix, base, {**NEIGHBOUR_CHANGES, **changes}))
+        candidates.update(_neighbours(prefix, base, (*NEIGHBOUR_CHANGES, *changes)))
     if name not in candidates:
         raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
     return candidates[name]

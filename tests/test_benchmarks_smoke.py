@@ -484,3 +484,17 @@ def test_a_section_s_neighbours_train_at_the_section_s_budget():
         {},
         100_000,
     )
+
+
+def test_a_neighbour_is_named_by_the_setting_it_changes():
+    import defaults_sweep
+
+    assert defaults_sweep.neighbour_change("gamma 0.98", {}) == {"gamma": 0.98}
+    assert defaults_sweep.neighbour_change("eps end 0.01", {}) == {"exploration_final_eps": 0.01}
+    assert defaults_sweep.neighbour_change("600 rules", {}) == {"max_rules": 600}
+    assert defaults_sweep.neighbour_change("crisp", {}) == {"membership": "crisp"}
+    # replays add a buffer only to a section without one
+    assert defaults_sweep.neighbour_change("2 replays", {}) == {"replay_steps": 2, "replay_buffer_size": 1000}
+    assert defaults_sweep.neighbour_change("8 replays", {"replay_buffer_size": 500}) == {"replay_steps": 8}
+    with pytest.raises(SystemExit, match="unknown change 'beta 3'.*'<setting> <value>'"):
+        defaults_sweep.neighbour_change("beta 3", {})
