@@ -52,6 +52,16 @@ pd lambda 0.8;pd lambda 0.95"
 ac gamma 0.98;ac eps end 0.02;ac 2 replays;ac visits 10"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 10-14 \
         --stem defaults_sweep_acrobot_more_check --candidates "ac section;ac 2 replays;ac eps end 0.02"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_budget --candidates "pd section;pd 50000 steps;pd 100000 steps;pd 200000 steps"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_budget --candidates "cp section;cp 75000 steps;cp 100000 steps"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_budget --candidates "ac section;ac 150000 steps;ac 200000 steps"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum,Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_angle_03 --candidates "current;angle"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole,Acrobot,LunarLander --seed-list 0-4 \
+        --stem defaults_sweep_wide_variance_angles --candidates "current;variance;variance, 50 samples"
 
 A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
@@ -111,6 +121,7 @@ VALUE_BEFORE: dict[str, str] = {  # "600 rules" -> max_rules=600 (whole numbers)
     "samples": "min_samples",
     "actions": "action_centres",
     "replays": "replay_steps",
+    "steps": BUDGET_KEY,  # "100000 steps": the budget (the CPU-time rule caps it: <= 1/10 of DQN/SAC's)
 }
 WORD_CHANGES: dict[str, dict[str, Any]] = {
     "variance": dict(expansion_policy="variance"),
@@ -140,6 +151,10 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
             "2 replays",
             "visits 30",
             "crisp",
+            # budgets past the zoo's 20k (2026-12-24; SAC's CPU time allows about 300k)
+            "50000 steps",
+            "100000 steps",
+            "200000 steps",
         ),
     ),
     # its section came from the zoo's old objective (one unseeded evaluation per trial)
@@ -160,7 +175,18 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
     # its section: the defaults with the variance policy (2026-12-23)
     "cp": (
         "CartPole-v1",
-        ("eps end 0.01", "explore 0.2", "alpha 0.05", "alpha 0.15", "gamma 0.995", "30 samples", "2 replays"),
+        (
+            "eps end 0.01",
+            "explore 0.2",
+            "alpha 0.05",
+            "alpha 0.15",
+            "gamma 0.995",
+            "30 samples",
+            "2 replays",
+            # budgets past the zoo's 50k (2026-12-24; DQN's CPU time allows about 100k)
+            "75000 steps",
+            "100000 steps",
+        ),
     ),
     # its section: the defaults reading the angles; the second row of names on ten tuning seeds (2026-12-23)
     "ac": (
@@ -176,6 +202,9 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
             "eps end 0.02",
             "2 replays",
             "visits 10",
+            # budgets past the zoo's 100k (2026-12-24; DQN's CPU time allows about 230k)
+            "150000 steps",
+            "200000 steps",
         ),
     ),
 }
@@ -223,7 +252,9 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
     """HFQL arguments of candidate ``name`` for ``n_dims`` inputs (the same for every task)."""
     candidates: dict[str, dict[str, Any]] = {
         # what HFQL(env_id) builds now: past two inputs crisp, grown to 500*d rules, td_error,
-        # replacing traces with lambda 0.9 (sb3_hfql.config: max_rules="auto", SCALED_DEFAULTS)
+        # replacing traces with lambda 0.9 (sb3_hfql.config: max_rules="auto", SCALED_DEFAULTS); since
+        # 2026-12-24 it reads Pendulum's and Acrobot's (cos, sin) pairs as angles (angle_inputs="detect"),
+        # so their "current" rows in files from before are the six and three raw inputs
         "current": {},
         # the same rule base with the paper's variance policy and no traces (the first candidate)
         "variance, no traces": dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating"),

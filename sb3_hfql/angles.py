@@ -6,6 +6,11 @@ Acrobot) spends rules on the impossible combinations of the pair and splits the 
 read as ``atan2(sin, cos)`` in [-pi, pi] it is one input that a grid covers evenly. The angle takes
 the place of the pair's cosine; the sine's input is dropped; the other inputs keep their order.
 The choice is ours, not the paper's (its mountain car has no angle).
+
+Which pairs: ``angle_inputs="detect"`` (HFQL's default) takes the pairs of adjacent inputs a Box
+bounds to [-1, 1] (:func:`unit_pairs`) that the env's reset and a short random rollout show on the
+unit circle with an angle that moves (:func:`detect_pairs`): there the angle holds everything the
+pair does. ``"auto"`` takes every such pair without looking; explicit pairs are taken as given.
 """
 
 from __future__ import annotations
@@ -15,11 +20,20 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_hfql.config import DETECT_ANGLES, check_angle_inputs, check_pairs
 from sb3_hfql.config import AnglePairs as Pairs
-from sb3_hfql.config import check_angle_inputs, check_pairs
+from sb3_hfql.spaces import check_action_space, random_observations
 
 ANGLE_BOUND = float(np.float32(np.pi))  # 3.1415927410125732: pi rounded up to float32
+# angle_inputs="detect" (the default; ours): a candidate pair (unit_pairs) is read as an angle only
+# if every observation of the reset and DETECT_STEPS random steps has cos^2 + sin^2 within
+# CIRCLE_TOLERANCE of 1 (float32 rounding is about 1e-7) and its angle takes at least two values
+# MIN_ANGLE_SPREAD apart: then atan2(sin, cos) keeps everything the pair holds.
+DETECT_STEPS = 32
+CIRCLE_TOLERANCE = 1e-4
+MIN_ANGLE_SPREAD = 1e-6
 
 
 def unit_pairs(space: spaces.Space) -> Pairs:
@@ -38,11 +52,49 @@ def unit_pairs(space: spaces.Space) -> Pairs:
     return tuple(pairs)
 
 
+def off_circle(rows: np.ndarray, pairs: Pairs) -> float:
+    """The largest ``|cos^2 + sin^2 - 1|`` of ``pairs`` over (n, inputs) observation ``rows``
+    (infinite for a non-finite entry; 0.0 without pairs or rows)."""
+    if not pairs or rows.shape[0] == 0:
+        return 0.0
+    cos, sin = [c for c, _ in pairs], [s for _, s in pairs]
+    radius = np.asarray(rows[:, cos], np.float64) ** 2 + np.asarray(rows[:, sin], np.float64) ** 2
+    deviation = np.abs(radius - 1.0)
+    return float(np.max(np.where(np.isfinite(deviation), deviation, np.inf)))
+
+
+def circle_pairs(rows: np.ndarray, candidates: Pairs) -> Pairs:
+    """The ``candidates`` whose values in (n, inputs) observation ``rows`` all lie on the unit circle
+    (within ``CIRCLE_TOLERANCE``) with angles at least ``MIN_ANGLE_SPREAD`` apart: pairs that one
+    angle each holds without loss."""
+    kept = []
+    for pair in candidates:
+        if off_circle(rows, (pair,)) > CIRCLE_TOLERANCE:
+            continue
+        angles = np.arctan2(rows[:, pair[1]], rows[:, pair[0]])
+        if np.ptp(angles) >= MIN_ANGLE_SPREAD:
+            kept.append(pair)
+    return tuple(kept)
+
+
+def detect_pairs(space: spaces.Space, env: VecEnv | None) -> Pairs:
+    """``angle_inputs="detect"``: the pairs :func:`unit_pairs` finds in ``space`` that ``env``'s reset
+    and ``DETECT_STEPS`` random steps show on the unit circle (:func:`circle_pairs`). Without a
+    candidate pair, or without an env, () and the env is not touched; otherwise the rollout draws
+    from the env and its action space (reseed afterwards)."""
+    candidates = unit_pairs(space)
+    if not candidates or env is None:
+        return ()
+    check_action_space(env.action_space)  # the rollout samples it: a space HFQL refuses is refused first
+    return circle_pairs(random_observations(env, DETECT_STEPS), candidates)
+
+
 def resolve_pairs(value: Any, space: spaces.Space, what: str = "angle_inputs") -> Pairs:
-    """The pairs ``value`` names for an observation ``space``: () for None, :func:`unit_pairs` for
-    ``"auto"`` (a ValueError when it finds none), explicit pairs checked against a 1-D Box."""
+    """The pairs ``value`` names for an observation ``space``: () for None (and for ``"detect"``,
+    whose pairs :func:`detect_pairs` finds from an env), :func:`unit_pairs` for ``"auto"`` (a
+    ValueError when it finds none), explicit pairs checked against a 1-D Box."""
     value = check_angle_inputs(value, what)
-    if value is None:
+    if value is None or value == DETECT_ANGLES:
         return ()
     if not (isinstance(space, spaces.Box) and len(space.shape) == 1):
         raise ValueError(
@@ -106,12 +158,18 @@ def as_list(pairs: Sequence[Sequence[int]]) -> list[list[int]]:
 
 
 __all__ = [
+    "CIRCLE_TOLERANCE",
+    "DETECT_STEPS",
+    "MIN_ANGLE_SPREAD",
     "Pairs",
     "angle_bounds",
     "as_list",
     "check_pairs",
+    "circle_pairs",
+    "detect_pairs",
     "input_names",
     "kept_inputs",
+    "off_circle",
     "resolve_pairs",
     "to_angles",
     "unit_pairs",

@@ -138,6 +138,12 @@ class Setting:
     metavar: str | None = None
 
 
+# angle_inputs' default: the pairs "auto" finds that a short random rollout shows on the unit
+# circle, where reading them as one angle loses nothing (sb3_hfql.angles.detect_pairs; ours).
+DETECT_ANGLES = "detect"
+ANGLE_MODES = (DETECT_ANGLES, "auto")
+
+
 SETTINGS: tuple[Setting, ...] = (
     Setting("learning_rate", 0.1, "real", "alpha of eq. 6, in (0, 1]", metavar="ALPHA"),
     Setting("gamma", 0.99, "real", "discount factor"),
@@ -200,9 +206,10 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("observation_bounds", None, None, "the box to partition: (low, high), 'auto' or None"),
     Setting(
         "angle_inputs",
+        DETECT_ANGLES,
         None,
-        None,
-        "(cos, sin) input pairs each read as one angle atan2(sin, cos): 'auto', [[cos, sin], ...] or None",
+        "(cos, sin) input pairs each read as one angle atan2(sin, cos): 'detect' (those on the unit "
+        "circle), 'auto', [[cos, sin], ...] or None",
     ),
     Setting(
         "tilings",
@@ -594,14 +601,14 @@ def check_pairs(value: Any, n_inputs: int | None, what: str) -> AnglePairs:
 
 
 def check_angle_inputs(value: Any, what: str = "angle_inputs") -> str | AnglePairs | None:
-    """None, ``"auto"``, or (cos index, sin index) pairs (checked against the space by
+    """None, ``"detect"``, ``"auto"``, or (cos index, sin index) pairs (checked against the space by
     :func:`resolve_pairs` once it is known); a ValueError otherwise."""
-    if value is None or (isinstance(value, str) and value == "auto"):
+    if value is None or (isinstance(value, str) and value in ANGLE_MODES):
         return value
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
         raise ValueError(
-            f"{what} must be None, 'auto' or a list of (cos index, sin index) pairs, e.g. [(0, 1)], "
-            f"got {value!r}"[:500]
+            f"{what} must be None, 'detect', 'auto' or a list of (cos index, sin index) pairs, e.g. "
+            f"[(0, 1)], got {value!r}"[:500]
         )
     return check_pairs(value, None, what)
 
@@ -975,6 +982,8 @@ __all__ = [
     "default_q_init",
     "default_regime",
     "resolve_rule_base",
+    "ANGLE_MODES",
+    "DETECT_ANGLES",
     "check_angle_inputs",
     "check_pairs",
     "rule_base_config_of",

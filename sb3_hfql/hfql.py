@@ -10,9 +10,10 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
 
-from sb3_hfql.angles import resolve_pairs
+from sb3_hfql.angles import as_list, detect_pairs, resolve_pairs
 from sb3_hfql.base import RuleBaseAlgorithm
 from sb3_hfql.config import (
+    DETECT_ANGLES,
     SPLIT_MODES,
     VARIANTS,
     RuleBaseConfig,
@@ -110,10 +111,14 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         entries are ignored: its angle spans [-pi, pi])
     :param angle_inputs: (cos, sin) pairs of a Box observation that the rule base reads as one
         angle ``atan2(sin, cos)`` each, in the cosine's place (:mod:`sb3_hfql.angles`; ours, not the
-        paper's): ``[(cos index, sin index), ...]``; ``"auto"``, every pair of adjacent inputs the
-        space bounds to [-1, 1] (Pendulum-v1: ``[(0, 1)]``, Acrobot-v1: ``[(0, 1), (2, 3)]``); or None
-        (the default), every input as it is. The model still takes the env's own observations; the
-        rule base, its rules and the exported controllers have the angles as inputs
+        paper's): ``"detect"`` (the default), the pairs ``"auto"`` would take whose values over the
+        env's reset and 32 random steps lie on the unit circle, with an angle that moves, so that
+        the angle holds everything the pair does (found once, at construction, and saved with the
+        model; a warning if one later leaves the circle); ``"auto"``, every pair of adjacent inputs
+        the space bounds to [-1, 1] (Pendulum-v1: ``[(0, 1)]``, Acrobot-v1: ``[(0, 1), (2, 3)]``);
+        ``[(cos index, sin index), ...]``; or None, every input as it is. The model still takes the
+        env's own observations; the rule base, its rules and the exported controllers have the
+        angles as inputs
     :param tilings: fuzzy tile coding (ours, not the paper's): this many copies of the uniform grid,
         copy k shifted on each input by a different fraction of a set's spacing, every rule of every
         copy learning as one rule base whose activations are normalised over all of them, so Q is the
@@ -191,7 +196,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         convergence_tolerance: float = 0.05,
         action_centres: int | tuple | None = None,
         observation_bounds: tuple | str | None = None,
-        angle_inputs: str | list | tuple | None = None,
+        angle_inputs: str | list | tuple | None = DETECT_ANGLES,
         tilings: int = 1,
         q_init: float | None = None,
         trace_lambda: float | None = None,
@@ -262,10 +267,16 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         # The bounds "auto" (or an unbounded space) measured: saved with the model, so a loaded
         # or exported model partitions the same box without an env to measure.
         self.measured_observation_bounds: tuple[list[float], list[float]] | None = None
+        # The pairs angle_inputs="detect" found (None: not looked yet): saved with the model, so a
+        # loaded or exported model reads the same inputs without an env to look at.
+        self.detected_angle_pairs: list[list[int]] | None = None
         self._checked_alpha = -1.0  # the last learning rate _current_rates checked
         self._clipped_fraction = 0.0  # share of observations outside the bounds in the last window
         self._clipping_warned = False
+        self._angles_warned = False  # a pair angle_inputs="detect" read as an angle left the circle
         self._n_updates = 0  # transitions the rule base learned from (train/n_updates)
+        if _init_setup_model:  # a model being loaded takes the pairs its file found
+            self._detect_angle_pairs()
         self._validate()
         self.exploration_rate = self.exploration_initial_eps
         if _init_setup_model:
@@ -304,8 +315,29 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         return observation_inputs(space) - len(self._angle_pairs())
 
     def _angle_pairs(self) -> tuple[tuple[int, int], ...]:
-        """The (cos, sin) pairs ``angle_inputs`` names in this model's observation space."""
-        return resolve_pairs(getattr(self, "angle_inputs", None), self.observation_space)
+        """The (cos, sin) pairs ``angle_inputs`` names in this model's observation space (under
+        ``"detect"``, those :meth:`_detect_angle_pairs` found; none before it looked)."""
+        value = getattr(self, "angle_inputs", None)
+        if value == DETECT_ANGLES:
+            return tuple((int(cos), int(sin)) for cos, sin in (self.detected_angle_pairs or ()))
+        return resolve_pairs(value, self.observation_space)
+
+    def _detect_angle_pairs(self) -> None:
+        """Resolve ``angle_inputs="detect"`` once (:func:`sb3_hfql.angles.detect_pairs`), before the
+        settings that follow the input count. A model loaded from a file saved by 0.2 (before
+        angle_inputs) reads every input as it is, as it was trained."""
+        if getattr(self, "angle_inputs", None) != DETECT_ANGLES or self.detected_angle_pairs is not None:
+            return
+        if LOADING.get() or getattr(self, "observation_space", None) is None:
+            self.detected_angle_pairs = []
+            return
+        env = getattr(self, "env", None)
+        if env is None:
+            return
+        # The rollout draws from the env and its action space; _setup_model seeds them afterwards.
+        self.detected_angle_pairs = as_list(detect_pairs(self.observation_space, env))
+        if self.detected_angle_pairs and self.verbose >= 1:
+            print(f"HFQL: inputs {self.detected_angle_pairs} read as angles (angle_inputs='detect')")
 
     def _tabular_sizes(self) -> tuple[int, ...] | None:
         """Values per input of a tabular observation space (Discrete, MultiDiscrete, MultiBinary,
@@ -335,6 +367,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
 
     # -- model construction ---------------------------------------------------------------------
     def _setup_model(self) -> None:
+        self._detect_angle_pairs()
         self._validate()
         self._tabular = self._tabular_sizes() is not None
         self._setup_lr_schedule()

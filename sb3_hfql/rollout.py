@@ -15,8 +15,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_hfql.angles import to_angles
-from sb3_hfql.config import CLIPPED_CHECK_STEPS, CLIPPED_WARNING_SHARE
+from sb3_hfql.angles import CIRCLE_TOLERANCE, off_circle, to_angles
+from sb3_hfql.config import CLIPPED_CHECK_STEPS, CLIPPED_WARNING_SHARE, DETECT_ANGLES
 from sb3_hfql.learning.expansion import specialise_matched
 from sb3_hfql.learning.kernels import act_batch, compiled, update_batch
 from sb3_hfql.rulebase.geometry import N_RULES
@@ -84,6 +84,8 @@ class RolloutSteps:
     _n_updates: int
     _clipped_fraction: float
     _clipping_warned: bool
+    _angles_warned: bool
+    angle_inputs: Any
     split_timing: str
     observation_space: Any
     _tabular: bool
@@ -104,7 +106,10 @@ class RolloutSteps:
             rows = np.array(observations, dtype=np.float64, order="C")
             if not self.policy.angle_pairs:
                 return rows
-            return to_angles(rows.reshape(-1, self.policy.observation_size), self.policy.angle_pairs)
+            rows = rows.reshape(-1, self.policy.observation_size)
+            if self.angle_inputs == DETECT_ANGLES and not self._angles_warned:
+                self._check_detected_angles(rows)
+            return to_angles(rows, self.policy.angle_pairs)
         if isinstance(observations, tuple):  # a Tuple space's components
             return observation_rows(self.observation_space, observations)
         return np.array(observations, dtype=np.float64, order="C").reshape(-1, self.policy.layout.n_dims)
@@ -265,6 +270,20 @@ class RolloutSteps:
                 f"Widen observation_bounds, or pass observation_bounds='auto' (it measures the range, and "
                 f"takes [-clip_obs, clip_obs] for a VecNormalize env, whose space keeps the raw bounds).",
                 stacklevel=4,  # the user's learn() call
+            )
+
+    def _check_detected_angles(self, rows: np.ndarray) -> None:
+        """Warn once when a pair that ``angle_inputs="detect"`` read as an angle leaves the unit circle
+        (the angle then drops what the pair says beyond its direction)."""
+        deviation = off_circle(rows, self.policy.angle_pairs)
+        if deviation > CIRCLE_TOLERANCE:
+            self._angles_warned = True
+            warnings.warn(
+                f"HFQL: the inputs {[list(pair) for pair in self.policy.angle_pairs]}, read as angles "
+                f"atan2(sin, cos) because the first observations lay on the unit circle "
+                f"(angle_inputs='detect'), left it (|cos^2 + sin^2 - 1| = {deviation:.3g}); the angle "
+                f"keeps only their direction. Pass angle_inputs=None to read every input as it is.",
+                stacklevel=5,  # the user's learn() call
             )
 
     def _raise_non_finite(self, rewards: np.ndarray, next_obs: np.ndarray) -> None:

@@ -294,6 +294,11 @@ def _centres_per_dimension(action_space: spaces.Space, action_centres: int | Seq
     return per_dim
 
 
+def check_action_space(action_space: spaces.Space) -> None:
+    """The ValueError HFQL raises for an action space it cannot act in (before any rollout samples it)."""
+    _centres_per_dimension(action_space, None)
+
+
 def candidate_count(action_space: spaces.Space, action_centres: int | Sequence | None) -> int:
     """J, the number of candidate actions :func:`action_centres_of` would build, without building them."""
     per_dim = _centres_per_dimension(action_space, action_centres)
@@ -355,15 +360,12 @@ def normalised_bounds(env: VecEnv | None) -> tuple[np.ndarray, np.ndarray] | Non
     return np.full(shape, -clip), np.full(shape, clip)
 
 
-def measure_bounds(
-    env: VecEnv, steps: int = WARMUP_STEPS, margin: float = MARGIN, notice_after: float | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Each input's range over ``steps`` env steps of uniformly random actions, widened by ``margin``.
-
-    The rollout starts with ``env.reset()`` and counts the true last observation of every episode
-    that ends. An input that never moved gets a range of 1 on either side of its value. A rollout
-    still running ``notice_after`` seconds in prints one line to stderr saying what it is doing.
-    """
+def random_observations(env: VecEnv, steps: int, notice_after: float | None = None) -> np.ndarray:
+    """The (n, inputs) float64 observations of ``env.reset()`` and ``steps`` env steps (summed over
+    the VecEnv's envs) of uniformly random actions, the true last observation of every episode that
+    ends included. A rollout still running ``notice_after`` seconds in prints one line to stderr
+    (the bounds' warm-up: what it does and how to skip it). It draws from the env and its action
+    space: reseed afterwards."""
     observations = [np.asarray(env.reset(), dtype=np.float64)]
     n_steps = max(math.ceil(steps / env.num_envs), 1)
     start, noticed = time.monotonic(), notice_after is None
@@ -382,7 +384,19 @@ def measure_bounds(
         observations.append(np.asarray(obs, dtype=np.float64))
         for idx in np.flatnonzero(dones):
             observations.append(np.asarray(infos[idx]["terminal_observation"], dtype=np.float64)[None])
-    seen = np.concatenate(observations).reshape(-1, env.observation_space.shape[0])  # type: ignore[index]
+    return np.concatenate(observations).reshape(-1, env.observation_space.shape[0])  # type: ignore[index]
+
+
+def measure_bounds(
+    env: VecEnv, steps: int = WARMUP_STEPS, margin: float = MARGIN, notice_after: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each input's range over ``steps`` env steps of uniformly random actions, widened by ``margin``.
+
+    The rollout starts with ``env.reset()`` and counts the true last observation of every episode
+    that ends. An input that never moved gets a range of 1 on either side of its value. A rollout
+    still running ``notice_after`` seconds in prints one line to stderr saying what it is doing.
+    """
+    seen = random_observations(env, steps, notice_after)
     seen = seen[np.isfinite(seen).all(axis=1)]
     if seen.shape[0] == 0:
         raise ValueError(
@@ -402,11 +416,13 @@ __all__ = [
     "MIN_OBSERVATION_WIDTH",
     "WARMUP_STEPS",
     "bounds_to_partition",
+    "check_action_space",
     "check_tabular_rows",
     "measure_bounds",
     "normalised_bounds",
     "observation_inputs",
     "observation_rows",
+    "random_observations",
     "tabular_sizes",
     "tabular_values",
     "tuple_observation_rows",

@@ -493,6 +493,12 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
     assert defaults_sweep.neighbour_change("eps end 0.01", {}) == {"exploration_final_eps": 0.01}
     assert defaults_sweep.neighbour_change("600 rules", {}) == {"max_rules": 600}
     assert defaults_sweep.neighbour_change("crisp", {}) == {"membership": "crisp"}
+    assert defaults_sweep.neighbour_change("150000 steps", {}) == {"n_timesteps": 150_000}
+    budget = defaults_sweep.candidate("ac 150000 steps", n_dims=6)  # a budget neighbour trains that long
+    assert defaults_sweep.split_budget(budget, zoo_budget=100_000, quick=False) == (
+        tuned_hyperparameters("Acrobot-v1"),
+        150_000,
+    )
     # replays add a buffer only to a section without one
     assert defaults_sweep.neighbour_change("2 replays", {}) == {"replay_steps": 2, "replay_buffer_size": 1000}
     assert defaults_sweep.neighbour_change("8 replays", {"replay_buffer_size": 500}) == {"replay_steps": 8}

@@ -26,7 +26,7 @@ def _equal_state(a: dict, b: dict) -> bool:
 # -- 1. copies and unpickled policies learn into their own saved state --------------------------
 @pytest.fixture(scope="module")
 def pendulum():
-    return HFQL("FuzzyPolicy", "Pendulum-v1", seed=0).learn(500)
+    return HFQL("FuzzyPolicy", "Pendulum-v1", angle_inputs=None, seed=0).learn(500)  # 3 inputs: it grows
 
 
 def test_deepcopy_learns_into_its_own_state(pendulum, tmp_path):

@@ -40,6 +40,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_hfql import HFQL
+from sb3_hfql.angles import DETECT_STEPS
 
 BOX2 = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 CAR_SPACE = gym.make("MountainCar-v0").observation_space
@@ -677,10 +678,13 @@ def _assert_usable(model: HFQL, tmp_path: Path, steps_done: int) -> None:
     "kwargs", [{}, {"variant": "HFQL", "max_rules": 12, "min_samples": 3}], ids=["FQL", "HFQL"]
 )
 def test_env_exception_leaves_model_usable(tmp_path, kwargs):
-    model = HFQL(FlakyEnv(fail_at=250), seed=0, **kwargs)
+    env = FlakyEnv(fail_at=250)
+    model = HFQL(env, seed=0, **kwargs)
+    looked = env.calls  # angle_inputs="detect" stepped it to look at its two inputs bounded to [-1, 1]
+    assert looked == DETECT_STEPS
     with pytest.raises(RuntimeError, match="sensor failure"):
         model.learn(1000)
-    _assert_usable(model, tmp_path, 249)
+    _assert_usable(model, tmp_path, 249 - looked)
 
 
 @pytest.mark.parametrize(

@@ -52,7 +52,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 
-from sb3_hfql.config import hyperparameter_names
+from sb3_hfql.config import DETECT_ANGLES, hyperparameter_names
 from sb3_hfql.files import atomic as atomic_files
 from sb3_hfql.files import bounded_npz
 from sb3_hfql.learning.locking import rule_base_lock
@@ -381,6 +381,10 @@ def _snapshot(model: Any, secret: bytes | None) -> tuple[dict[str, Any], dict[st
         if name == "observation_bounds" and model.measured_observation_bounds is not None:
             value = [list(side) for side in model.measured_observation_bounds]
             notes.append("observation_bounds holds the bounds the model measured (it was None or 'auto')")
+        if name == "angle_inputs" and value == DETECT_ANGLES:  # what it found: None, or the pairs
+            value = model.detected_angle_pairs or None
+            if value:
+                notes.append("angle_inputs holds the (cos, sin) pairs the model detected (it was 'detect')")
         hyperparameters[name] = _jsonable(value, name)
 
     state = policy.state_dict()
@@ -762,6 +766,7 @@ def _model_from_document(cls, document: dict, env: Any, hyper_override: Mapping 
         hyperparameters["observation_bounds"] = tuple(bounds)
     if hyperparameters.get("policy_kwargs") is None:
         hyperparameters.pop("policy_kwargs", None)
+    hyperparameters.setdefault("angle_inputs", None)  # 0.2 exported none: every input as it is
     hyperparameters.update(hyper_override or {})
     try:
         if env is not None:
