@@ -62,6 +62,9 @@ ac gamma 0.98;ac eps end 0.02;ac 2 replays;ac visits 10"
         --stem defaults_sweep_angle_03 --candidates "current;angle"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole,Acrobot,LunarLander --seed-list 0-4 \
         --stem defaults_sweep_wide_variance_angles --candidates "current;variance;variance, 50 samples"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_section2 --candidates "cp section;cp lambda 0.8;cp eps end 0.005;\
+cp eps end 0.02;cp eps 0.2;cp 10 samples;cp 15 samples;cp alpha 0.08;cp gamma 0.98;cp 1000 rules;cp 3000 rules"
 
 A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
@@ -186,6 +189,16 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
             # budgets past the zoo's 50k (2026-12-24; DQN's CPU time allows about 100k)
             "75000 steps",
             "100000 steps",
+            # the neighbours of the section with epsilon ending at 0.01 (2026-12-24, ten tuning seeds)
+            "eps end 0.005",
+            "eps end 0.02",
+            "eps 0.2",
+            "10 samples",
+            "15 samples",
+            "alpha 0.08",
+            "gamma 0.98",
+            "1000 rules",
+            "3000 rules",
         ),
     ),
     # its section: the defaults reading the angles; the second row of names on ten tuning seeds (2026-12-23)

@@ -245,6 +245,15 @@ def test_a_file_saved_before_angle_inputs_loads_with_every_input_as_it_was(tmp_p
     )
 
 
+def test_a_rule_spec_over_the_raw_inputs_says_how_to_read_them():
+    spec = {"grid": 3, "rules": ["IF x0 is ZERO AND x1 is ZERO AND x2 is ZERO THEN action 2"]}
+    with pytest.raises(
+        ValueError, match=r"'x0' is not an input.*angle_inputs=None to name the observation's raw"
+    ):
+        HFQL.from_rules("Pendulum-v1", spec)
+    assert HFQL.from_rules("Pendulum-v1", spec, angle_inputs=None).policy.layout.n_dims == 3
+
+
 def test_policy_kwargs_cannot_set_the_angles():
     with pytest.raises(ValueError, match="HFQL's own arguments"):
         HFQL("Pendulum-v1", policy_kwargs={"angle_inputs": "auto"})

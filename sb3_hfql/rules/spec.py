@@ -218,6 +218,14 @@ def resolve_rule_spec(spec: Any, policy) -> np.ndarray:
         raise ValueError(f"rule spec grid {list(grid)} differs from the model's grid {list(policy.grid)}")
     grid = tuple(policy.grid)
     names, words = _spec_inputs(spec)
+    # A model reading (cos, sin) pairs as angles (angle_inputs; the default detects them) has fewer
+    # inputs than its observation: say how to write a spec over the raw ones.
+    angles = (
+        " (the model reads its (cos, sin) pairs as angles, angle_inputs; build it with "
+        "angle_inputs=None to name the observation's raw inputs)"
+        if getattr(policy, "angle_pairs", ())
+        else ""
+    )
     if names and len(names) != n_dims:
         raise ValueError(f"rule spec lists {len(names)} inputs but the observation has {n_dims}")
     defaults = default_input_names(policy, n_dims)  # x0, x1, ...; a Discrete observation's: state
@@ -311,7 +319,7 @@ def resolve_rule_spec(spec: Any, policy) -> np.ndarray:
             elif key in names:
                 k = names.index(key)
             else:
-                raise ValueError(f"{where}: {key!r} is not an input; inputs are {names}")
+                raise ValueError(f"{where}: {key!r} is not an input; inputs are {names}{angles}")
             axes[k] = set_indices(k, value, where)
         j = _resolve_action(then, policy, action_names, where)
         chosen[np.ix_(*axes)] = j
