@@ -65,6 +65,9 @@ ac gamma 0.98;ac eps end 0.02;ac 2 replays;ac visits 10"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
         --stem defaults_sweep_cartpole_section2 --candidates "cp section;cp lambda 0.8;cp eps end 0.005;\
 cp eps end 0.02;cp eps 0.2;cp 10 samples;cp 15 samples;cp alpha 0.08;cp gamma 0.98;cp 1000 rules;cp 3000 rules"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_explore --candidates "ac section;ac eps end 0.01;ac eps end 0.04;\
+ac explore 0.2;ac explore 0.05;ac gamma 0.995;ac eps 0.2"
 
 A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
@@ -218,6 +221,13 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
             # budgets past the zoo's 100k (2026-12-24; DQN's CPU time allows about 230k)
             "150000 steps",
             "200000 steps",
+            # the exploration and horizon around the section with epsilon 0.02 (2026-12-24, ten seeds)
+            "eps end 0.01",
+            "eps end 0.04",
+            "explore 0.2",
+            "explore 0.05",
+            "gamma 0.995",
+            "eps 0.2",
         ),
     ),
 }
