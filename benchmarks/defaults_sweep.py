@@ -68,6 +68,8 @@ cp eps end 0.02;cp eps 0.2;cp 10 samples;cp 15 samples;cp alpha 0.08;cp gamma 0.
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
         --stem defaults_sweep_acrobot_explore --candidates "ac section;ac eps end 0.01;ac eps end 0.04;\
 ac explore 0.2;ac explore 0.05;ac gamma 0.995;ac eps 0.2"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot,LunarLander --seed-list 0-4,10-14 \
+        --stem defaults_sweep_wide_q0 --candidates "current;q0"
 
 A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
@@ -283,7 +285,11 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "variance, no traces": dict(expansion_policy="variance", trace_lambda=0.0, trace_kind="accumulating"),
         "td_error, no traces": dict(trace_lambda=0.0, trace_kind="accumulating"),
         "fuzzy": dict(membership="triangular"),
+        # q_init past two inputs: "q0" is what the default has resolved to on Acrobot and LunarLander
+        # since 2026-12-24 (sb3_hfql.initial_values), so their "current" rows in files from before
+        # (defaults_sweep_wide_q0.md among them) are q_init 100, today's "q100"
         "q0": dict(q_init=0.0),
+        "q100": dict(q_init=100.0),
         "q10": dict(q_init=10.0),
         "q30": dict(q_init=30.0),
         "1000d": dict(max_rules=1000 * n_dims),

@@ -83,7 +83,9 @@ def default_regime(n_dims: int, hierarchical: bool, tabular: bool = False, varia
 # takes hundreds of sweeps to lower its optimism below what ending an episode is worth, so until
 # then the greedy policy avoids the goal (Taxi-v4 -444, CliffWalking-v1 looping to its 200-step
 # limit); 1 is optimistic for tasks whose rewards are at most 1 a step and deflates in a few sweeps
-# (chosen on training seeds 0-4 by benchmarks/tabular_defaults.py, reported on 100-104).
+# (chosen on training seeds 0-4 by benchmarks/tabular_defaults.py, reported on 100-104). Past two
+# continuous inputs HFQL chooses it from the env's rewards before this default applies, within
+# [0, 100] (sb3_hfql.initial_values: CartPole-v1 100, Acrobot-v1 and LunarLander-v3 0).
 Q_INIT_DEFAULTS: dict[str, float] = {"continuous": 100.0, "tabular": 1.0}
 
 
@@ -222,8 +224,9 @@ SETTINGS: tuple[Setting, ...] = (
         "q_init",
         None,
         "real",
-        "initial q of every rule (optimistic values drive exploration); default: 100 over continuous "
-        "inputs, 1 over a tabular observation",
+        "initial q of every rule (optimistic values drive exploration); default: 100 over one or two "
+        "continuous inputs, 1 over a tabular observation, past two the median reward of 500 random steps "
+        "/ (1 - gamma) within [0, 100]",
         metavar="Q",
     ),
     Setting(

@@ -6,6 +6,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
@@ -24,12 +25,14 @@ from sb3_hfql.config import (
     check_policy_kwargs,
     check_seed,
     checked_learning_rate,
+    default_regime,
     format_bytes,
     memory_limit,
     policy_and_env,
     rule_base_config_of,
 )
 from sb3_hfql.files.sb3_zip import LOADING
+from sb3_hfql.initial_values import measure_q_init
 from sb3_hfql.learning.expansion import Growth, growth_due, make_growth, specialise
 from sb3_hfql.learning.kernels import Settings, clear_traces, make_replay, make_workspace, replay_bytes
 from sb3_hfql.learning.locking import rule_base_lock
@@ -126,9 +129,13 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         not grow: ``max_rules="auto"`` then means the tiled uniform grid, and the default grid counts
         the rules of every copy (at most 4096 in all, at least 2 sets per input)
     :param q_init: initial q of every rule and action; optimistic values make the agent try
-        what it has not tried. None: 100 over continuous inputs (MountainCarContinuous needs it)
-        and 1 over a tabular observation, where 100 would take too long to fall below what reaching
-        the goal is worth (``config.Q_INIT_DEFAULTS``)
+        what it has not tried. None: 100 over one or two continuous inputs (MountainCarContinuous
+        needs it), 1 over a tabular observation, where 100 would take too long to fall below what
+        reaching the goal is worth (``config.Q_INIT_DEFAULTS``), and past two continuous inputs
+        what the env's median reward over 500 random steps is worth forever, ``median / (1 -
+        gamma)``, kept within [0, 100] (CartPole-v1: 100; Acrobot-v1 and LunarLander-v3, which
+        charge a cost a step: 0; ``sb3_hfql.initial_values``), chosen when the model is built and
+        saved with it as ``q_init``
     :param trace_lambda: eligibility-trace decay lambda of FQL(lambda), in [0, 1]; 0 is the
         paper's FQL; None: 0.95 for a uniform grid over up to two inputs, 0 for a grown one over
         up to two (the paper's) or a table, 0.9 past two inputs (``config.SCALED_DEFAULTS``)
@@ -254,6 +261,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         self.angle_inputs = angle_inputs
         self.tilings = tilings
         self.q_init = q_init
+        self._q_init_default = q_init is None  # past two inputs, _setup_model chooses it from the rewards
         self.trace_lambda = trace_lambda
         self.trace_kind = trace_kind
         self.exploration_fraction = exploration_fraction
@@ -339,6 +347,30 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         if self.detected_angle_pairs and self.verbose >= 1:
             print(f"HFQL: inputs {self.detected_angle_pairs} read as angles (angle_inputs='detect')")
 
+    def _choose_q_init(self) -> None:
+        """Resolve a default ``q_init`` (None) past two continuous inputs once, from the rewards of
+        a random rollout (:func:`sb3_hfql.initial_values.measure_q_init`), once every setting is
+        checked and an over-budget rule base refused. A model loaded from a file keeps the q_init
+        it holds."""
+        wanted, self._q_init_default = getattr(self, "_q_init_default", False), False
+        space, env = getattr(self, "observation_space", None), getattr(self, "env", None)
+        if (
+            not wanted
+            or LOADING.get()
+            or env is None
+            or not isinstance(space, spaces.Box)
+            or len(space.shape) != 1
+        ):
+            return  # a tabular space takes its own default (the policy refuses other spaces)
+        n_dims = self._n_inputs() or 0
+        if default_regime(n_dims, hierarchical=True) != "wide":
+            return
+        checked_layout(n_dims, self.action_space, self.rule_base_config)  # refused before the rollout
+        # The rollout draws from the env and its action space; _setup_model seeds them afterwards.
+        self.q_init = measure_q_init(env, self.gamma, notice_after=NOTICE_AFTER_SECONDS)
+        if self.verbose >= 1:
+            print(f"HFQL: q_init {self.q_init:g} from the rewards of random steps (q_init=None)")
+
     def _tabular_sizes(self) -> tuple[int, ...] | None:
         """Values per input of a tabular observation space (Discrete, MultiDiscrete, MultiBinary,
         a Tuple of them); None for a Box (or before the model has a space)."""
@@ -371,6 +403,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         self._validate()
         self._tabular = self._tabular_sizes() is not None
         self._setup_lr_schedule()
+        self._choose_q_init()
         self.set_random_seed(self.seed)
         self._measure_observation_bounds()
         self.exploration_schedule = exploration_schedule(

@@ -17,7 +17,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
@@ -344,6 +344,10 @@ def action_centres_of(action_space: spaces.Space, action_centres: int | Sequence
 
 # -- the box a rule base partitions (observation_bounds=None/"auto") --
 WARMUP_STEPS = 2_000  # env steps (summed over the VecEnv's envs) of the warm-up rollout
+BOUNDS_NOTICE = (
+    "HFQL: measuring the observation bounds from {steps} random steps ({done} done in {seconds} s); "
+    "pass observation_bounds=(low, high) to skip this warm-up"
+)
 MARGIN = 0.1  # measured ranges are widened by this share of their span on each side
 
 
@@ -360,31 +364,47 @@ def normalised_bounds(env: VecEnv | None) -> tuple[np.ndarray, np.ndarray] | Non
     return np.full(shape, -clip), np.full(shape, clip)
 
 
-def random_observations(env: VecEnv, steps: int, notice_after: float | None = None) -> np.ndarray:
-    """The (n, inputs) float64 observations of ``env.reset()`` and ``steps`` env steps (summed over
-    the VecEnv's envs) of uniformly random actions, the true last observation of every episode that
-    ends included. A rollout still running ``notice_after`` seconds in prints one line to stderr
-    (the bounds' warm-up: what it does and how to skip it). It draws from the env and its action
-    space: reseed afterwards."""
+class Rollout(NamedTuple):
+    """What :func:`random_rollout` saw: its observations and the rewards of its steps."""
+
+    observations: np.ndarray  # (n, inputs) float64, the true last observation of every episode included
+    rewards: np.ndarray  # (n_steps * num_envs,) float64: every env's reward at every step
+
+
+def random_rollout(
+    env: VecEnv, steps: int, notice_after: float | None = None, notice: str = BOUNDS_NOTICE
+) -> Rollout:
+    """The observations of ``env.reset()`` and ``steps`` env steps (summed over the VecEnv's envs)
+    of uniformly random actions, the true last observation of every episode that ends included, and
+    the rewards of those steps. A rollout still running ``notice_after`` seconds in prints one line
+    to stderr: ``notice`` with ``{steps}``, ``{done}`` and ``{seconds}`` filled in (what it does
+    and how to skip it). It draws from the env and its action space: reseed afterwards."""
     observations = [np.asarray(env.reset(), dtype=np.float64)]
+    rewards = []
     n_steps = max(math.ceil(steps / env.num_envs), 1)
     start, noticed = time.monotonic(), notice_after is None
     for step in range(n_steps):
         if not noticed and time.monotonic() - start > notice_after:  # type: ignore[operator]
             noticed = True
+            done, seconds = f"{step * env.num_envs:,}", f"{time.monotonic() - start:.0f}"
             print(
-                f"HFQL: measuring the observation bounds from {n_steps * env.num_envs:,} random steps "
-                f"({step * env.num_envs:,} done in {time.monotonic() - start:.0f} s); pass "
-                f"observation_bounds=(low, high) to skip this warm-up",
+                notice.format(steps=f"{n_steps * env.num_envs:,}", done=done, seconds=seconds),
                 file=sys.stderr,
                 flush=True,
             )
         actions = np.array([env.action_space.sample() for _ in range(env.num_envs)])
-        obs, _, dones, infos = env.step(actions)
+        obs, reward, dones, infos = env.step(actions)
         observations.append(np.asarray(obs, dtype=np.float64))
+        rewards.append(np.asarray(reward, dtype=np.float64).reshape(-1))
         for idx in np.flatnonzero(dones):
             observations.append(np.asarray(infos[idx]["terminal_observation"], dtype=np.float64)[None])
-    return np.concatenate(observations).reshape(-1, env.observation_space.shape[0])  # type: ignore[index]
+    seen = np.concatenate(observations).reshape(-1, env.observation_space.shape[0])  # type: ignore[index]
+    return Rollout(seen, np.concatenate(rewards))
+
+
+def random_observations(env: VecEnv, steps: int, notice_after: float | None = None) -> np.ndarray:
+    """The observations of :func:`random_rollout` (the bounds' warm-up and the angle detection)."""
+    return random_rollout(env, steps, notice_after).observations
 
 
 def measure_bounds(
@@ -410,11 +430,13 @@ def measure_bounds(
 
 
 __all__ = [
+    "BOUNDS_NOTICE",
     "MARGIN",
     "MAX_ACTION_BOUND",
     "MAX_DISCRETE_END",
     "MIN_OBSERVATION_WIDTH",
     "WARMUP_STEPS",
+    "Rollout",
     "bounds_to_partition",
     "check_action_space",
     "check_tabular_rows",
@@ -423,6 +445,7 @@ __all__ = [
     "observation_inputs",
     "observation_rows",
     "random_observations",
+    "random_rollout",
     "tabular_sizes",
     "tabular_values",
     "tuple_observation_rows",

@@ -179,7 +179,7 @@ def test_the_default_reads_pairs_on_the_unit_circle_as_angles_and_learns_what_au
 
 def test_detect_takes_only_pairs_on_the_circle_and_leaves_other_envs_alone():
     env = CirclePairs()
-    model = HFQL(env, seed=0)
+    model = HFQL(env, seed=0, q_init=100.0)  # a q_init given: the env steps for the detection alone
     # (2, 3) is off the circle, (4, 5) is on it but never moves: neither is an angle
     assert model.detected_angle_pairs == [[0, 1]] and model.policy.layout.n_dims == 5
     assert HFQL(CirclePairs(), angle_inputs="auto").policy.angle_pairs == ((0, 1), (2, 3), (4, 5))
@@ -188,7 +188,7 @@ def test_detect_takes_only_pairs_on_the_circle_and_leaves_other_envs_alone():
     cartpole = gym.make("CartPole-v1")  # no pair bounded to [-1, 1]: no rollout
     counted = CirclePairs()
     counted.observation_space = gym.spaces.Box(-2.0, 2.0, (6,), np.float32)
-    assert HFQL(counted).detected_angle_pairs == [] and counted.steps == 0
+    assert HFQL(counted, q_init=100.0).detected_angle_pairs == [] and counted.steps == 0
     assert HFQL(cartpole).detected_angle_pairs == []
     rows = np.array([[1.0, 0.0, np.nan], [0.0, 1.0, 0.0]])
     assert off_circle(rows, ((0, 1),)) == 0.0 and off_circle(rows, ((1, 2),)) == np.inf

@@ -113,11 +113,14 @@ Pendulum-v1:
 # --stem defaults_sweep_acrobot_more, then defaults_sweep_acrobot_more_check: -154.9 against -170.2
 # over the ten seeds); on training seeds 100-104 -128.2 against the defaults' -154.2, on 105-109
 # -126.7 against -175.0 (benchmarks/results/tuning/acrobot_eps_end/, benchmarks/classic_control.py).
+# q_init 100 is pinned: it was the default when the section was chosen and measured (past two inputs
+# the default follows the rewards since, which makes it 0 here: sb3_hfql.initial_values).
 Acrobot-v1:
   n_timesteps: !!float 1e5
   policy: FuzzyPolicy
   angle_inputs: auto
   exploration_final_eps: 0.02
+  q_init: 100.0
 
 # CartPole: the defaults past two inputs (a crisp rule base grown to 500 * d rules, replacing traces
 # with lambda 0.9) splitting by the paper's variance policy instead of the TD error, and exploring at
