@@ -70,6 +70,11 @@ cp eps end 0.02;cp eps 0.2;cp 10 samples;cp 15 samples;cp alpha 0.08;cp gamma 0.
 ac explore 0.2;ac explore 0.05;ac gamma 0.995;ac eps 0.2"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot,LunarLander --seed-list 0-4,10-14 \
         --stem defaults_sweep_wide_q0 --candidates "current;q0"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole,Acrobot,LunarLander \
+        --seed-list 0-4,10-14 --stem defaults_sweep_wide_after_q --candidates "current;variance;eps end 0.01;\
+variance, eps end 0.01"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_q --candidates "ac section;ac q_init 0"
 
 A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
@@ -366,6 +371,9 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "variance": dict(expansion_policy="variance"),
         "variance, 10 samples": dict(expansion_policy="variance", min_samples=10),
         "variance, 50 samples": dict(expansion_policy="variance", min_samples=50),
+        # CartPole-v1's section as the wide default, once q_init followed the rewards (2026-12-24)
+        "variance, eps end 0.01": dict(expansion_policy="variance", exploration_final_eps=0.01),
+        "eps end 0.01": dict(exploration_final_eps=0.01),
     }
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
         section = tuned_hyperparameters(env_id, with_run_keys=True)
