@@ -88,3 +88,13 @@ def test_bad_rewards_and_over_budget_rule_bases_are_refused_before_or_by_the_rol
     assert env.steps == 0
     HFQL(RewardEnv(3, -1.0), verbose=1)
     assert "HFQL: q_init 0 from the rewards of random steps" in capsys.readouterr().out
+
+
+def test_a_long_rollout_says_so_once(monkeypatch, capsys):
+    import sb3_hfql.hfql
+
+    monkeypatch.setattr(sb3_hfql.hfql, "NOTICE_AFTER_SECONDS", 0.0)
+    HFQL(RewardEnv(3, -1.0), seed=0)
+    err = capsys.readouterr().err
+    assert err.count("HFQL: choosing q_init from the rewards of 500 random steps") == 1
+    assert "pass q_init=<number> to skip this rollout" in err
