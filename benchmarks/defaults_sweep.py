@@ -75,6 +75,8 @@ ac explore 0.2;ac explore 0.05;ac gamma 0.995;ac eps 0.2"
 variance, eps end 0.01"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
         --stem defaults_sweep_acrobot_q --candidates "ac section;ac q_init 0"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs LunarLander --seed-list 0-4,10-14 \
+        --stem defaults_sweep_lunarlander_300k --candidates "ll section;defaults, 300000 steps"
 
 A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
@@ -374,6 +376,8 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         # CartPole-v1's section as the wide default, once q_init followed the rewards (2026-12-24)
         "variance, eps end 0.01": dict(expansion_policy="variance", exploration_final_eps=0.01),
         "eps end 0.01": dict(exploration_final_eps=0.01),
+        # the defaults at LunarLander-v3's section's budget, against that section (run with --envs LunarLander)
+        "defaults, 300000 steps": {BUDGET_KEY: 300_000},
     }
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
         section = tuned_hyperparameters(env_id, with_run_keys=True)
