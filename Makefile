@@ -21,9 +21,10 @@ install: $(STAMP)
 
 # The README's test command (CI runs exactly this): the unit tests, the docs (warnings are errors),
 # the examples, and the built wheel in a fresh virtualenv outside the repository. The wheel check
-# (mostly installing into its own virtualenv) runs beside the unit tests. (Running the docs and
-# examples beside them too was measured slower: the examples then compete with the tests.)
-test: $(STAMP)
+# needs nothing of .venv, so it runs beside .venv's install (one pip each, on the two cores), not
+# beside the unit tests. (Running the docs and examples beside the unit tests was
+# measured slower: the examples then compete with the tests.)
+test:
 	$(MAKE) -j2 --output-sync=target unit-tests wheel-check
 	$(MAKE) docs examples
 
@@ -39,8 +40,8 @@ docs: $(STAMP)
 examples: $(STAMP)
 	$(BIN)/python examples/run_all.py
 
-wheel-check: $(STAMP)
-	bash scripts/check_wheel.sh "$(BIN)/python" "$(TORCH)"
+wheel-check:
+	bash scripts/check_wheel.sh "$(PY)" "$(TORCH)"
 
 # The loaders' fuzz test on fresh random cases (the test command runs a fixed seed).
 FUZZ_EXAMPLES ?= 20

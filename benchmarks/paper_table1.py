@@ -2,7 +2,7 @@
 
 Run:
     .venv/bin/python benchmarks/paper_table1.py            # the full protocol (writes benchmarks/results/)
-    .venv/bin/python benchmarks/paper_table1.py --quick    # a one-minute smoke of the same pipeline
+    .venv/bin/python benchmarks/paper_table1.py --quick    # a ten-second smoke of the same pipeline
 
 Protocol (the paper's): for each row, 10 trials x 20 runs; a trial is a fixed sequence of 500 episode
 start states (position and velocity uniform), the same for each of its runs; runs differ only in their
@@ -55,7 +55,7 @@ from sb3_hfql.config import EXPANSION_POLICIES, SCALED_DEFAULTS, scaled_default
 
 # --- arguments (CleanRL style: all the knobs at the top) ------------------------------------------
 parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-parser.add_argument("--quick", action="store_true", help="2 trials x 4 runs x 100 episodes, no sensitivity")
+parser.add_argument("--quick", action="store_true", help="2 trials x 2 runs x 50 episodes, no sensitivity")
 parser.add_argument("--trials", type=int, default=10)
 parser.add_argument("--runs", type=int, default=20, help="runs per trial")
 parser.add_argument("--episodes", type=int, default=500)
@@ -258,7 +258,7 @@ def run_rows(specs, base, starts, seeds, args) -> list[Row]:
 def main() -> None:
     args = parser.parse_args()
     if args.quick:
-        args.trials, args.runs, args.episodes = 2, 4, 100
+        args.trials, args.runs, args.episodes = 2, 2, 50
         args.no_sensitivity = True
     out = args.output_dir
     out.mkdir(parents=True, exist_ok=True)

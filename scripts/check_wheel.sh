@@ -2,18 +2,40 @@
 # Build the wheel, install it (after the pinned CPU torch) into a fresh virtualenv, and use it as a
 # new user would, from a folder outside the repository that has its own `envs/` package:
 # the README's example (at 2,000 steps), every CLI verb, the zoo entry points, and the typing.
+# PYTHON only makes that virtualenv: the check needs nothing of the repository's own .venv, so
+# `make test` runs it beside the .venv's install. The wheel is built from a copy of the files it
+# is made of, so this build and the editable install never write the same egg-info folder.
 #   usage: scripts/check_wheel.sh PYTHON TORCH_REQUIREMENT
 set -euo pipefail
-python=$(cd "$(dirname "${1:?python}")" && pwd)/$(basename "$1")
+python=${1:?python}
 torch=${2:?torch requirement}
 repo=$(cd "$(dirname "$0")/.." && pwd)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
+echo "== making a fresh virtualenv"
+"$python" -m venv "$work/venv"
+venv_python="$work/venv/bin/python"
+install() {  # pip's output goes to a log, shown only when it fails
+    "$venv_python" -m pip install -q "$@" >"$work/pip.log" 2>&1 || { cat "$work/pip.log"; exit 1; }
+}
+install --upgrade pip
+
 echo "== building the wheel"
-"$python" -m build --wheel --outdir "$work/dist" "$repo" >"$work/build.log" 2>&1 || { cat "$work/build.log"; exit 1; }
+"$venv_python" - "$repo" "$work/source" <<'PY'
+import shutil, sys
+from pathlib import Path
+repo, source = Path(sys.argv[1]), Path(sys.argv[2])
+skip = shutil.ignore_patterns("__pycache__", "*.pyc", "*.nbi", "*.nbc")
+for name in ("pyproject.toml", "README.md", "LICENSE"):
+    source.mkdir(exist_ok=True)
+    shutil.copy2(repo / name, source / name)
+for name in ("sb3_hfql", "envs"):
+    shutil.copytree(repo / name, source / name, ignore=skip)
+PY
+"$venv_python" -m pip wheel -q --no-deps --wheel-dir "$work/dist" "$work/source" >"$work/build.log" 2>&1 || { cat "$work/build.log"; exit 1; }
 wheel=$(ls "$work"/dist/sb3_hfql-*.whl)
-"$python" - "$wheel" <<'PY'
+"$venv_python" - "$wheel" <<'PY'
 import sys, zipfile
 names = zipfile.ZipFile(sys.argv[1]).namelist()
 top = sorted({n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")})
@@ -24,12 +46,7 @@ assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names), "LICENSE i
 print(f"wheel: {len(names)} files, top-level {top}")
 PY
 
-echo "== installing it into a fresh virtualenv"
-"$python" -m venv "$work/venv"
-install() {  # pip's output goes to a log, shown only when it fails
-    "$work/venv/bin/python" -m pip install -q "$@" >"$work/pip.log" 2>&1 || { cat "$work/pip.log"; exit 1; }
-}
-install --upgrade pip
+echo "== installing it"
 install "$torch"
 install "$wheel[zoo,plot]" mypy
 
@@ -49,7 +66,7 @@ export PATH="$work/venv/bin:$PATH" MPLBACKEND=Agg
 unset PYTHONPATH
 
 # The README's first example, with 2,000 training steps instead of 50,000.
-"$python" - "$repo/README.md" >readme_example.py <<'PY'
+"$venv_python" - "$repo/README.md" >readme_example.py <<'PY'
 import re, sys
 text = open(sys.argv[1], encoding="utf-8").read()
 block = re.search(r"```python\n(.*?)```", text, re.S).group(1)

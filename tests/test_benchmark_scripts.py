@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +16,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def run_script(name: str, *args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    return run_python(str(ROOT / "benchmarks" / name), *args, timeout=timeout)
+
+
+def run_python(*args: str, timeout: int = 600) -> subprocess.CompletedProcess:
+    """``python ARGS...`` in the repository's root, its output captured."""
     return subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / name), *args],
+        [sys.executable, *args],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -103,25 +109,57 @@ def test_kernel_costs_quick(tmp_path):
     assert all(r["step_ns"] > 0 and r["match_set_ns"] > 0 for r in rows.values())
 
 
-@pytest.mark.parametrize(
-    "script",
-    [
-        "paper_table1.py",
-        "sb3_quality.py",
-        "soak.py",
-        "reference_policies.py",
-        "kernel_costs.py",
-        "classic_control.py",
-        "defaults_sweep.py",
-        "first_use.py",
-        "tabular.py",
-        "lane_keeping_holdout.py",
-        "coarse_start.py",
-    ],
+SCRIPTS = [
+    "paper_table1.py",
+    "sb3_quality.py",
+    "soak.py",
+    "reference_policies.py",
+    "kernel_costs.py",
+    "classic_control.py",
+    "defaults_sweep.py",
+    "first_use.py",
+    "tabular.py",
+    "lane_keeping_holdout.py",
+    "coarse_start.py",
+]
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_scripts_explain_themselves(script, script_help):
+    code, output = script_help[script]
+    assert code == 0 and "--quick" in output, output[-2000:]
+
+
+# Every script's --help in one fresh process (one import of torch, not one per script), each run
+# as `python benchmarks/NAME --help` runs it: as __main__, with benchmarks/ first on sys.path.
+HELP = textwrap.dedent(
+    """
+    import contextlib, io, json, runpy, sys
+    folder, names = sys.argv[1], sys.argv[2:]
+    sys.path.insert(0, folder)
+    found = {}
+    for name in names:
+        sys.argv = [f"{folder}/{name}", "--help"]
+        output = io.StringIO()
+        code = 0
+        with contextlib.redirect_stdout(output), contextlib.redirect_stderr(output):
+            try:
+                runpy.run_path(f"{folder}/{name}", run_name="__main__")
+            except SystemExit as stop:
+                code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+            except Exception as error:
+                code, output = 1, io.StringIO(f"{type(error).__name__}: {error}")
+        found[name] = (code, output.getvalue())
+    print(json.dumps(found))
+    """
 )
-def test_scripts_explain_themselves(script):
-    result = run_script(script, "--help", timeout=120)
-    assert result.returncode == 0 and "--quick" in result.stdout
+
+
+@pytest.fixture(scope="module")
+def script_help() -> dict[str, tuple[int, str]]:
+    result = run_python("-c", HELP, str(ROOT / "benchmarks"), *SCRIPTS, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return {name: tuple(value) for name, value in json.loads(result.stdout.strip().splitlines()[-1]).items()}
 
 
 def test_first_use_quick(tmp_path):
@@ -273,14 +311,7 @@ def test_the_hierarchical_example_grows_from_2_x_2_and_reaches_the_goal():
     """examples/hierarchical_rule_base.py: issue 18's goal, >= 18 of 20 starts from a coarse start."""
     import re
 
-    result = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "hierarchical_rule_base.py")],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
+    result = run_python(str(ROOT / "examples" / "hierarchical_rule_base.py"))
     assert result.returncode == 0, result.stderr[-3000:]
     assert "4 rules before training (budget 100)" in result.stdout
     reached = int(re.search(r"reached the goal from (\d+) of 20 starts", result.stdout).group(1))
