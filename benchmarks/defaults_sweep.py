@@ -77,8 +77,13 @@ variance, eps end 0.01"
         --stem defaults_sweep_acrobot_q --candidates "ac section;ac q_init 0"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs LunarLander --seed-list 0-4,10-14 \
         --stem defaults_sweep_lunarlander_300k --candidates "ll section;defaults, 300000 steps"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_horizon --candidates "current;current gamma 0.91;current gamma 0.95;\
+current q_init 0;current 4 replays;current alpha 0.25;pd section;pd gamma 0.99"
 
-A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
+Besides the named candidates, "current <change>" is the defaults with one change and
+"<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
+neighbours are: "gamma 0.91", "4 replays", "600 rules", "crisp". A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
 a section's neighbours train at the section's budget (its ``n_timesteps``), not the zoo's.
 
@@ -380,12 +385,29 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         "defaults, 300000 steps": {BUDGET_KEY: 300_000},
     }
     for prefix, (env_id, changes) in SECTION_NEIGHBOURS.items():
-        section = tuned_hyperparameters(env_id, with_run_keys=True)
-        base = {**tuned_hyperparameters(env_id), BUDGET_KEY: int(section[BUDGET_KEY])}  # the section's budget
-        candidates.update(_neighbours(prefix, base, (*NEIGHBOUR_CHANGES, *changes)))
-    if name not in candidates:
-        raise SystemExit(f"unknown candidate {name!r}; known: {list(candidates)}")
-    return candidates[name]
+        candidates.update(_neighbours(prefix, section_base(env_id), (*NEIGHBOUR_CHANGES, *changes)))
+    if name in candidates:
+        return candidates[name]
+    # any other change, named as above: "current gamma 0.91" (the defaults), "pd gamma 0.99" (a section)
+    prefix, _, change = name.partition(" ")
+    if prefix == DEFAULTS_PREFIX and change:
+        return neighbour_change(change, {})
+    if prefix in SECTION_NEIGHBOURS and change:
+        base = section_base(SECTION_NEIGHBOURS[prefix][0])
+        return {**base, **neighbour_change(change, base)}
+    raise SystemExit(
+        f"unknown candidate {name!r}; known: {list(candidates)}, or one of "
+        f"{[DEFAULTS_PREFIX, *SECTION_NEIGHBOURS]} and a change"
+    )
+
+
+DEFAULTS_PREFIX = "current"
+
+
+def section_base(env_id: str) -> dict[str, Any]:
+    """hfql.yml's section of ``env_id`` as HFQL arguments, with the section's budget."""
+    section = tuned_hyperparameters(env_id, with_run_keys=True)
+    return {**tuned_hyperparameters(env_id), BUDGET_KEY: int(section[BUDGET_KEY])}
 
 
 def seed_list(text: str) -> list[int]:
@@ -468,6 +490,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
     labels = [c.strip() for c in args.candidates.split(";")]
+    for label in labels:  # an unknown name stops the sweep before it trains anything
+        candidate(label, n_dims=2)
     names = [n.strip() for n in args.envs.split(",")]
     started = time.perf_counter()
     seeds = args.seed_list if args.seed_list is not None else list(range(args.seeds))

@@ -504,3 +504,17 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
     assert defaults_sweep.neighbour_change("8 replays", {"replay_buffer_size": 500}) == {"replay_steps": 8}
     with pytest.raises(SystemExit, match="unknown change 'beta 3'.*'<setting> <value>'"):
         defaults_sweep.neighbour_change("beta 3", {})
+    # the defaults' neighbours: "current" and one change, at the zoo's budget unless the change is one
+    assert defaults_sweep.candidate("current gamma 0.91", n_dims=2) == {"gamma": 0.91}
+    assert defaults_sweep.candidate("current 4 replays", n_dims=2) == {
+        "replay_steps": 4,
+        "replay_buffer_size": 1000,
+    }
+    with pytest.raises(SystemExit, match="unknown change 'beta 3'"):
+        defaults_sweep.candidate("current beta 3", n_dims=2)
+    assert defaults_sweep.candidate("pd gamma 0.99", n_dims=2) == {
+        **defaults_sweep.candidate("pd section", n_dims=2),
+        "gamma": 0.99,
+    }
+    with pytest.raises(SystemExit, match=r"unknown candidate 'nonsense'.*\['current', 'pd'.* and a change"):
+        defaults_sweep.candidate("nonsense", n_dims=2)
