@@ -378,7 +378,20 @@ def random_rollout(
     of uniformly random actions, the true last observation of every episode that ends included, and
     the rewards of those steps. A rollout still running ``notice_after`` seconds in prints one line
     to stderr: ``notice`` with ``{steps}``, ``{done}`` and ``{seconds}`` filled in (what it does
-    and how to skip it). It draws from the env and its action space: reseed afterwards."""
+    and how to skip it). It draws from the env and its action space: reseed afterwards. A
+    VecNormalize among the wrappers is stepped with its ``training`` off, so its running statistics
+    (perhaps loaded from a file) stay what they were; it still normalises what the rollout sees."""
+    normaliser = unwrap_vec_normalize(env)
+    if normaliser is None:
+        return _random_rollout(env, steps, notice_after, notice)
+    training, normaliser.training = normaliser.training, False
+    try:
+        return _random_rollout(env, steps, notice_after, notice)
+    finally:
+        normaliser.training = training
+
+
+def _random_rollout(env: VecEnv, steps: int, notice_after: float | None, notice: str) -> Rollout:
     observations = [np.asarray(env.reset(), dtype=np.float64)]
     rewards = []
     n_steps = max(math.ceil(steps / env.num_envs), 1)

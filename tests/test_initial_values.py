@@ -98,3 +98,26 @@ def test_a_long_rollout_says_so_once(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert err.count("HFQL: choosing q_init from the rewards of 500 random steps") == 1
     assert "pass q_init=<number> to skip this rollout" in err
+
+
+@pytest.mark.parametrize("training", [True, False])
+def test_the_rollout_leaves_a_vec_normalize_s_statistics_and_training_flag_as_they_were(training):
+    """A VecNormalize's running statistics (perhaps loaded from a file) are the user's: the rollouts
+    HFQL takes at construction (q_init's, the angle detection's) step it with ``training`` off."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    env = VecNormalize(make_vec_env(lambda: RewardEnv(reward=2.0), n_envs=2, seed=0), training=training)
+    env.reset()
+    env.step(np.array([0, 1]))  # some statistics of its own before the model is built
+    before = copy.deepcopy((env.obs_rms, env.ret_rms))
+    model = HFQL(env, seed=0)
+    assert model.q_init > 0.0  # the rollout ran and saw the (normalised) positive rewards
+    assert env.training is training
+    for old, new in zip(before, (env.obs_rms, env.ret_rms), strict=True):
+        assert new.count == old.count
+        np.testing.assert_array_equal(new.mean, old.mean)
+        np.testing.assert_array_equal(new.var, old.var)
+    if training:  # and it learns on as the user set it up: learn() updates the statistics
+        model.learn(50)
+        assert env.obs_rms.count > before[0].count
