@@ -80,10 +80,14 @@ variance, eps end 0.01"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
         --stem defaults_sweep_pendulum_horizon --candidates "current;current gamma 0.91;current gamma 0.95;\
 current q_init 0;current 4 replays;current alpha 0.25;pd section;pd gamma 0.99"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous,Pendulum \
+        --seed-list 0-4,10-14 --stem defaults_sweep_2d_pendulum --candidates "current;current gamma 0.91;\
+current alpha 0.25;current gamma 0.91, alpha 0.25"
 
 Besides the named candidates, "current <change>" is the defaults with one change and
 "<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
-neighbours are: "gamma 0.91", "4 replays", "600 rules", "crisp". A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
+neighbours are: "gamma 0.91", "4 replays", "600 rules", "crisp"; ", " joins several ("current
+gamma 0.91, alpha 0.25"). A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
 a section's neighbours train at the section's budget (its ``n_timesteps``), not the zoo's.
 
@@ -388,13 +392,15 @@ def candidate(name: str, n_dims: int) -> dict[str, Any]:
         candidates.update(_neighbours(prefix, section_base(env_id), (*NEIGHBOUR_CHANGES, *changes)))
     if name in candidates:
         return candidates[name]
-    # any other change, named as above: "current gamma 0.91" (the defaults), "pd gamma 0.99" (a section)
-    prefix, _, change = name.partition(" ")
-    if prefix == DEFAULTS_PREFIX and change:
-        return neighbour_change(change, {})
-    if prefix in SECTION_NEIGHBOURS and change:
-        base = section_base(SECTION_NEIGHBOURS[prefix][0])
-        return {**base, **neighbour_change(change, base)}
+    # any other changes, named as above: "current gamma 0.91" (the defaults), "pd gamma 0.99" (a
+    # section), "current gamma 0.91, alpha 0.25" (two changes)
+    prefix, _, changes = name.partition(" ")
+    if changes and (prefix == DEFAULTS_PREFIX or prefix in SECTION_NEIGHBOURS):
+        base = {} if prefix == DEFAULTS_PREFIX else section_base(SECTION_NEIGHBOURS[prefix][0])
+        changed = dict(base)
+        for change in changes.split(", "):
+            changed.update(neighbour_change(change, base))
+        return changed
     raise SystemExit(
         f"unknown candidate {name!r}; known: {list(candidates)}, or one of "
         f"{[DEFAULTS_PREFIX, *SECTION_NEIGHBOURS]} and a change"

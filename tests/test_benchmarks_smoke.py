@@ -510,6 +510,10 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
         "replay_steps": 4,
         "replay_buffer_size": 1000,
     }
+    assert defaults_sweep.candidate("current gamma 0.91, alpha 0.25", n_dims=2) == {
+        "gamma": 0.91,
+        "learning_rate": 0.25,
+    }
     with pytest.raises(SystemExit, match="unknown change 'beta 3'"):
         defaults_sweep.candidate("current beta 3", n_dims=2)
     assert defaults_sweep.candidate("pd gamma 0.99", n_dims=2) == {
