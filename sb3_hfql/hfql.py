@@ -342,7 +342,9 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         env = getattr(self, "env", None)
         if env is None:
             return
-        # The rollout draws from the env and its action space; _setup_model seeds them afterwards.
+        # The rollout draws from the env and its action space: seeded, so a seeded model finds the
+        # same pairs every time; _setup_model seeds them again afterwards, for training.
+        self.set_random_seed(self.seed)
         self.detected_angle_pairs = as_list(detect_pairs(self.observation_space, env))
         if self.detected_angle_pairs and self.verbose >= 1:
             print(f"HFQL: inputs {self.detected_angle_pairs} read as angles (angle_inputs='detect')")
@@ -366,7 +368,9 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         if default_regime(n_dims, hierarchical=True) != "wide":
             return
         checked_layout(n_dims, self.action_space, self.rule_base_config)  # refused before the rollout
-        # The rollout draws from the env and its action space; _setup_model seeds them afterwards.
+        # The rollout draws from the env and its action space: seeded, so a seeded model starts from
+        # the same q every time; _setup_model seeds them again afterwards, for training.
+        self.set_random_seed(self.seed)
         self.q_init = measure_q_init(env, self.gamma, notice_after=NOTICE_AFTER_SECONDS)
         if self.verbose >= 1:
             print(f"HFQL: q_init {self.q_init:g} from the rewards of random steps (q_init=None)")

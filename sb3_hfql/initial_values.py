@@ -13,7 +13,8 @@ what ending the episode is worth (0), never above the continuous default (100). 
 
 The rule and its two limits are ours (the paper's q starts at 0), chosen on tuning seeds by
 ``benchmarks/defaults_sweep.py`` (the README's *Optimism that follows the rewards*). The rollout
-steps the env as the bounds' warm-up does (a Monitor counts the steps); pass ``q_init`` to skip it.
+steps the env as the bounds' warm-up does (a Monitor counts the steps), seeded by the model's ``seed``
+so that a seeded model chooses the same value every time; pass ``q_init`` to skip it.
 """
 
 from __future__ import annotations

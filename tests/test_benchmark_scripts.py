@@ -121,6 +121,7 @@ SCRIPTS = [
     "tabular.py",
     "lane_keeping_holdout.py",
     "coarse_start.py",
+    "q_init_transfer.py",
 ]
 
 
@@ -284,6 +285,29 @@ def test_defaults_sweep_quick(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     report = (tmp_path / "defaults_sweep_quick.md").read_text()
     assert "| current |" in report and "| uniform |" in report
+
+
+def test_q_init_transfer_quick(tmp_path, capsys):
+    """q_init's rule against the old 100 on RobotNav and LaneKeeping, at tiny budgets."""
+    pytest.importorskip("highway_env")
+    result = run_script("q_init_transfer.py", "--quick", "--workers", "1", "--out-dir", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = (tmp_path / "q_init_transfer_quick.md").read_text()
+    assert "| sb3_hfql/RobotNav-v0 | the rule: 0 |" in report
+    assert "| sb3_hfql/RobotNav-v0 | q_init 100 (before) |" in report
+    raw = json.loads((tmp_path / "q_init_transfer_quick.json").read_text())["rows"]
+    assert (
+        raw["resolved_q_init"]["RobotNav"] == [0.0] and 0.0 < raw["resolved_q_init"]["LaneKeeping"][0] < 100.0
+    )
+    assert raw["finite"] and {r["config"] for r in raw["runs"]} == {
+        "the rule (default)",
+        "q_init 100 (before)",
+    }
+    import q_init_transfer  # pyproject's pythonpath holds benchmarks/
+
+    with pytest.raises(SystemExit):
+        q_init_transfer.main(["--tasks", "Nope"])
+    assert "unknown task(s) ['Nope']; tasks are ['RobotNav', 'LaneKeeping']" in capsys.readouterr().err
 
 
 def test_lane_keeping_holdout_quick():

@@ -56,6 +56,27 @@ def test_past_two_inputs_the_default_follows_the_rewards_and_learns_as_if_given(
     np.testing.assert_array_equal(model.policy.q.numpy(), given.policy.q.numpy())
 
 
+class NoisyRewardEnv(RewardEnv):
+    """RewardEnv with a reward drawn from the env's own generator each step: its median moves with
+    the rollout's draws."""
+
+    def step(self, action):
+        obs, _, terminated, truncated, info = super().step(action)
+        return obs, float(self.np_random.uniform(0.0, 0.5) + 0.1 * action), terminated, truncated, info
+
+
+def test_a_seeded_model_chooses_the_same_q_init_every_time_and_learns_as_if_given():
+    """The rollout is seeded by the model's seed (the env's resets and the action space's draws),
+    so the same seed gives the same q_init, and training then starts from the seeds as before."""
+    chosen = [HFQL(NoisyRewardEnv(), seed=seed).q_init for seed in (3, 3, 4)]
+    assert chosen[0] == chosen[1] != chosen[2]
+    assert 0.0 < chosen[0] < 100.0  # a median reward between 0.05 and 0.5 a step, forever at 0.99
+    model, given = HFQL(NoisyRewardEnv(), seed=3), HFQL(NoisyRewardEnv(), seed=3, q_init=chosen[0])
+    model.learn(300)
+    given.learn(300)
+    np.testing.assert_array_equal(model.policy.q.numpy(), given.policy.q.numpy())
+
+
 def test_no_rollout_up_to_two_inputs_for_a_given_q_init_or_a_table():
     two = RewardEnv(2, -1.0)
     assert HFQL(two).q_init == 100.0 and two.steps == 0  # the mountain cars' optimistic default
