@@ -560,6 +560,20 @@ def _train_kwargs(args: argparse.Namespace) -> tuple[dict[str, Any], int | None,
 
 
 # -- commands --------------------------------------------------------------------------------------
+def _hint_tuned_section(args: argparse.Namespace) -> None:
+    """One line on stderr, after a run, when ENV has a shipped section that the run did not start
+    from (no --tuned, --config or --rules-spec): HFQL's defaults are not tuned for it."""
+    from sb3_hfql.hyperparams import tuned_env_ids
+
+    if args.tuned or args.config or args.rules_spec or args.env not in tuned_env_ids():
+        return
+    print(
+        f"sb3-hfql: training {args.env} with HFQL's defaults; it has tuned settings in "
+        "sb3_hfql/hyperparams/hfql.yml: pass --tuned to start from them",
+        file=sys.stderr,
+    )
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
@@ -626,6 +640,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"{'interrupted; ' if interrupted else ''}saved {output}.zip after {model.num_timesteps:,} steps: "
         f"{model.n_rules} rules, {summary}; Monitor logs in {monitor_dir}"
     )
+    _hint_tuned_section(args)  # after the run, so that an error stays one line
     return 130 if interrupted else 0
 
 

@@ -623,6 +623,18 @@ def test_train_tuned_reads_pendulums_angle_without_a_wrapper(tmp_path, capsys):
     assert code == 0 and "mean reward" in out, err
 
 
+def test_train_without_tuned_says_once_that_env_has_a_tuned_section(tmp_path, capsys):
+    hint = "training Pendulum-v1 with HFQL's defaults; it has tuned settings in sb3_hfql/hyperparams/hfql.yml: pass --tuned"
+    code, _, err = run(capsys, "train", "Pendulum-v1", "--steps", "10", "--output", str(tmp_path / "a"))
+    assert code == 0 and err.count(hint) == 1, err
+    code, _, err = run(
+        capsys, "train", "Pendulum-v1", "--tuned", "--steps", "10", "--output", str(tmp_path / "b")
+    )
+    assert code == 0 and "tuned settings" not in err, err
+    code, _, err = run(capsys, "train", "FrozenLake-v1", "--steps", "10", "--output", str(tmp_path / "c"))
+    assert code == 0 and "tuned settings" not in err, err  # no section: nothing to say
+
+
 def test_train_config_applies_its_env_wrapper(tmp_path, capsys):
     """A config's env_wrapper wraps each env, as the zoo does (3 raw inputs; the angle and the
     velocity: 2); evaluating on the bare env names the mismatch."""
