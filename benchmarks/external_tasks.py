@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from harness import SAC_DEFAULTS, Task, command_line, run, run_jobs, seed_summary, write_report
+from harness import SAC_DEFAULTS, Task, chosen_names, command_line, run, run_jobs, seed_summary, write_report
 from tasks import OUT_DIR
 
 CHOSEN_ON = "2026-12-18"
@@ -110,11 +110,8 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
-    names = [n for n in args.tasks.split(",") if n]
-    algos = [a for a in args.algos.split(",") if a]
-    bad = [n for n in names if n not in TASKS] + [a for a in algos if a not in ("hfql", "sac")]
-    if bad:
-        parser.error(f"unknown task or algorithm {bad}; tasks {list(TASKS)}, algorithms hfql, sac")
+    names = chosen_names(parser, args.tasks, TASKS, "task")
+    algos = chosen_names(parser, args.algos, ("hfql", "sac"), "algorithm")
     seeds = SEEDS[:1] if args.quick else SEEDS
     jobs = [(name, algo, seed, args.quick) for name in names for algo in algos for seed in seeds]
     started = time.perf_counter()

@@ -404,6 +404,17 @@ def run_jobs(
 REPOSITORY = Path(__file__).resolve().parent.parent
 
 
+def chosen_names(parser: argparse.ArgumentParser, text: str, known: Any, what: str) -> list[str]:
+    """The comma-separated names of ``text`` (blanks dropped), each one of ``known``; otherwise
+    ``parser.error`` (exit 2) names the unknown ones and the choices: ``"unknown task(s) ['Nope'];
+    choose from ['RobotNav', 'LaneKeeping']"``."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        parser.error(f"unknown {what}(s) {unknown}; choose from {list(known)}")
+    return names
+
+
 def command_line(script: str, argv: list[str]) -> str:
     """The command that made a results file, as anyone can rerun it from the repository root:
     paths inside the repository relative to it, and an absolute path outside it (a scratch

@@ -50,7 +50,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from harness import build_model, command_line, evaluate, make_env, run_jobs, seed_summary, write_report
+from harness import (
+    build_model,
+    chosen_names,
+    command_line,
+    evaluate,
+    make_env,
+    run_jobs,
+    seed_summary,
+    write_report,
+)
 from tasks import OUT_DIR, TARGETS, random_score, task_for
 
 from sb3_hfql.hyperparams import tuned_hyperparameters
@@ -370,13 +379,8 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
     args.command = sys.argv[1:] if argv is None else list(argv)
-    tasks = [name.strip() for name in args.envs.split(",") if name.strip()]
-    unknown = [name for name in tasks if name not in TARGETS]
-    if unknown:
-        parser.error(f"unknown task(s) {unknown}; choose from {sorted(TARGETS)}")
-    levers = [name.strip() for name in args.levers.split(",") if name.strip()]
-    if [name for name in levers if name not in LEVERS]:
-        parser.error(f"unknown lever(s) in {levers}; choose from {list(LEVERS)}")
+    tasks = chosen_names(parser, args.envs, sorted(TARGETS), "task")
+    levers = chosen_names(parser, args.levers, list(LEVERS), "lever")
     args.episodes = dict(tune=2, report=2) if args.quick else dict(tune=TUNE_EPISODES, report=REPORT_EPISODES)
     args.tune_seeds = TUNE_SEEDS[:2] if args.quick else TUNE_SEEDS
     args.report_seeds = REPORT_SEEDS[:2] if args.quick else REPORT_SEEDS

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from harness import command_line, interval95, run, run_jobs, seed_summary, write_report
+from harness import chosen_names, command_line, interval95, run, run_jobs, seed_summary, write_report
 from tasks import OUT_DIR, TASKS
 
 SEEDS = (100, 101, 102, 103, 104)
@@ -70,10 +70,7 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
-    names = [n for n in args.tasks.split(",") if n]
-    unknown = [n for n in names if n not in NAMES]
-    if unknown:
-        parser.error(f"unknown task(s) {unknown}; tasks are {list(NAMES)}")
+    names = chosen_names(parser, args.tasks, NAMES, "task")
     seeds = SEEDS[:1] if args.quick else SEEDS
     jobs = [(name, config, seed, args.quick) for name in names for config in CONFIGS for seed in seeds]
     started = time.perf_counter()

@@ -307,7 +307,7 @@ def test_q_init_transfer_quick(tmp_path, capsys):
 
     with pytest.raises(SystemExit):
         q_init_transfer.main(["--tasks", "Nope"])
-    assert "unknown task(s) ['Nope']; tasks are ['RobotNav', 'LaneKeeping']" in capsys.readouterr().err
+    assert "unknown task(s) ['Nope']; choose from ['RobotNav', 'LaneKeeping']" in capsys.readouterr().err
 
 
 def test_lane_keeping_holdout_quick():

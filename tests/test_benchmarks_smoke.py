@@ -522,3 +522,25 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
     }
     with pytest.raises(SystemExit, match=r"unknown candidate 'nonsense'.*\['current', 'pd'.* and a change"):
         defaults_sweep.candidate("nonsense", n_dims=2)
+
+
+def test_the_scripts_refuse_unknown_names_in_their_comma_lists(capsys):
+    """harness.chosen_names: blanks dropped, and an unknown name stops the script (exit 2) naming it
+    and the choices; levers.py and external_tasks.py take their lists through it."""
+    import argparse
+
+    import external_tasks
+    import harness
+    import levers
+
+    parser = argparse.ArgumentParser()
+    assert harness.chosen_names(parser, " a, ,b", ("a", "b"), "task") == ["a", "b"]
+    with pytest.raises(SystemExit) as stop:
+        harness.chosen_names(parser, "a,c", ("a", "b"), "task")
+    assert stop.value.code == 2 and "unknown task(s) ['c']; choose from ['a', 'b']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        external_tasks.main(["--algos", "hfql,dqn"])
+    assert "unknown algorithm(s) ['dqn']; choose from ['hfql', 'sac']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        levers.main(["--levers", "replay,nope"])
+    assert "unknown lever(s) ['nope']; choose from" in capsys.readouterr().err
