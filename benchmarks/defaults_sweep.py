@@ -83,11 +83,20 @@ current q_init 0;current 4 replays;current alpha 0.25;pd section;pd gamma 0.99"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous,Pendulum \
         --seed-list 0-4,10-14 --stem defaults_sweep_2d_pendulum --candidates "current;current gamma 0.91;\
 current alpha 0.25;current gamma 0.91, alpha 0.25"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_explore --candidates "pd section;pd eps end 0.01;pd eps end 0.03;\
+pd explore 0.2;pd explore 0.6;pd eps 0.15;pd eps 0.45;pd 10 samples;pd 40 samples;pd visits 3"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_anneal --candidates "pd section;pd alpha 0.25 to 0;\
+pd alpha 0.25 to 0.05;pd alpha 0.4 to 0.05;pd alpha 0.4 to 0;pd alpha 0.6 to 0.05"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_anneal2 --candidates "pd section;pd alpha 0.6 to 0;pd alpha 0.6 to 0.1;\
+pd alpha 0.8 to 0.05;pd alpha 0.5 to 0.1;pd alpha 0.4;pd alpha 0.5"
 
 Besides the named candidates, "current <change>" is the defaults with one change and
 "<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
 neighbours are: "gamma 0.91", "4 replays", "600 rules", "crisp"; ", " joins several ("current
-gamma 0.91, alpha 0.25"). A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
+gamma 0.91, alpha 0.25"), and "alpha 0.6 to 0.05" is a step size falling linearly over training. A "<prefix> section" row is the task's hfql.yml section when the sweep runs (Pendulum-v1's
 defaults_sweep_pendulum.md ran an earlier one; each results file lists the settings it ran), and
 a section's neighbours train at the section's budget (its ``n_timesteps``), not the zoo's.
 
@@ -252,9 +261,25 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
 
 
 def neighbour_change(name: str, base: dict[str, Any]) -> dict[str, Any]:
-    """The settings one named change makes to ``base``: ``"gamma 0.98"``, ``"600 rules"``, ``"crisp"``."""
+    """The settings one named change makes to ``base``: ``"gamma 0.98"``, ``"600 rules"``, ``"crisp"``,
+    ``"alpha 0.6 to 0.05"`` (a step size falling linearly over training)."""
     if name in WORD_CHANGES:
         return dict(WORD_CHANGES[name])
+    try:
+        return _valued_change(name, base)
+    except ValueError:  # a known setting with a value that is not a number
+        pass
+    raise SystemExit(
+        f"unknown change {name!r}: name a setting and its value as {list(VALUE_AFTER)} "
+        f"'<setting> <value>' or {list(VALUE_BEFORE)} '<value> <setting>', a step size falling "
+        f"linearly over training as 'alpha <start> to <end>', or {list(WORD_CHANGES)}"
+    )
+
+
+def _valued_change(name: str, base: dict[str, Any]) -> dict[str, Any]:
+    words = name.split(" ")
+    if len(words) == 4 and words[0] == "alpha" and words[2] == "to":  # "alpha 0.6 to 0.05"
+        return {"learning_rate": LinearRate(float(words[1]), float(words[3]))}
     head, _, last = name.rpartition(" ")
     if head in VALUE_AFTER:
         return {VALUE_AFTER[head]: float(last)}
@@ -264,10 +289,7 @@ def neighbour_change(name: str, base: dict[str, Any]) -> dict[str, Any]:
         if tail == "replays" and not base.get("replay_buffer_size"):
             change["replay_buffer_size"] = REPLAY_BUFFER
         return change
-    raise SystemExit(
-        f"unknown change {name!r}: name a setting and its value as {list(VALUE_AFTER)} "
-        f"'<setting> <value>' or {list(VALUE_BEFORE)} '<value> <setting>', or {list(WORD_CHANGES)}"
-    )
+    raise ValueError(name)
 
 
 class LinearRate:

@@ -504,6 +504,12 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
     assert defaults_sweep.neighbour_change("8 replays", {"replay_buffer_size": 500}) == {"replay_steps": 8}
     with pytest.raises(SystemExit, match="unknown change 'beta 3'.*'<setting> <value>'"):
         defaults_sweep.neighbour_change("beta 3", {})
+    # a step size falling linearly over training, from the first value (progress 1) to the second
+    schedule = defaults_sweep.neighbour_change("alpha 0.6 to 0.05", {})["learning_rate"]
+    assert (schedule(1.0), schedule(0.0), repr(schedule)) == (0.6, 0.05, "linear 0.6 -> 0.05")
+    for bad in ("alpha x to 0", "gamma high", "many rules", "alpha 0.6 to"):
+        with pytest.raises(SystemExit, match=f"unknown change '{bad}'.*'alpha <start> to <end>'"):
+            defaults_sweep.neighbour_change(bad, {})
     # the defaults' neighbours: "current" and one change, at the zoo's budget unless the change is one
     assert defaults_sweep.candidate("current gamma 0.91", n_dims=2) == {"gamma": 0.91}
     assert defaults_sweep.candidate("current 4 replays", n_dims=2) == {

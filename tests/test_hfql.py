@@ -167,6 +167,43 @@ def test_unbounded_inputs_are_measured_by_default(tmp_path):
     np.testing.assert_array_equal(exported.policy.obs_high.numpy(), high)
 
 
+class ThresholdEnv(gym.Env):
+    """An input that climbs 0.1 a step; the fifth step ends the episode at 100.0, past the threshold,
+    as a termination (``truncate=False``) or as a time limit (``truncate=True``)."""
+
+    observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float64)
+    action_space = spaces.Discrete(2)
+
+    def __init__(self, truncate: bool) -> None:
+        self.truncate, self.t = truncate, 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return np.zeros(1), {}
+
+    def step(self, action):
+        self.t += 1
+        end = self.t == 5
+        obs = np.array([100.0 if end else 0.1 * self.t])
+        return obs, 1.0, end and not self.truncate, end and self.truncate, {}
+
+
+@pytest.mark.parametrize("truncate", [False, True])
+def test_clipping_counts_every_observation_read_but_a_terminated_episodes_last(truncate):
+    # A terminated episode's last observation is never acted or bootstrapped from, so it is not
+    # counted as clipped; a time limit's is bootstrapped from, so it is (1 transition in 5 here).
+    model = HFQL(ThresholdEnv(truncate), observation_bounds=(-1.0, 1.0), seed=0)
+    model.learn(2_500)
+    assert model._clipped_fraction == (0.2 if truncate else 0.0)
+    measured = HFQL(ThresholdEnv(truncate), seed=0)  # the warm-up counts both: 100.0 is inside
+    assert measured.policy.obs_high.numpy()[0] > 100.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        measured.learn(2_500)
+    assert measured._clipped_fraction == 0.0
+
+
 def test_measuring_bounds_keeps_runs_reproducible():
     first, second = (HFQL("CartPole-v1", seed=3).learn(1_000) for _ in range(2))
     np.testing.assert_array_equal(first.policy.q.numpy(), second.policy.q.numpy())

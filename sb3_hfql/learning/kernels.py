@@ -520,6 +520,7 @@ def update_batch(
 
     ``clipped[0]`` counts the next observations with a component outside the rule base's bounds
     (to_lattice clips them onto the edge rules): HFQL logs the share and warns when it persists.
+    The last observation of a terminated episode is not counted: no update reads its value.
     """
     for env in range(next_observations.shape[0]):
         if not np.isfinite(rewards[env]):
@@ -531,7 +532,7 @@ def update_batch(
                 return -1.0
             if value < rulebase.obs_low[k] or value > rulebase.obs_high[k]:
                 outside = True
-        if outside:
+        if outside and not terminated[env]:
             clipped[0] += 1
     total = 0.0
     for env in range(next_observations.shape[0]):
