@@ -16,6 +16,16 @@ this index lack their core).
 
     python benchmarks/external_tasks.py --workers 2     # results/external_tasks.{md,json}
     python benchmarks/external_tasks.py --quick         # seconds: the CI smoke
+    python benchmarks/external_tasks.py --algos hfql --known-ranges --workers 2
+                                                        # results/external_tasks_known_ranges.{md,json}
+
+``--known-ranges`` gives HFQL the ranges the tasks' own definitions state, and nothing tuned, as
+``observation_bounds`` with every other input left infinite, so HFQL measures those as before
+(``KNOWN_RANGES``): the cart's rail (the slider joint's range in the MuJoCo model, read from the
+env), InvertedPendulum's pole angle up to its termination threshold (0.2 rad, Gymnasium's
+documentation) and InvertedDoublePendulum's sines and cosines ([-1, 1]). Why: the warm-up's random
+episodes end within a few steps, so the measured box covers a fraction of the rail that a
+balancing controller uses, and every observation past it reads as the box's edge.
 """
 
 from __future__ import annotations
@@ -35,6 +45,25 @@ CHOSEN_ON = "2026-12-18"
 SEEDS = (100, 101, 102, 103, 104)
 FINAL_EPISODES = 20
 RANDOM_EPISODES = 20
+POLE_ANGLE_LIMIT = 0.2  # rad: InvertedPendulum-v5 terminates past it (Gymnasium's documentation)
+UNIT_INPUTS = {"InvertedDoublePendulum": (1, 2, 3, 4)}  # sin(q1), sin(q2), cos(q1), cos(q2)
+
+
+def known_ranges(name: str) -> tuple[list[float], list[float]]:
+    """``observation_bounds`` from the task's definition (see the docstring); inf: measured by HFQL."""
+    import gymnasium as gym
+
+    env = gym.make(TASKS[name].env_id)
+    rail_low, rail_high = (float(x) for x in env.unwrapped.model.jnt_range[0])  # the slider joint
+    n_inputs = env.observation_space.shape[0]
+    env.close()
+    low, high = [-np.inf] * n_inputs, [np.inf] * n_inputs
+    low[0], high[0] = rail_low, rail_high  # the cart's position comes first in both tasks
+    if name == "InvertedPendulum":
+        low[1], high[1] = -POLE_ANGLE_LIMIT, POLE_ANGLE_LIMIT
+    for k in UNIT_INPUTS.get(name, ()):
+        low[k], high[k] = -1.0, 1.0
+    return low, high
 
 
 def _task(name: str, env_id: str) -> Task:
@@ -67,10 +96,12 @@ def quick(task: Task) -> Task:
     )
 
 
-def run_job(job: tuple[str, str, int, bool]) -> dict[str, Any]:
-    name, algo, seed, is_quick = job
+def run_job(job: tuple[str, str, int, bool, bool]) -> dict[str, Any]:
+    name, algo, seed, is_quick, known = job
     task = quick(TASKS[name]) if is_quick else TASKS[name]
     params = dict(task.settings(algo))
+    if known and algo == "hfql":
+        params["observation_bounds"] = known_ranges(name)
     if is_quick and algo == "sac":
         params.update(learning_starts=100, buffer_size=1_000, batch_size=64)
     return run(task, algo, seed, hyperparams=params, clock=time.process_time)
@@ -108,12 +139,20 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--algos", default="hfql,sac")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument(
+        "--known-ranges", action="store_true", help="HFQL with the ranges the tasks define (KNOWN_RANGES)"
+    )
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
     names = chosen_names(parser, args.tasks, TASKS, "task")
     algos = chosen_names(parser, args.algos, ("hfql", "sac"), "algorithm")
     seeds = SEEDS[:1] if args.quick else SEEDS
-    jobs = [(name, algo, seed, args.quick) for name in names for algo in algos for seed in seeds]
+    jobs = [
+        (name, algo, seed, args.quick, args.known_ranges)
+        for name in names
+        for algo in algos
+        for seed in seeds
+    ]
     started = time.perf_counter()
     rows = run_jobs(run_job, jobs, args.workers)
     wall = time.perf_counter() - started
@@ -131,6 +170,13 @@ def main(argv: list[str] | None = None) -> Path:
         "| task | algorithm | budget | final return | worst seed | share | CPU s | rules / params |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    hfql_label = "HFQL (defaults, the known ranges)" if args.known_ranges else "HFQL (defaults)"
+    if args.known_ranges:
+        lines[2] += (
+            " HFQL's `observation_bounds`: "
+            + "; ".join(f"{name} {known_ranges(name)}" for name in names)
+            + " (inf: measured by HFQL's warm-up)."
+        )
     cells: dict[tuple[str, str], dict] = {}
     for name in names:
         for algo in algos:
@@ -142,9 +188,10 @@ def main(argv: list[str] | None = None) -> Path:
             span = (reference["mean"] - randoms[name]) if reference else float("nan")
             share = (c["mean"] - randoms[name]) / span if span and np.isfinite(span) else float("nan")
             lines.append(
-                f"| {TASKS[name].env_id} | {'HFQL (defaults)' if algo == 'hfql' else 'SAC'} | "
+                f"| {TASKS[name].env_id} | {'SAC' if algo == 'sac' else hfql_label} | "
                 f"{c['budget']:,} | {c['mean']:.1f} ± {c['half']:.1f} | {c['worst']:.1f} | "
-                f"{100 * share:.0f} % | {c['seconds']:.1f} | {c['size']:,} |"
+                f"{f'{100 * share:.0f} %' if np.isfinite(share) else 'no SAC row'} | {c['seconds']:.1f} | "
+                f"{c['size']:,} |"
             )
     lines += ["", "Random policy: " + ", ".join(f"{n} {randoms[n]:.1f}" for n in names) + "."]
     for name in names:
@@ -154,7 +201,9 @@ def main(argv: list[str] | None = None) -> Path:
                 f"- {name}: HFQL {h['mean']:.1f} vs SAC {s['mean']:.1f}; HFQL's CPU time is "
                 f"{h['seconds'] / s['seconds']:.3f} of SAC's."
             )
-    stem = "external_tasks_quick" if args.quick else "external_tasks"
+    stem = (
+        "external_tasks" + ("_known_ranges" if args.known_ranges else "") + ("_quick" if args.quick else "")
+    )
     write_report(args.out_dir, stem, lines, args, dict(runs=rows, randoms=randoms))
     return args.out_dir
 

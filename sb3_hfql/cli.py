@@ -680,6 +680,7 @@ def _check_settings(
     arrays), then the rule base's layout and memory cap are checked from the spaces."""
     from sb3_hfql import HFQL
     from sb3_hfql.policies import checked_layout, rule_base_bounds
+    from sb3_hfql.spaces import leaves_inputs_unbounded
 
     env = make_env(env_id)
     if wrapper is not None:
@@ -691,8 +692,9 @@ def _check_settings(
         else:
             model = HFQL("FuzzyPolicy", env, _init_setup_model=False, **settings)
             rule_base = model.rule_base_config
-            if rule_base.observation_bounds is not None or rule_base.angle_pairs:  # as the policy will
-                rule_base_bounds(env.observation_space, rule_base)
+            measured = leaves_inputs_unbounded(rule_base.observation_bounds)  # at construction
+            if (rule_base.observation_bounds is not None or rule_base.angle_pairs) and not measured:
+                rule_base_bounds(env.observation_space, rule_base)  # as the policy will
             checked_layout(model._n_inputs() or 0, env.action_space, rule_base)
     finally:
         env.close()

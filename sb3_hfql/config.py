@@ -573,7 +573,8 @@ def check_observation_bounds(value: Any) -> tuple | str | None:
 
 
 def _check_bound(name: str, value: Any) -> float:
-    """A number or an infinity (an unbounded side is refused later, with the inputs it concerns)."""
+    """A number or an infinity (HFQL measures an unbounded side from its warm-up rollout; a rule base
+    given one directly refuses it, naming the inputs it concerns)."""
     if not _is_real(value) or math.isnan(float(value)):
         raise ValueError(f"{name} must be a number, got {_shown(value)}")
     return float(value)
@@ -895,8 +896,10 @@ def rule_base_config_of(
     (``default_grid``, by the regime) so the model stores it; ``saved_before_03``: a loaded model's
     ``grid=None`` is what 0.2 resolved it to (7 sets per input for a uniform grid)."""
     bounds: Any = model.observation_bounds
-    if bounds is None or (isinstance(bounds, str) and bounds == "auto"):
-        bounds = model.measured_observation_bounds  # None: the observation space's own bounds
+    if model.measured_observation_bounds is not None:  # "auto", or inputs left unbounded, measured
+        bounds = model.measured_observation_bounds
+    elif bounds is None or (isinstance(bounds, str) and bounds == "auto"):
+        bounds = None  # the observation space's own bounds
     if n_dims is None:
         raise ValueError("HFQL's rule base needs an observation space: give the model an env")
     tilings = check_tilings(getattr(model, "tilings", 1))  # a model saved before tilings existed: 1

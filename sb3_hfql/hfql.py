@@ -105,10 +105,12 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         ``(1 - convergence_tolerance) / (1 - gamma)``
     :param action_centres: Box actions only: candidates per action dimension (a count, default
         3: low, middle, high; or explicit values); the candidates are their combinations
-    :param observation_bounds: the box to partition: ``(low, high)``; ``"auto"``, measured from a
-        warm-up rollout of random actions (2,000 steps, widened by 10 % on each side), or
-        ``[-clip_obs, clip_obs]`` when the env is a VecNormalize; or None, the observation space's
-        bounds, with the inputs it leaves unbounded measured as by ``"auto"``. Observations outside
+    :param observation_bounds: the box to partition: ``(low, high)``, an infinite entry measured
+        as by ``"auto"`` (give the ranges you know, e.g. a cart's rail, and leave the rest to the
+        warm-up); ``"auto"``, measured from a warm-up rollout of random actions (2,000 steps,
+        widened by 10 % on each side), or ``[-clip_obs, clip_obs]`` when the env is a VecNormalize;
+        or None, the observation space's bounds, with the inputs it leaves unbounded measured as by
+        ``"auto"``. Observations outside
         are clipped onto the edge rules; ``train/clipped_fraction`` logs their share and a warning
         says when it persists. Bounds are given in the observation's own inputs (an angle pair's
         entries are ignored: its angle spans [-pi, pi])
@@ -382,7 +384,8 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         return None if space is None else tabular_sizes(space)
 
     def _measure_observation_bounds(self) -> None:
-        """Resolve ``observation_bounds="auto"`` (or an unbounded space under the default None) once
+        """Resolve ``observation_bounds="auto"`` (or the inputs that the space under the default None,
+        or a given box, leaves unbounded) once
         (:func:`sb3_hfql.spaces.bounds_to_partition`); an over-budget rule base is refused first."""
         if self.measured_observation_bounds is not None:
             return

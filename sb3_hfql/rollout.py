@@ -77,6 +77,7 @@ class RolloutSteps:
     policy: Any
     num_timesteps: int
     observation_bounds: Any
+    measured_observation_bounds: Any
     _last_obs: Any
     _kernel_settings: Any
     _growth: Any
@@ -260,7 +261,7 @@ class RolloutSteps:
         self._clipped_fraction = share
         # Bounds the user gave may clip on purpose (RobotNav saturates its range sensors): warn only
         # about the ones HFQL chose (the space's, or measured), as with a VecNormalize env.
-        chosen = self.observation_bounds is None or self.observation_bounds == "auto"
+        chosen = self.observation_bounds is None or self.measured_observation_bounds is not None
         if share >= CLIPPED_WARNING_SHARE and chosen and not self._clipping_warned:
             self._clipping_warned = True
             low, high = self.policy.obs_low.tolist(), self.policy.obs_high.tolist()

@@ -2,7 +2,8 @@
 
 Which spaces HFQL accepts (with errors that say how to fix the rest), and the box a rule base
 partitions when the observation space does not give a usable one:
-``observation_bounds="auto"`` (and the default, for inputs the space leaves unbounded) measures
+``observation_bounds="auto"`` (and the default, for inputs the space leaves unbounded, and a given
+box, for its infinite entries) measures
 each input's range from a short warm-up rollout of random actions, widened by a margin; when
 the env is a :class:`~stable_baselines3.common.vec_env.VecNormalize` that normalises
 observations, ``"auto"`` takes ``[-clip_obs, clip_obs]`` instead (the space keeps the raw
@@ -163,12 +164,13 @@ def check_tabular_rows(space: spaces.Space, rows: np.ndarray) -> None:
 
 
 def observation_bounds_of(
-    observation_space: spaces.Space, observation_bounds: tuple | None
+    observation_space: spaces.Space, observation_bounds: tuple | None, finite: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """The box a rule base partitions: the space's bounds, or the user's where given.
 
     A tabular space (:func:`tabular_values`) gives ``[start - 0.5, start + n - 0.5]`` per input:
-    its n crisp cells of width 1 are centred on its values.
+    its n crisp cells of width 1 are centred on its values. ``finite=False`` returns a given box
+    as it is, infinite entries included (:func:`bounds_to_partition` measures those).
     """
     values = tabular_values(observation_space)
     if values is not None:
@@ -210,6 +212,8 @@ def observation_bounds_of(
                 f"got {observation_bounds!r}"
             ) from None
         source = "observation_bounds"
+        if not finite:
+            return low, high
     bad = ~(np.isfinite(low) & np.isfinite(high))
     if bad.any():
         dims = np.flatnonzero(bad).tolist()
@@ -453,6 +457,7 @@ __all__ = [
     "bounds_to_partition",
     "check_action_space",
     "check_tabular_rows",
+    "leaves_inputs_unbounded",
     "measure_bounds",
     "normalised_bounds",
     "observation_inputs",
@@ -465,6 +470,13 @@ __all__ = [
 ]
 
 
+def leaves_inputs_unbounded(observation_bounds: Any) -> bool:
+    """Whether a given box ``(low, high)`` has an infinite entry, which HFQL measures (None, "auto": no)."""
+    if observation_bounds is None or isinstance(observation_bounds, str):
+        return False
+    return not all(np.isfinite(np.asarray(side, dtype=np.float64)).all() for side in observation_bounds)
+
+
 def bounds_to_partition(
     mode: Any,
     space: spaces.Space,
@@ -472,31 +484,46 @@ def bounds_to_partition(
     before_warm_up: Callable[[], Any] = lambda: None,
     notice_after: float | None = None,
 ) -> tuple[tuple[list[float], list[float]] | None, bool]:
-    """The box ``observation_bounds=mode`` (None or ``"auto"``) asks to measure, and whether a warm-up
-    rollout ran for it (it draws from the env: reseed afterwards).
+    """The box ``observation_bounds=mode`` asks to measure, and whether a warm-up rollout ran for it
+    (it draws from the env: reseed afterwards).
 
-    None for a given box, for a space that is not a 1-D Box (the policy refuses it or, tabular,
-    needs no bounds) and, under ``mode=None``, for a space bounded on every input.
-    ``before_warm_up`` runs before the rollout (HFQL refuses an over-budget rule base there).
+    ``mode`` None: the space's bounds, its unbounded inputs measured (None when it bounds every
+    input); ``"auto"``: every input measured, within the space's finite bounds; a box ``(low,
+    high)`` with infinite entries: those sides measured, the finite ones kept (None when every
+    entry is finite: the box is used as given). None for a space that is not a 1-D Box (the policy
+    refuses it or, tabular, needs no bounds). ``before_warm_up`` runs before the rollout (HFQL
+    refuses an over-budget rule base there).
     """
-    if mode not in (None, "auto") or not (isinstance(space, spaces.Box) and len(space.shape) == 1):
+    if not (isinstance(space, spaces.Box) and len(space.shape) == 1):
         return None, False
-    low, high = np.asarray(space.low, dtype=np.float64), np.asarray(space.high, dtype=np.float64)
-    unbounded = ~(np.isfinite(low) & np.isfinite(high))
-    if mode is None and not unbounded.any():
-        return None, False
+    given = mode not in (None, "auto")
+    if given:  # check_observation_bounds made it a pair of numbers or of one number per input
+        low, high = observation_bounds_of(space, mode, finite=False)
+        unbounded = ~(np.isfinite(low) & np.isfinite(high))
+        if not unbounded.any():
+            return None, False
+    else:
+        low, high = np.asarray(space.low, dtype=np.float64), np.asarray(space.high, dtype=np.float64)
+        unbounded = ~(np.isfinite(low) & np.isfinite(high))
+        if mode is None and not unbounded.any():
+            return None, False
     normalised = normalised_bounds(env) if mode == "auto" else None
     if normalised is not None:
         measured_low, measured_high = normalised
         return (measured_low.tolist(), measured_high.tolist()), False
     if env is None:
+        source = "observation_bounds" if given else f"observation_bounds={mode!r} on an observation space"
         raise ValueError(
-            f"observation_bounds={mode!r} on an observation space unbounded on input(s) "
-            f"{np.flatnonzero(unbounded).tolist()} needs an env to measure the range from; pass "
-            f"observation_bounds=(low, high) with the range the inputs really take"
+            f"{source} unbounded on input(s) {np.flatnonzero(unbounded).tolist()} needs an env to "
+            f"measure the range from; pass observation_bounds=(low, high) with the range the inputs "
+            f"really take"
         )
     before_warm_up()
     measured_low, measured_high = measure_bounds(env, notice_after=notice_after)
+    if given:  # each finite side as given, each infinite one measured
+        measured_low = np.where(np.isfinite(low), low, measured_low)
+        measured_high = np.where(np.isfinite(high), high, measured_high)
+        return (measured_low.tolist(), measured_high.tolist()), True
     # Never wider than a finite bound of the space; under None, keep the space's finite bounds.
     keep = ~unbounded
     measured_low[keep] = low[keep] if mode is None else np.maximum(measured_low, low)[keep]

@@ -451,6 +451,32 @@ def test_external_tasks_quick_writes_table_and_json(tmp_path):
     assert "chosen on 2026-12-18" in table
 
 
+def test_external_tasks_known_ranges_are_the_tasks_own_and_reach_hfql(tmp_path, monkeypatch):
+    import external_tasks
+
+    inf = float("inf")
+    assert external_tasks.known_ranges("InvertedPendulum") == ([-1.0, -0.2, -inf, -inf], [1.0, 0.2, inf, inf])
+    low, high = external_tasks.known_ranges("InvertedDoublePendulum")
+    assert low[:5] == [-1.0] * 5 and high[:5] == [1.0] * 5 and set(low[5:]) == {-inf}
+    external_tasks.main(
+        ["--quick", "--tasks", "InvertedPendulum", "--algos", "hfql", "--known-ranges", "--workers", "1"]
+        + ["--out-dir", str(tmp_path)]
+    )
+    table = (tmp_path / "external_tasks_known_ranges_quick.md").read_text()
+    assert "| InvertedPendulum-v5 | HFQL (defaults, the known ranges) | 600 |" in table
+    assert "no SAC row" in table and "([-1.0, -0.2, -inf, -inf], [1.0, 0.2, inf, inf])" in table
+    given: dict = {}  # what HFQL and SAC are built with
+    monkeypatch.setattr(
+        external_tasks, "run", lambda task, algo, seed, hyperparams, clock: given.update({algo: hyperparams})
+    )
+    external_tasks.run_job(("InvertedPendulum", "hfql", 100, True, True))
+    external_tasks.run_job(("InvertedPendulum", "sac", 100, True, True))
+    assert given["hfql"]["observation_bounds"] == external_tasks.known_ranges("InvertedPendulum")
+    assert "observation_bounds" not in given["sac"]
+    external_tasks.run_job(("InvertedPendulum", "hfql", 100, True, False))
+    assert "observation_bounds" not in given["hfql"]  # without --known-ranges: every default
+
+
 def test_defaults_sweep_seed_lists_refuse_reporting_seeds():
     import argparse
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sb3_hfql import HFQL
@@ -149,6 +150,19 @@ def test_config_file_sections_and_flags_win(tmp_path, capsys):
     model = HFQL.load(out_path)
     assert model.num_timesteps == 300 and model.policy.grid == (4, 4) and model.membership == "crisp"
     assert model.gamma == 0.95 and model.q_init == 0.0
+
+
+def test_a_box_with_infinite_entries_trains_from_the_command_line(tmp_path, capsys):
+    # YAML's .inf leaves an input to the warm-up: the settings check must not refuse it
+    bounds = "observation_bounds=[[-2.4, -.inf, -0.21, -.inf], [2.4, .inf, 0.21, .inf]]"
+    code, _, err = run(
+        capsys, "train", "CartPole-v1", "--set", bounds, "--steps", "200", "--output", str(tmp_path / "m")
+    )
+    assert code == 0, err
+    model = HFQL.load(tmp_path / "m")
+    low, high = model.policy.obs_low.numpy(), model.policy.obs_high.numpy()
+    np.testing.assert_array_equal(low[[0, 2]], [-2.4, -0.21])
+    assert np.isfinite(low).all() and np.isfinite(high).all()
 
 
 def test_every_hyperparameter_flag_reaches_hfql(tmp_path, capsys):

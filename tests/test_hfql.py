@@ -31,6 +31,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 
 from sb3_hfql import HFQL, VARIANTS, FuzzyPolicy, FuzzyQPolicy
+from sb3_hfql.spaces import bounds_to_partition
 
 CARTPOLE_BOUNDS = ([-2.4, -3.0, -0.21, -3.5], [2.4, 3.0, 0.21, 3.5])
 PAPER_CAR = "sb3_hfql/PaperMountainCar-v0"
@@ -153,8 +154,6 @@ def test_unbounded_inputs_are_measured_by_default(tmp_path):
     np.testing.assert_allclose(high[[0, 2]], space.high[[0, 2]])
     assert np.isfinite(low).all() and np.isfinite(high).all() and (high > low).all()
     assert model.measured_observation_bounds == (low.tolist(), high.tolist())
-    with pytest.raises(ValueError, match="observation_bounds is unbounded"):
-        HFQL("CartPole-v1", observation_bounds=([-1, -np.inf, -1, -1], [1, 1, 1, 1]))
     model.learn(500)
     model.save(tmp_path / "m")
     loaded = HFQL.load(tmp_path / "m")  # no env: the measured box comes with the model
@@ -202,6 +201,30 @@ def test_clipping_counts_every_observation_read_but_a_terminated_episodes_last(t
         warnings.simplefilter("error")
         measured.learn(2_500)
     assert measured._clipped_fraction == 0.0
+
+
+def test_a_given_box_measures_its_infinite_entries_and_keeps_the_rest(tmp_path):
+    # Give the ranges you know (a cart's rail, a termination angle), leave the rest to the warm-up.
+    inf = np.inf
+    default = HFQL("CartPole-v1", seed=0)  # measures the two velocities
+    given = HFQL("CartPole-v1", observation_bounds=([-1.0, -inf, -0.2, -5.0], [1.0, inf, 0.2, inf]), seed=0)
+    low, high = given.policy.obs_low.numpy(), given.policy.obs_high.numpy()
+    np.testing.assert_array_equal(low[[0, 2, 3]], [-1.0, -0.2, -5.0])  # each finite side as given
+    np.testing.assert_array_equal(high[[0, 2]], [1.0, 0.2])
+    np.testing.assert_array_equal(low[1], default.policy.obs_low.numpy()[1])  # the same warm-up
+    np.testing.assert_array_equal(high[[1, 3]], default.policy.obs_high.numpy()[[1, 3]])
+    assert given.measured_observation_bounds == (low.tolist(), high.tolist())
+    given.learn(300)
+    given.save(tmp_path / "m")
+    loaded = HFQL.load(tmp_path / "m")  # no env: the measured box comes with the model
+    np.testing.assert_array_equal(loaded.policy.obs_low.numpy(), low)
+    exported = HFQL.from_export(given.export(tmp_path / "e")[0])  # and goes with its exports
+    np.testing.assert_array_equal(exported.policy.obs_high.numpy(), high)
+    assert HFQL("CartPole-v1", observation_bounds=CARTPOLE_BOUNDS).measured_observation_bounds is None
+    with pytest.raises(ValueError, match=r"observation_bounds unbounded on input\(s\) \[1\] needs an env"):
+        bounds_to_partition(([-1.0, -inf], [1.0, 1.0]), spaces.Box(-inf, inf, shape=(2,)), None)
+    with pytest.raises(ValueError, match=r"observation_bounds high\[1\] must be a number, got nan"):
+        HFQL("CartPole-v1", observation_bounds=([-1, -1, -1, -1], [1, np.nan, 1, 1]))
 
 
 def test_measuring_bounds_keeps_runs_reproducible():

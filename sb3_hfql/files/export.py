@@ -380,7 +380,9 @@ def _snapshot(model: Any, secret: bytes | None) -> tuple[dict[str, Any], dict[st
             value = int(value)
         if name == "observation_bounds" and model.measured_observation_bounds is not None:
             value = [list(side) for side in model.measured_observation_bounds]
-            notes.append("observation_bounds holds the bounds the model measured (it was None or 'auto')")
+            notes.append(
+                "observation_bounds holds the bounds the model measured (it was None or 'auto', or left inputs unbounded)"
+            )
         if name == "angle_inputs" and value == DETECT_ANGLES:  # what it found: None, or the pairs
             value = model.detected_angle_pairs or None
             if value:
