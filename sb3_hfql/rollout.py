@@ -268,8 +268,10 @@ class RolloutSteps:
             warnings.warn(
                 f"HFQL: {100 * share:.0f} % of the last {CLIPPED_CHECK_STEPS:,} observations fell outside "
                 f"the rule base's bounds (low={low}, high={high}) and were clipped onto its edge rules. "
-                f"Widen observation_bounds, or pass observation_bounds='auto' (it measures the range, and "
-                f"takes [-clip_obs, clip_obs] for a VecNormalize env, whose space keeps the raw bounds).",
+                f"Pass observation_bounds=(low, high) with the ranges the inputs really take (an infinite "
+                f"entry is measured from random steps, which can miss where a trained controller goes), "
+                f"or observation_bounds='auto' (it measures the range, and takes [-clip_obs, clip_obs] "
+                f"for a VecNormalize env, whose space keeps the raw bounds).",
                 stacklevel=4,  # the user's learn() call
             )
 

@@ -253,7 +253,9 @@ def test_vec_normalize_warns_with_the_space_bounds_and_works_with_auto():
 
     model = HFQL(normalised(), seed=0)
     with pytest.warns(
-        UserWarning, match=r"% of the last 2,000 observations fell outside .*observation_bounds='auto'"
+        UserWarning,
+        match=r"% of the last 2,000 observations fell outside .*the ranges the inputs really take \(an "
+        r"infinite entry is measured .*observation_bounds='auto'",
     ):
         model.learn(4_000)
     assert model._clipped_fraction > 0.25
