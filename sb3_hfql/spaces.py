@@ -523,6 +523,14 @@ def bounds_to_partition(
     if given:  # each finite side as given, each infinite one measured
         measured_low = np.where(np.isfinite(low), low, measured_low)
         measured_high = np.where(np.isfinite(high), high, measured_high)
+        crossed = ~(measured_low < measured_high)
+        if crossed.any():
+            dims = np.flatnonzero(crossed).tolist()
+            raise ValueError(
+                f"observation_bounds on input(s) {dims}: the given side and the measured one cross (low="
+                f"{measured_low[crossed].tolist()}, high={measured_high[crossed].tolist()}; the random "
+                f"warm-up measured the infinite side); give both sides of these inputs"
+            )
         return (measured_low.tolist(), measured_high.tolist()), True
     # Never wider than a finite bound of the space; under None, keep the space's finite bounds.
     keep = ~unbounded

@@ -223,6 +223,8 @@ def test_a_given_box_measures_its_infinite_entries_and_keeps_the_rest(tmp_path):
     assert HFQL("CartPole-v1", observation_bounds=CARTPOLE_BOUNDS).measured_observation_bounds is None
     with pytest.raises(ValueError, match=r"observation_bounds unbounded on input\(s\) \[1\] needs an env"):
         bounds_to_partition(([-1.0, -inf], [1.0, 1.0]), spaces.Box(-inf, inf, shape=(2,)), None)
+    with pytest.raises(ValueError, match=r"input\(s\) \[1\]: the given side and the measured one cross"):
+        HFQL("CartPole-v1", observation_bounds=([-1.0, 50.0, -0.2, -5.0], [1.0, inf, 0.2, 5.0]))
     with pytest.raises(ValueError, match=r"observation_bounds high\[1\] must be a number, got nan"):
         HFQL("CartPole-v1", observation_bounds=([-1, -1, -1, -1], [1, np.nan, 1, 1]))
 
