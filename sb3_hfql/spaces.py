@@ -214,33 +214,41 @@ def observation_bounds_of(
         source = "observation_bounds"
         if not finite:
             return low, high
-    bad = ~(np.isfinite(low) & np.isfinite(high))
-    if bad.any():
-        dims = np.flatnonzero(bad).tolist()
-        raise ValueError(
-            f"{source} is unbounded on dimension(s) {dims} (low={low[bad].tolist()}, high={high[bad].tolist()}); "
-            f"a rule base needs a finite box. Pass observation_bounds=(low, high) with the range the "
-            f"inputs really take, e.g. observation_bounds=({low.tolist()}, {high.tolist()}) with the "
-            f"infinite entries replaced."
-        )
+    _refuse_inputs(
+        ~(np.isfinite(low) & np.isfinite(high)),
+        low,
+        high,
+        f"{source} is unbounded on dimension(s) {{dims}} (low={{low}}, high={{high}}); a rule base needs a "
+        f"finite box. Pass observation_bounds=(low, high) with the range the inputs really take, e.g. "
+        f"observation_bounds=({low.tolist()}, {high.tolist()}) with the infinite entries replaced.",
+    )
     with np.errstate(over="ignore"):
         huge = ~np.isfinite(high - low)
-    if huge.any():
-        dims = np.flatnonzero(huge).tolist()
-        raise ValueError(
-            f"{source} on dimension(s) {dims} spans a width that does not fit in a float (low="
-            f"{low[huge].tolist()}, high={high[huge].tolist()}); give the range the inputs really take"
-        )
-    flat = ~(high - low >= MIN_OBSERVATION_WIDTH)
-    if flat.any():
-        dims = np.flatnonzero(flat).tolist()
-        raise ValueError(
-            f"{source} has zero or negative width on dimension(s) {dims} (low={low[flat].tolist()}, "
-            f"high={high[flat].tolist()}), or one narrower than {MIN_OBSERVATION_WIDTH:g} (the lattice "
-            f"scale would overflow); each input needs low < high. Drop constant inputs, widen the bounds "
-            f"or rescale the input in a wrapper."
-        )
+    _refuse_inputs(
+        huge,
+        low,
+        high,
+        f"{source} on dimension(s) {{dims}} spans a width that does not fit in a float (low={{low}}, "
+        f"high={{high}}); give the range the inputs really take",
+    )
+    _refuse_inputs(
+        ~(high - low >= MIN_OBSERVATION_WIDTH),
+        low,
+        high,
+        f"{source} has zero or negative width on dimension(s) {{dims}} (low={{low}}, high={{high}}), or one "
+        f"narrower than {MIN_OBSERVATION_WIDTH:g} (the lattice scale would overflow); each input needs "
+        f"low < high. Drop constant inputs, widen the bounds or rescale the input in a wrapper.",
+    )
     return low, high
+
+
+def _refuse_inputs(bad: np.ndarray, low: np.ndarray, high: np.ndarray, message: str) -> None:
+    """A ValueError where ``bad`` holds for an input: ``message`` with ``{dims}``, ``{low}`` and
+    ``{high}`` filled in with those inputs' indices and sides."""
+    if bad.any():
+        raise ValueError(
+            message.format(dims=np.flatnonzero(bad).tolist(), low=low[bad].tolist(), high=high[bad].tolist())
+        )
 
 
 def action_width(action_space: spaces.Space) -> int:
@@ -523,14 +531,13 @@ def bounds_to_partition(
     if given:  # each finite side as given, each infinite one measured
         measured_low = np.where(np.isfinite(low), low, measured_low)
         measured_high = np.where(np.isfinite(high), high, measured_high)
-        crossed = ~(measured_low < measured_high)
-        if crossed.any():
-            dims = np.flatnonzero(crossed).tolist()
-            raise ValueError(
-                f"observation_bounds on input(s) {dims}: the given side and the measured one cross (low="
-                f"{measured_low[crossed].tolist()}, high={measured_high[crossed].tolist()}; the random "
-                f"warm-up measured the infinite side); give both sides of these inputs"
-            )
+        _refuse_inputs(
+            ~(measured_low < measured_high),
+            measured_low,
+            measured_high,
+            "observation_bounds on input(s) {dims}: the given side and the measured one cross (low={low}, "
+            "high={high}; the random warm-up measured the infinite side); give both sides of these inputs",
+        )
         return (measured_low.tolist(), measured_high.tolist()), True
     # Never wider than a finite bound of the space; under None, keep the space's finite bounds.
     keep = ~unbounded
