@@ -9,8 +9,8 @@ warm-up rollout (``observation_bounds=None``), as a new user's first call would.
 - SAC: the RL Zoo has no SAC section for these tasks; SB3's defaults with a 50k buffer and
   learning after 1,000 steps (``harness.SAC_DEFAULTS``, as for RobotNav), 20,000 steps.
 
-Training seeds 100-104; greedy evaluation on held-out env seeds 1000+ (``FINAL_EPISODES``
-episodes); times are training CPU seconds of the one-thread worker (evaluations excluded).
+Training seeds 100-104 (``--seed-offset 105``: 105-109, a second check); greedy evaluation on
+held-out env seeds 1000+ (``FINAL_EPISODES`` episodes); times are training CPU seconds of the one-thread worker (evaluations excluded).
 Needs MuJoCo: ``pip install "mujoco>=3.3,<3.4"`` (``make install`` does it; the 4.x wheels on
 this index lack their core).
 
@@ -43,6 +43,7 @@ from tasks import OUT_DIR
 
 CHOSEN_ON = "2026-12-18"
 SEEDS = (100, 101, 102, 103, 104)
+REPORTING_SEEDS_FROM = 100  # no tuning ever trained on 100 and up
 FINAL_EPISODES = 20
 RANDOM_EPISODES = 20
 POLE_ANGLE_LIMIT = 0.2  # rad: InvertedPendulum-v5 terminates past it (Gymnasium's documentation)
@@ -125,6 +126,12 @@ def random_return(task: Task, episodes: int) -> float:
     return float(np.mean(returns))
 
 
+def training_seeds(offset: int, is_quick: bool) -> tuple[int, ...]:
+    """The training seeds from ``offset`` on: as many as ``SEEDS``, or the first for the smoke."""
+    seeds = tuple(range(offset, offset + len(SEEDS)))
+    return seeds[:1] if is_quick else seeds
+
+
 def summary(rows: list[dict]) -> dict[str, Any]:
     return dict(
         seed_summary(rows), budget=rows[0]["budget"], size=max(r["n_rules"] or r["parameters"] for r in rows)
@@ -140,13 +147,20 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument(
+        "--seed-offset", type=int, default=SEEDS[0], help="first of the 5 training seeds (100 and up)"
+    )
+    parser.add_argument(
         "--known-ranges", action="store_true", help="HFQL with the ranges the tasks define (KNOWN_RANGES)"
     )
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
     names = chosen_names(parser, args.tasks, TASKS, "task")
     algos = chosen_names(parser, args.algos, ("hfql", "sac"), "algorithm")
-    seeds = SEEDS[:1] if args.quick else SEEDS
+    if args.seed_offset < REPORTING_SEEDS_FROM:
+        parser.error(
+            f"--seed-offset {args.seed_offset}: the tasks are reported on seeds {REPORTING_SEEDS_FROM} and up"
+        )
+    seeds = training_seeds(args.seed_offset, args.quick)
     jobs = [
         (name, algo, seed, args.quick, args.known_ranges)
         for name in names
@@ -201,9 +215,9 @@ def main(argv: list[str] | None = None) -> Path:
                 f"- {name}: HFQL {h['mean']:.1f} vs SAC {s['mean']:.1f}; HFQL's CPU time is "
                 f"{h['seconds'] / s['seconds']:.3f} of SAC's."
             )
-    stem = (
-        "external_tasks" + ("_known_ranges" if args.known_ranges else "") + ("_quick" if args.quick else "")
-    )
+    stem = "external_tasks" + ("_known_ranges" if args.known_ranges else "")
+    stem += f"_seeds{args.seed_offset}" if args.seed_offset != SEEDS[0] else ""
+    stem += "_quick" if args.quick else ""
     write_report(args.out_dir, stem, lines, args, dict(runs=rows, randoms=randoms))
     return args.out_dir
 

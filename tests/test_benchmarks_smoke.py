@@ -475,6 +475,10 @@ def test_external_tasks_known_ranges_are_the_tasks_own_and_reach_hfql(tmp_path, 
     assert "observation_bounds" not in given["sac"]
     external_tasks.run_job(("InvertedPendulum", "hfql", 100, True, False))
     assert "observation_bounds" not in given["hfql"]  # without --known-ranges: every default
+    with pytest.raises(SystemExit):  # the tasks are reported on seeds no tuning used
+        external_tasks.main(["--quick", "--seed-offset", "4", "--out-dir", str(tmp_path)])
+    assert external_tasks.training_seeds(105, False) == (105, 106, 107, 108, 109)
+    assert external_tasks.training_seeds(100, True) == (100,)
 
 
 def test_defaults_sweep_seed_lists_refuse_reporting_seeds():
