@@ -10,7 +10,9 @@ warm-up rollout (``observation_bounds=None``), as a new user's first call would.
   learning after 1,000 steps (``harness.SAC_DEFAULTS``, as for RobotNav), 20,000 steps.
 
 Training seeds 100-104 (``--seed-offset 105``: 105-109, a second check); greedy evaluation on
-held-out env seeds 1000+ (``FINAL_EPISODES`` episodes); times are training CPU seconds of the one-thread worker (evaluations excluded).
+held-out env seeds 1000+ (``FINAL_EPISODES`` episodes). ``--seed-offset`` below 100 trains on
+tuning seeds instead and evaluates on the tuning env seeds, 500+. Times are training CPU seconds
+of the one-thread worker (evaluations excluded).
 Needs MuJoCo: ``pip install "mujoco>=3.3,<3.4"`` (``make install`` does it; the 4.x wheels on
 this index lack their core).
 
@@ -21,11 +23,14 @@ this index lack their core).
 
 ``--known-ranges`` gives HFQL the ranges the tasks' own definitions state, and nothing tuned, as
 ``observation_bounds`` with every other input left infinite, so HFQL measures those as before
-(``KNOWN_RANGES``): the cart's rail (the slider joint's range in the MuJoCo model, read from the
+(``known_ranges``): the cart's rail (the slider joint's range in the MuJoCo model, read from the
 env), InvertedPendulum's pole angle up to its termination threshold (0.2 rad, Gymnasium's
 documentation) and InvertedDoublePendulum's sines and cosines ([-1, 1]). Why: the warm-up's random
 episodes end within a few steps, so the measured box covers a fraction of the rail that a
 balancing controller uses, and every observation past it reads as the box's edge.
+``--hfql-section ENV_ID`` starts HFQL from another task's tuned section in ``hfql.yml``
+(``CartPole-v1``'s, say: does a setting tuned on one balancing task carry over to another?),
+at this task's budget.
 """
 
 from __future__ import annotations
@@ -38,12 +43,25 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from harness import SAC_DEFAULTS, Task, chosen_names, command_line, run, run_jobs, seed_summary, write_report
+from harness import (
+    EVAL_SEED_BASE,
+    SAC_DEFAULTS,
+    Task,
+    chosen_names,
+    command_line,
+    run,
+    run_jobs,
+    seed_summary,
+    write_report,
+)
 from tasks import OUT_DIR
+
+from sb3_hfql.hyperparams import tuned_env_ids, tuned_hyperparameters
+from sb3_hfql.zoo import TUNING_EVAL_SEED_BASE
 
 CHOSEN_ON = "2026-12-18"
 SEEDS = (100, 101, 102, 103, 104)
-REPORTING_SEEDS_FROM = 100  # no tuning ever trained on 100 and up
+REPORTING_SEEDS_FROM = 100  # no tuning ever trained on 100 and up; below it, tuning seeds
 FINAL_EPISODES = 20
 RANDOM_EPISODES = 20
 POLE_ANGLE_LIMIT = 0.2  # rad: InvertedPendulum-v5 terminates past it (Gymnasium's documentation)
@@ -97,15 +115,19 @@ def quick(task: Task) -> Task:
     )
 
 
-def run_job(job: tuple[str, str, int, bool, bool]) -> dict[str, Any]:
-    name, algo, seed, is_quick, known = job
+def run_job(job: tuple[str, str, int, bool, bool, str | None]) -> dict[str, Any]:
+    name, algo, seed, is_quick, known, section = job
     task = quick(TASKS[name]) if is_quick else TASKS[name]
     params = dict(task.settings(algo))
+    if algo == "hfql" and section is not None:  # another task's tuned settings, at this task's budget
+        params.update(tuned_hyperparameters(section))
     if known and algo == "hfql":
         params["observation_bounds"] = known_ranges(name)
     if is_quick and algo == "sac":
         params.update(learning_starts=100, buffer_size=1_000, batch_size=64)
-    return run(task, algo, seed, hyperparams=params, clock=time.process_time)
+    return run(
+        task, algo, seed, hyperparams=params, clock=time.process_time, eval_seed_base=eval_seed_base(seed)
+    )
 
 
 def random_return(task: Task, episodes: int) -> float:
@@ -124,6 +146,11 @@ def random_return(task: Task, episodes: int) -> float:
         returns.append(total)
     env.close()
     return float(np.mean(returns))
+
+
+def eval_seed_base(training_seed: int) -> int:
+    """Held-out env seeds: 1000+ for the reporting seeds, the tuning ones (500+) below them."""
+    return EVAL_SEED_BASE if training_seed >= REPORTING_SEEDS_FROM else TUNING_EVAL_SEED_BASE
 
 
 def training_seeds(offset: int, is_quick: bool) -> tuple[int, ...]:
@@ -147,22 +174,32 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument(
-        "--seed-offset", type=int, default=SEEDS[0], help="first of the 5 training seeds (100 and up)"
+        "--seed-offset",
+        type=int,
+        default=SEEDS[0],
+        help="first of the 5 training seeds: 100 and up report (env seeds 1000+), 0-95 tune (500+)",
     )
     parser.add_argument(
-        "--known-ranges", action="store_true", help="HFQL with the ranges the tasks define (KNOWN_RANGES)"
+        "--hfql-section", default=None, help="HFQL starts from this env id's tuned section (hfql.yml)"
+    )
+    parser.add_argument(
+        "--known-ranges", action="store_true", help="HFQL with the ranges the tasks define (known_ranges)"
     )
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
     args = parser.parse_args(argv)
     names = chosen_names(parser, args.tasks, TASKS, "task")
     algos = chosen_names(parser, args.algos, ("hfql", "sac"), "algorithm")
-    if args.seed_offset < REPORTING_SEEDS_FROM:
-        parser.error(
-            f"--seed-offset {args.seed_offset}: the tasks are reported on seeds {REPORTING_SEEDS_FROM} and up"
-        )
     seeds = training_seeds(args.seed_offset, args.quick)
+    five = training_seeds(args.seed_offset, False)
+    if args.seed_offset < 0 or (five[0] < REPORTING_SEEDS_FROM <= five[-1]):
+        parser.error(
+            f"--seed-offset {args.seed_offset}: the 5 seeds must all be tuning seeds (0 to "
+            f"{REPORTING_SEEDS_FROM - 1}) or all reporting seeds ({REPORTING_SEEDS_FROM} and up)"
+        )
+    if args.hfql_section is not None and args.hfql_section not in tuned_env_ids():
+        parser.error(f"--hfql-section {args.hfql_section!r}: hfql.yml has sections for {tuned_env_ids()}")
     jobs = [
-        (name, algo, seed, args.quick, args.known_ranges)
+        (name, algo, seed, args.quick, args.known_ranges, args.hfql_section)
         for name in names
         for algo in algos
         for seed in seeds
@@ -176,7 +213,8 @@ def main(argv: list[str] | None = None) -> Path:
         "",
         f"Command: `{command_line('external_tasks.py', sys.argv[1:] if argv is None else argv)}` "
         f"({wall / 60:.1f} min on 2 cores). Tasks chosen on {CHOSEN_ON}, before any HFQL run on them, "
-        f"and not tuned. Training seeds {list(seeds)}; greedy evaluation on held-out env seeds 1000+ "
+        f"and not tuned. Training seeds {list(seeds)}; greedy evaluation on held-out env seeds "
+        f"{eval_seed_base(seeds[0])}+ "
         f"({quick(TASKS[names[0]]).final_episodes if args.quick else FINAL_EPISODES} episodes). "
         "± is the 95 % t interval over seeds; *share*: of the way from a random policy to SAC's mean; "
         "CPU: training seconds of the one-thread worker, per run.",
@@ -184,7 +222,8 @@ def main(argv: list[str] | None = None) -> Path:
         "| task | algorithm | budget | final return | worst seed | share | CPU s | rules / params |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    hfql_label = "HFQL (defaults, the known ranges)" if args.known_ranges else "HFQL (defaults)"
+    hfql_label = f"HFQL ({args.hfql_section}'s section" if args.hfql_section else "HFQL (defaults"
+    hfql_label += ", the known ranges)" if args.known_ranges else ")"
     if args.known_ranges:
         lines[2] += (
             " HFQL's `observation_bounds`: "
@@ -216,6 +255,7 @@ def main(argv: list[str] | None = None) -> Path:
                 f"{h['seconds'] / s['seconds']:.3f} of SAC's."
             )
     stem = "external_tasks" + ("_known_ranges" if args.known_ranges else "")
+    stem += f"_{args.hfql_section.split('-v')[0].lower()}_section" if args.hfql_section else ""
     stem += f"_seeds{args.seed_offset}" if args.seed_offset != SEEDS[0] else ""
     stem += "_quick" if args.quick else ""
     write_report(args.out_dir, stem, lines, args, dict(runs=rows, randoms=randoms))

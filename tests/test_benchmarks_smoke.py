@@ -460,25 +460,33 @@ def test_external_tasks_known_ranges_are_the_tasks_own_and_reach_hfql(tmp_path, 
     assert low[:5] == [-1.0] * 5 and high[:5] == [1.0] * 5 and set(low[5:]) == {-inf}
     external_tasks.main(
         ["--quick", "--tasks", "InvertedPendulum", "--algos", "hfql", "--known-ranges", "--workers", "1"]
-        + ["--out-dir", str(tmp_path)]
+        + ["--hfql-section", "CartPole-v1", "--out-dir", str(tmp_path)]
     )
-    table = (tmp_path / "external_tasks_known_ranges_quick.md").read_text()
-    assert "| InvertedPendulum-v5 | HFQL (defaults, the known ranges) | 600 |" in table
+    table = (tmp_path / "external_tasks_known_ranges_cartpole_section_quick.md").read_text()
+    assert "| InvertedPendulum-v5 | HFQL (CartPole-v1's section, the known ranges) | 600 |" in table
     assert "no SAC row" in table and "([-1.0, -0.2, -inf, -inf], [1.0, 0.2, inf, inf])" in table
-    given: dict = {}  # what HFQL and SAC are built with
+    given: dict = {}  # what HFQL and SAC are built with, and the env seeds they are scored on
     monkeypatch.setattr(
-        external_tasks, "run", lambda task, algo, seed, hyperparams, clock: given.update({algo: hyperparams})
+        external_tasks,
+        "run",
+        lambda task, algo, seed, hyperparams, clock, eval_seed_base: given.update(
+            {algo: hyperparams, "eval": eval_seed_base}
+        ),
     )
-    external_tasks.run_job(("InvertedPendulum", "hfql", 100, True, True))
-    external_tasks.run_job(("InvertedPendulum", "sac", 100, True, True))
+    external_tasks.run_job(("InvertedPendulum", "hfql", 100, True, True, None))
+    external_tasks.run_job(("InvertedPendulum", "sac", 100, True, True, "CartPole-v1"))
     assert given["hfql"]["observation_bounds"] == external_tasks.known_ranges("InvertedPendulum")
-    assert "observation_bounds" not in given["sac"]
-    external_tasks.run_job(("InvertedPendulum", "hfql", 100, True, False))
-    assert "observation_bounds" not in given["hfql"]  # without --known-ranges: every default
-    with pytest.raises(SystemExit):  # the tasks are reported on seeds no tuning used
-        external_tasks.main(["--quick", "--seed-offset", "4", "--out-dir", str(tmp_path)])
+    assert "observation_bounds" not in given["sac"] and "expansion_policy" not in given["sac"]
+    assert given["eval"] == 1000  # a reporting seed: the held-out env seeds
+    external_tasks.run_job(("InvertedPendulum", "hfql", 4, True, False, "CartPole-v1"))
+    assert "observation_bounds" not in given["hfql"]  # without --known-ranges: the measured box
+    assert given["hfql"] == tuned_hyperparameters("CartPole-v1")  # CartPole's section, nothing else
+    assert given["eval"] == 500  # a tuning seed: the tuning env seeds
+    for bad in (["--seed-offset", "98"], ["--seed-offset", "-1"], ["--hfql-section", "Pong-v5"]):
+        with pytest.raises(SystemExit):  # five seeds on one side of 100; a section hfql.yml has
+            external_tasks.main(["--quick", *bad, "--out-dir", str(tmp_path)])
     assert external_tasks.training_seeds(105, False) == (105, 106, 107, 108, 109)
-    assert external_tasks.training_seeds(100, True) == (100,)
+    assert external_tasks.training_seeds(0, True) == (0,)
 
 
 def test_defaults_sweep_seed_lists_refuse_reporting_seeds():
