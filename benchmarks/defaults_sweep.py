@@ -75,6 +75,11 @@ ac explore 0.2;ac explore 0.05;ac gamma 0.995;ac eps 0.2"
 variance, eps end 0.01"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
         --stem defaults_sweep_acrobot_q --candidates "ac section;ac q_init 0"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_average \
+        --candidates "ac section;ac 10000 average steps;ac 20000 average steps;ac 40000 average steps"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_average --candidates "cp section;cp 10000 average steps"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs LunarLander --seed-list 0-4,10-14 \
         --stem defaults_sweep_lunarlander_300k --candidates "ll section;defaults, 300000 steps"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
@@ -155,6 +160,7 @@ VALUE_BEFORE: dict[str, str] = {  # "600 rules" -> max_rules=600 (whole numbers)
     "actions": "action_centres",
     "replays": "replay_steps",
     "steps": BUDGET_KEY,  # "100000 steps": the budget (the CPU-time rule caps it: <= 1/10 of DQN/SAC's)
+    "average steps": "q_average_steps",  # "20000 average steps": act on q averaged over about 20,000 steps
 }
 WORD_CHANGES: dict[str, dict[str, Any]] = {
     "variance": dict(expansion_policy="variance"),
@@ -255,6 +261,11 @@ SECTION_NEIGHBOURS: dict[str, tuple[str, tuple[str, ...]]] = {
             "explore 0.05",
             "gamma 0.995",
             "eps 0.2",
+            # acting on a moving average of q (q_average_steps, 2026-12-25): a tenth, a fifth and
+            # two fifths of the budget
+            "10000 average steps",
+            "20000 average steps",
+            "40000 average steps",
         ),
     ),
 }

@@ -395,6 +395,11 @@ def run_batch(
     policy = template.policy
     if policy.discrete:
         raise ValueError("run_batch runs the Box-action mountain car; drop the Discrete-action settings")
+    if policy.averages_q:
+        raise ValueError(
+            f"run_batch's greedy tests read q itself, so q_average_steps={template.q_average_steps} would "
+            f"change nothing it measures; drop q_average_steps (HFQL.learn supports it)"
+        )
     replay_size = int(template.replay_buffer_size)
     needed = n_learners * replay_bytes(replay_size, 2, policy.centres_np.shape[1])
     if needed > memory_limit():

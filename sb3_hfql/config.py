@@ -115,6 +115,8 @@ MAX_TILINGS = 32
 # Bounds of the replay lever: the buffer's transitions, and the replays per env step.
 MAX_REPLAY_BUFFER = 10_000_000
 MAX_REPLAY_STEPS = 64
+# Longest time constant of the moving average of q (q_average_steps), in env steps.
+MAX_Q_AVERAGE_STEPS = 10**9
 
 
 # -- the settings table: HFQL's own arguments, their defaults and their command-line flags ----------
@@ -265,6 +267,13 @@ SETTINGS: tuple[Setting, ...] = (
     ),
     Setting("replay_steps", 1, "whole", "transitions replayed after each env step's update", metavar="K"),
     Setting(
+        "q_average_steps",
+        None,
+        "window",
+        "act on a moving average of q over about N env steps (Polyak); 'none': act on q itself",
+        metavar="N",
+    ),
+    Setting(
         "variant",
         None,
         "choice",
@@ -298,6 +307,7 @@ RULE_BASE_ARGUMENTS = (
     "angle_inputs",
     "tilings",
     "q_init",
+    "q_average_steps",
 )
 
 # train/clipped_fraction: the share of observations outside the rule base's bounds, measured over
@@ -441,6 +451,20 @@ def check_tilings(value: Any, max_rules: Any = None) -> int:
             f"makes the rule base grow (and variants HQL/HFQL grow); pass max_rules=None (or tilings=1 to grow)"
         )
     return tilings
+
+
+def check_q_average_steps(value: Any) -> int | None:
+    """``q_average_steps``: None (the greedy policy reads q itself) or the moving average's time
+    constant in env steps, a whole number in [1, MAX_Q_AVERAGE_STEPS]."""
+    if value is None:
+        return None
+    return check_int(
+        "q_average_steps",
+        value,
+        1,
+        MAX_Q_AVERAGE_STEPS,
+        hint="env steps the average of q spans, e.g. a fifth of the training budget; None acts on q itself",
+    )
 
 
 def check_max_rules(value: Any) -> int | str | None:
@@ -765,6 +789,8 @@ def check_hyperparameters(model: Any, n_dims: int | None, tabular: bool = False)
             f"a rule base needs far fewer (DQN's default is 1,000,000): lower it"
         )
     model.replay_steps = check_int("replay_steps", model.replay_steps, 1)
+    # A model saved before q_average_steps existed acts on q itself.
+    model.q_average_steps = check_q_average_steps(getattr(model, "q_average_steps", None))
     if model.replay_steps > MAX_REPLAY_STEPS:
         raise ValueError(
             f"replay_steps={model.replay_steps} replays more than {MAX_REPLAY_STEPS} transitions per env "
@@ -835,6 +861,8 @@ class RuleBaseConfig:
         one angle each (:mod:`sb3_hfql.angles`); () reads every input as it is
     :param tilings: shifted copies of the uniform grid, their values averaged (fuzzy tile coding,
         ``rulebase.geometry.tiling_offsets``); 1: the grid alone. Above 1 it needs ``max_rules=None``
+    :param q_average_steps: the time constant, in env steps, of the moving average of q that the
+        greedy policy reads (``FuzzyQPolicy.acting_learner``); None: it reads q itself
     """
 
     membership: str = "triangular"
@@ -845,6 +873,7 @@ class RuleBaseConfig:
     q_init: float = Q_INIT_DEFAULTS["continuous"]
     angle_pairs: tuple[tuple[int, int], ...] = ()
     tilings: int = 1
+    q_average_steps: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "membership", check_choice("membership", self.membership, list(MEMBERSHIPS)))
@@ -862,6 +891,7 @@ class RuleBaseConfig:
         pairs = check_pairs(self.angle_pairs, None, "angle_pairs") if self.angle_pairs else ()
         object.__setattr__(self, "angle_pairs", pairs)
         object.__setattr__(self, "tilings", check_tilings(self.tilings, self.max_rules))
+        object.__setattr__(self, "q_average_steps", check_q_average_steps(self.q_average_steps))
 
     @property
     def hierarchical(self) -> bool:
@@ -919,6 +949,7 @@ def rule_base_config_of(
             action_centres=model.action_centres,
             observation_bounds=None,
             q_init=default_q_init(model.q_init, tabular=True),
+            q_average_steps=getattr(model, "q_average_steps", None),  # a model saved before it existed: None
         )
     max_rules = check_max_rules(model.max_rules)
     grows = model.variant is not None and VARIANTS[model.variant]["hierarchical"]
@@ -939,6 +970,7 @@ def rule_base_config_of(
         q_init=default_q_init(model.q_init, tabular=False),
         angle_pairs=angle_pairs,
         tilings=tilings,
+        q_average_steps=getattr(model, "q_average_steps", None),  # a model saved before it existed: None
     )
 
 
@@ -973,6 +1005,7 @@ __all__ = [
     "check_action_centres",
     "check_bool",
     "check_choice",
+    "check_q_average_steps",
     "check_grid",
     "check_hyperparameters",
     "check_int",

@@ -163,6 +163,13 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         credited with the candidate nearest the action taken). Like DQN's buffer it is not saved
         with the model. 0 (the default): no replay, the paper's online learning
     :param replay_steps: transitions replayed after each env step's update, in [1, 64]
+    :param q_average_steps: Polyak averaging of the greedy policy (ours, not the paper's): None (the
+        default) acts on q itself; an integer N keeps an exponential moving average of every rule's
+        q-values, moved ``1/N`` of the way towards q after each env step (a time constant of N env
+        steps; a rule made by a split starts from its q), and ``predict``, ``rules``, the plots and
+        the exports act on it, so the greedy policy at the end of training is not the last update's
+        noise. Training itself acts and learns on q, so the rule base learns exactly what it learns
+        without it. ``run_batch`` refuses it
     :param variant: one of ``"QL"``, ``"FQL"``, ``"HQL"``, ``"HFQL"`` to take that row's
         ``membership`` and growth (``max_rules`` still yours for HQL/HFQL; ``"auto"``: 25 up to
         two inputs, ``500 * d`` past two)
@@ -217,6 +224,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         exploration_visits: float = 0.0,
         replay_buffer_size: int = 0,
         replay_steps: int = 1,
+        q_average_steps: int | None = None,
         variant: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
         stats_window_size: int = 100,
@@ -273,6 +281,7 @@ class HFQL(RolloutSteps, RuleBaseAlgorithm):
         self.exploration_visits = exploration_visits
         self.replay_buffer_size = replay_buffer_size
         self.replay_steps = replay_steps
+        self.q_average_steps = q_average_steps
         self.variant = variant
         # The bounds "auto" (or an unbounded space) measured: saved with the model, so a loaded
         # or exported model partitions the same box without an env to measure.

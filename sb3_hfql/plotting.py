@@ -63,7 +63,7 @@ def state_values(model: Any, observations: np.ndarray) -> np.ndarray:
         1, layout.n_dims, layout.node_capacity, layout.child_capacity, policy.n_actions, False
     )
     rules, mu = ws.m1_rules[0], ws.m1_mu[0]
-    q = policy.learner.q
+    q = policy.acting_learner().q
     out = np.empty(obs.shape[0])
     for n in range(obs.shape[0]):
         count = find_match_set(obs[n], policy.rulebase, ws, rules, mu)
@@ -179,7 +179,7 @@ def plot_partition(
     values, cmap, norm, ticks = _action_colours(policy, action_names)
 
     patches, colours, centres = [], [], []
-    q = policy.learner.q
+    q = policy.acting_learner().q
     for i in range(int(rb.counts[N_NODES])):
         if rb.alive[i] != 1:
             continue

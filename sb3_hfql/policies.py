@@ -21,6 +21,7 @@ from sb3_hfql.angles import angle_bounds, resolve_pairs, to_angles
 from sb3_hfql.config import SEED_LIMIT, RuleBaseConfig, check_int
 from sb3_hfql.learning.kernels import N_RULE_STATS, Learner, act_batch, make_workspace, seed_state
 from sb3_hfql.rulebase.geometry import (
+    N_NODES,
     N_RULES,
     RuleBase,
     RuleBaseLayout,
@@ -60,7 +61,11 @@ TRAINED_BUFFERS = RULEBASE_BUFFERS[2:] + LEARNER_BUFFERS
 # What _bind makes from the buffers: numpy views (and the kernels' bundles and scratch built on them).
 # A copy or an unpickled policy must not carry them over, or its kernels would write into arrays
 # that no longer share memory with its tensors.
-BOUND_VIEWS = ("rulebase", "learner", "_predict_learner", "centres_np", "predict_workspace")
+BOUND_VIEWS = ("rulebase", "learner", "_acting", "_predict_learner", "centres_np", "predict_workspace")
+# q_average_steps' buffers (registered only when it is set): the moving average of q that the greedy
+# policy reads, and how many node rows of it are in step with the rule base (rows a split adds
+# after that take their q when first read: FuzzyQPolicy._sync_average_rows).
+AVERAGE_BUFFERS = ("q_average", "q_average_rows")
 
 
 class FuzzyQPolicy(BasePolicy):
@@ -91,6 +96,8 @@ class FuzzyQPolicy(BasePolicy):
     rule_stats: th.Tensor
     rng_state: th.Tensor
     predict_rng_state: th.Tensor
+    q_average: th.Tensor  # these two only with q_average_steps (AVERAGE_BUFFERS)
+    q_average_rows: th.Tensor
 
     def __init__(
         self,
@@ -128,6 +135,9 @@ class FuzzyQPolicy(BasePolicy):
         for name, array in initial_arrays(self.layout).items():
             self.register_buffer(name, th.as_tensor(array))
         self.register_buffer("q", th.full((capacity, n_actions), rule_base.q_init, dtype=th.float64))
+        if rule_base.q_average_steps is not None:
+            self.register_buffer("q_average", th.full_like(self.q, rule_base.q_init))
+            self.register_buffer("q_average_rows", th.zeros(1, dtype=th.int64))
         self.register_buffer("raw_scores", th.zeros((capacity, n_actions, 3), dtype=th.float64))
         self.register_buffer("convergence", th.zeros((capacity, n_actions), dtype=th.float64))
         self.register_buffer("rule_stats", th.zeros((capacity, N_RULE_STATS), dtype=th.float64))
@@ -173,7 +183,11 @@ class FuzzyQPolicy(BasePolicy):
             self.rule_stats.numpy(),
             self.rng_state.numpy().view(np.uint64),
         )
-        self._predict_learner = self.learner._replace(rng=self.predict_rng_state.numpy().view(np.uint64))
+        # What the greedy policy reads: q, or its moving average (q_average_steps).
+        self._acting = self.learner
+        if self.averages_q:
+            self._acting = self.learner._replace(q=self.q_average.numpy())
+        self._predict_learner = self._acting._replace(rng=self.predict_rng_state.numpy().view(np.uint64))
         self.centres_np = self.candidate_actions.numpy()
         self.predict_workspace = make_workspace(
             1,
@@ -249,6 +263,38 @@ class FuzzyQPolicy(BasePolicy):
             self._bind()
         return module
 
+    # -- the q the greedy policy reads (q_average_steps) ----------------------------------------
+    @property
+    def averages_q(self) -> bool:
+        """Whether the greedy policy reads a moving average of q (``q_average_steps``) instead of q."""
+        return self.rule_base.q_average_steps is not None
+
+    def acting_learner(self) -> Learner:
+        """The learner whose q ``predict``, the rules, the plots and the exports read: the policy's
+        own, or (``q_average_steps``) the same with the moving average in q's place."""
+        if self.averages_q:
+            self._sync_average_rows()
+        return self._acting
+
+    def _sync_average_rows(self) -> int:
+        """Rows of q_average added since it was last moved (the grid's at the start, a split's
+        children since) start from their q; returns the node rows in use."""
+        n_nodes = int(self.counts[N_NODES])
+        rows = self.q_average_rows.numpy()
+        if rows[0] < n_nodes:
+            self._acting.q[rows[0] : n_nodes] = self.learner.q[rows[0] : n_nodes]
+            rows[0] = n_nodes
+        return n_nodes
+
+    def average_q(self, env_steps: int) -> None:
+        """Move the moving average towards q by ``env_steps`` env steps' worth (after an update)."""
+        n_nodes = self._sync_average_rows()
+        steps = self.rule_base.q_average_steps
+        assert steps is not None, "average_q runs only when q_average_steps is set"
+        rate = 1.0 - (1.0 - 1.0 / steps) ** env_steps
+        average = self._acting.q[:n_nodes]
+        average += rate * (self.learner.q[:n_nodes] - average)
+
     # -- what the rule base holds --------------------------------------------------------------
     @property
     def n_rules(self) -> int:
@@ -284,6 +330,8 @@ class FuzzyQPolicy(BasePolicy):
         if self.tabular:
             check_tabular_rows(self.observation_space, obs)
         obs = to_angles(obs, self.angle_pairs)
+        if self.averages_q:
+            self._sync_average_rows()
         width = 1 if self.discrete else self.centres_np.shape[1]
         actions = np.zeros((obs.shape[0], width))
         # The training kernel, on the predict workspace's one slot: no visit-count exploration

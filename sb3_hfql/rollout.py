@@ -252,6 +252,8 @@ class RolloutSteps:
             and rollout.grow(policy.rulebase, policy.learner, self._growth, rollout.workspace) > 0
         ):
             rollout.reuse[:] = False
+        if policy.averages_q:  # q_average_steps: what the greedy policy reads follows q
+            policy.average_q(rollout.env.num_envs)
 
     def _check_clipping(self, rollout: Rollout) -> None:
         """The share of the window's observations outside the bounds: logged, and warned about once."""

@@ -244,7 +244,7 @@ def greedy_controller(
     n_roots = int(policy.layout.n_roots)  # the grid's rules, once per tiling
     centres = np.asarray(policy.centres_np, dtype=np.float64).copy()
     discrete = bool(policy.discrete)
-    q = np.asarray(policy.learner.q, dtype=np.float64)
+    q = np.asarray(policy.acting_learner().q, dtype=np.float64)
     alive = np.flatnonzero(np.asarray(rulebase.alive[:n_nodes]) == 1)
     if len(alive) != int(rulebase.counts[N_RULES]):
         raise DeployError(

@@ -183,6 +183,10 @@ def _check_counts(arrays: Mapping[str, np.ndarray], layout: RuleBaseLayout) -> t
         )
     if layout.max_rules is not None and n_rules > layout.max_rules:
         raise _fail("counts", "n_rules <= max_rules", f"{n_rules} rules with max_rules={layout.max_rules}")
+    if "q_average_rows" in arrays:  # q_average_steps: the rows of the average in step with q
+        rows = int(arrays["q_average_rows"][0])
+        if not 0 <= rows <= n_nodes:
+            raise _fail("q_average_rows", "0 <= rows <= n_nodes", f"{rows} rows with {n_nodes} nodes")
     return n_nodes, n_rules, slots
 
 

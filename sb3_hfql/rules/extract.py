@@ -441,7 +441,7 @@ def extract_rules(
     scale = (high - low) / np.asarray(rb.lattice_high)
     root_width = UNIT / 2 if crisp else UNIT
     centres = np.asarray(policy.centres_np)
-    q_all, raw, stats = learner.q, learner.raw_scores, learner.rule_stats
+    q_all, raw, stats = policy.acting_learner().q, learner.raw_scores, learner.rule_stats
 
     rules = []
     for i in range(int(rb.counts[N_NODES])):
