@@ -77,6 +77,8 @@ SAMPLED_LEVERS: dict[str, dict[str, tuple]] = {
     "exploration_visits": {"exploration_visits": (0.0, 1.0, 10.0, 100.0)},
     "replay": {"replay_steps": (0, 1, 2, 4), "replay_buffer_size": (1_000, 5_000, 20_000)},
     "action_centres": {"action_centres": (3, 5, 7)},
+    # None: the greedy policy acts on q itself (Pendulum-v1's section: 2000)
+    "q_average_steps": {"q_average_steps": (None, 1_000, 2_000, 5_000, 20_000)},
 }
 
 
@@ -172,7 +174,12 @@ _ENQUEUED = (
     "learning_rate", "gamma", "trace_lambda", "trace_kind", "q_init",
     "exploration_initial_eps", "exploration_fraction", "max_rules",
 )  # fmt: skip
-_LEVERS_OFF = {"step_size_decay": 0.0, "exploration_visits": 0.0, "action_centres": 3}
+_LEVERS_OFF = {
+    "step_size_decay": 0.0,
+    "exploration_visits": 0.0,
+    "action_centres": 3,
+    "q_average_steps": None,
+}
 
 
 def sampler_params(hfql_args: Mapping[str, Any], levers: Sequence[str] = ()) -> dict[str, Any]:

@@ -180,7 +180,7 @@ def test_zoo_tuning_quick(tmp_path):
 
     result = run_script(
         "zoo_tuning.py", "--env", "Pendulum-v1", "--quick", "--enqueue-shipped",
-        "--levers", "replay,exploration_visits",
+        "--levers", "replay,exploration_visits,q_average_steps",
         "--out-dir", str(tmp_path),
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
@@ -191,6 +191,7 @@ def test_zoo_tuning_quick(tmp_path):
     shipped = tuned_hyperparameters("Pendulum-v1")
     assert trials[0]["learning_rate"] == shipped["learning_rate"]
     assert trials[0]["replay_steps"] == shipped["replay_steps"] and "step_size_decay" not in trials[0]
+    assert trials[0]["q_average_steps"] == shipped["q_average_steps"] == 2000
 
 
 def test_zoo_tuning_wrapper_and_recheck(tmp_path):

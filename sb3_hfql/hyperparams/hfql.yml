@@ -85,6 +85,12 @@ sb3_hfql/LaneKeeping-v0:
 # --recheck 8: trial 69, -257.3 +- 19.0 on seeds 0-4 against -374.1 +- 230.5 for the earlier section
 # (the study's trial 0). On reporting seeds 100-104 (env seeds 1000+) it reaches -297.6 +- 24.7 (worst
 # -316.3), against -364.9 +- 155.4 (worst -565.6) for the earlier section and -1309.5 for the defaults.
+# Since 2026-12-25 its greedy policy acts on a moving average of q over about 2,000 env steps
+# (q_average_steps; training unchanged): the best of 1,000, 2,000 and 4,000 on the ten tuning seeds
+# 0-4 and 10-14 (python benchmarks/defaults_sweep.py --envs Pendulum --seed-list 0-4,10-14 --stem
+# defaults_sweep_pendulum_average: -270.9 against -284.4, inside the seeds' spread), then on the
+# reporting seeds (benchmarks/results/tuning/pendulum_q_average/ against tuning/pendulum_section_ten/):
+# -248.5 against -297.6 on 100-104 and -232.5 against -335.4 on 105-109, better on 9 of the 10 seeds.
 Pendulum-v1:
   n_timesteps: !!float 2e4
   policy: FuzzyPolicy
@@ -101,6 +107,7 @@ Pendulum-v1:
   replay_buffer_size: 1000
   replay_steps: 4
   exploration_visits: 10.0
+  q_average_steps: 2000
 
 # Acrobot with its two (cos, sin) pairs read as angles (4 inputs instead of 6) and exploration kept at
 # epsilon 0.02 after the first tenth of training (the defaults fall to 0), every other setting at its
