@@ -8,6 +8,8 @@ Each lever is an HFQL option (ours, not the paper's) with the paper's behaviour 
 - ``replay``: experience replay through the rule base (``replay_buffer_size``, ``replay_steps``);
 - ``angle_inputs``: (cos, sin) pairs read as angles (``"auto"``; Acrobot only: Pendulum's shipped
   section reads its angle already, and no other task has such a pair).
+- ``q_average_steps``: the greedy policy acts on q averaged over about 2,000 or 20,000 env steps
+  (not Pendulum, whose shipped section has it on);
 - ``tilings``: fuzzy tile coding, 4 or 8 shifted copies of a uniform grid (the issue's option for 4+
   inputs: CartPole, and Acrobot read through its angles; not LunarLander, whose 8 inputs leave 2 sets
   per input in the default grid, so that every rule of every copy is active everywhere; and
@@ -36,6 +38,8 @@ The tilings lever came after Acrobot's section shipped (the angle lever turned o
 the shipped rows they compare with were made in their own directory, ``--out-dir
 benchmarks/results/levers_tilings --envs CartPole,Acrobot,MountainCar --levers tilings``: the main files keep
 the shipped rows every earlier lever was measured against.
+``q_average_steps`` came later still (2026-12-25): ``--out-dir benchmarks/results/levers_q_average
+--levers q_average_steps --rerun-shipped``, its shipped rows run again on today's sections.
 """
 
 from __future__ import annotations
@@ -94,6 +98,9 @@ LEVERS: dict[str, tuple[Any, tuple[Any, ...]]] = {
     ),
     "angle_inputs": (None, ("auto",)),
     "tilings": (1, (4, 8)),
+    # the greedy policy acting on q averaged over about 2,000 or 20,000 env steps (Pendulum's shipped
+    # section has it on already, so not Pendulum)
+    "q_average_steps": (None, (2_000, 20_000)),
 }
 
 
@@ -104,6 +111,8 @@ def applies(lever: str, task: str) -> bool:
         return task in ANGLE_TASKS
     if lever == "tilings":
         return task in TILING_TASKS
+    if lever == "q_average_steps":
+        return task != "Pendulum"
     return True
 
 

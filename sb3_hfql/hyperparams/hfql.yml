@@ -122,12 +122,19 @@ Pendulum-v1:
 # -126.7 against -175.0 (benchmarks/results/tuning/acrobot_eps_end/, benchmarks/classic_control.py).
 # q_init 100 is pinned: it was the default when the section was chosen and measured (past two inputs
 # the default follows the rewards since, which makes it 0 here: sb3_hfql.initial_values).
+# Since 2026-12-25 its greedy policy acts on a moving average of q over about 2,000 env steps
+# (q_average_steps; training unchanged): the value python benchmarks/levers.py --levers q_average_steps
+# chose on tuning seeds 0-4 (benchmarks/results/levers_q_average/), then -114.4 against -128.2 on
+# seeds 100-104 and -122.3 against -126.7 on 105-109 (benchmarks/results/tuning/acrobot_q_average_2000/).
+# A time constant of 20,000 steps, chosen on the ten tuning seeds, had lost there
+# (benchmarks/results/tuning/acrobot_q_average/).
 Acrobot-v1:
   n_timesteps: !!float 1e5
   policy: FuzzyPolicy
   angle_inputs: auto
   exploration_final_eps: 0.02
   q_init: 100.0
+  q_average_steps: 2000
 
 # CartPole: the defaults past two inputs (a crisp rule base grown to 500 * d rules, replacing traces
 # with lambda 0.9) splitting by the paper's variance policy instead of the TD error, and exploring at
