@@ -80,6 +80,12 @@ variance, eps end 0.01"
         --candidates "ac section;ac 10000 average steps;ac 20000 average steps;ac 40000 average steps"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
         --stem defaults_sweep_cartpole_average --candidates "cp section;cp 10000 average steps"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_average \
+        --candidates "pd section;pd 1000 average steps;pd 2000 average steps;pd 4000 average steps"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --seed-list 0-4,10-14 \
+        --envs CartPole,Acrobot,MountainCar,MountainCarContinuous,Pendulum,LunarLander \
+        --candidates "current;current 2000 average steps" --stem defaults_sweep_average
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs LunarLander --seed-list 0-4,10-14 \
         --stem defaults_sweep_lunarlander_300k --candidates "ll section;defaults, 300000 steps"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
