@@ -31,7 +31,7 @@ from sb3_hfql.rulebase.geometry import (
     validate_grid,
 )
 from sb3_hfql.rulebase.index import make_rulebase, rebuild_index
-from sb3_hfql.rulebase.validate import RuleBaseError, validate_rule_base
+from sb3_hfql.rulebase.validate import AVERAGE_BUFFERS, RuleBaseError, validate_rule_base
 from sb3_hfql.spaces import (
     action_centres_of,
     action_width,
@@ -62,10 +62,6 @@ TRAINED_BUFFERS = RULEBASE_BUFFERS[2:] + LEARNER_BUFFERS
 # A copy or an unpickled policy must not carry them over, or its kernels would write into arrays
 # that no longer share memory with its tensors.
 BOUND_VIEWS = ("rulebase", "learner", "_acting", "_predict_learner", "centres_np", "predict_workspace")
-# q_average_steps' buffers (registered only when it is set): the moving average of q that the greedy
-# policy reads, and how many node rows of it are in step with the rule base (rows a split adds
-# after that take their q when first read: FuzzyQPolicy._sync_average_rows).
-AVERAGE_BUFFERS = ("q_average", "q_average_rows")
 
 
 class FuzzyQPolicy(BasePolicy):
@@ -136,8 +132,9 @@ class FuzzyQPolicy(BasePolicy):
             self.register_buffer(name, th.as_tensor(array))
         self.register_buffer("q", th.full((capacity, n_actions), rule_base.q_init, dtype=th.float64))
         if rule_base.q_average_steps is not None:
-            self.register_buffer("q_average", th.full_like(self.q, rule_base.q_init))
-            self.register_buffer("q_average_rows", th.zeros(1, dtype=th.int64))
+            average, rows = AVERAGE_BUFFERS
+            self.register_buffer(average, th.full_like(self.q, rule_base.q_init))
+            self.register_buffer(rows, th.zeros(1, dtype=th.int64))
         self.register_buffer("raw_scores", th.zeros((capacity, n_actions, 3), dtype=th.float64))
         self.register_buffer("convergence", th.zeros((capacity, n_actions), dtype=th.float64))
         self.register_buffer("rule_stats", th.zeros((capacity, N_RULE_STATS), dtype=th.float64))

@@ -15,8 +15,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_hfql import HFQL
 from sb3_hfql.batched import run_batch
 from sb3_hfql.deploy import greedy_controller
-from sb3_hfql.policies import AVERAGE_BUFFERS
 from sb3_hfql.rulebase.geometry import N_NODES
+from sb3_hfql.rulebase.validate import AVERAGE_BUFFERS
 
 
 def grown_model(**kwargs):
@@ -142,6 +142,13 @@ def test_a_crafted_row_count_is_refused_before_anything_is_loaded():
         with pytest.raises(ValueError, match=r"q_average_rows.*0 <= rows <= n_nodes"):
             model.policy.load_state_dict(state)
     assert int(model.policy.q_average_rows[0]) == 0
+
+
+def test_parameters_of_a_model_built_otherwise_are_refused_naming_the_setting():
+    averaged, plain = grown_model(q_average_steps=10), grown_model()
+    for source, target in ((averaged, plain), (plain, averaged)):
+        with pytest.raises(ValueError, match="give both the same q_average_steps"):
+            target.set_parameters(source.get_parameters())
 
 
 def test_the_batched_engine_refuses_it():

@@ -68,6 +68,12 @@ MAX_WEIGHT = 1e200
 RAW_SCORE_COUNT_COLUMNS = (0, 2)
 
 
+# q_average_steps' buffers (registered only when it is set): the moving average of q that the greedy
+# policy reads, and how many node rows of it are in step with the rule base (rows a split adds
+# after that take their q when first read: FuzzyQPolicy._sync_average_rows).
+AVERAGE_BUFFERS = ("q_average", "q_average_rows")
+
+
 class RuleBaseError(ValueError):
     """A rule base that breaks a property the kernels rely on (see the module docstring)."""
 
@@ -137,10 +143,16 @@ def validate_rule_base(
 
 def _check_names_dtypes_shapes(arrays: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray]) -> None:
     missing, extra = sorted(set(reference) - set(arrays)), sorted(set(arrays) - set(reference))
+    # Only the average's buffers differ: one side was built with q_average_steps, the other without.
+    hint = (
+        "; the two were built with and without q_average_steps: give both the same q_average_steps"
+        if set(missing + extra) <= set(AVERAGE_BUFFERS)
+        else ""
+    )
     if missing:
-        raise StateKeysError(f"the rule base lacks the policy buffer(s) {missing}")
+        raise StateKeysError(f"the rule base lacks the policy buffer(s) {missing}{hint}")
     if extra:
-        raise StateKeysError(f"the rule base holds {extra}, which this policy does not have")
+        raise StateKeysError(f"the rule base holds {extra}, which this policy does not have{hint}")
     for name, ref in reference.items():
         array = arrays[name]
         if not isinstance(array, np.ndarray):
@@ -407,6 +419,7 @@ def worst_case_descent(arrays: Mapping[str, np.ndarray], n_roots: int) -> tuple[
 
 
 __all__ = [
+    "AVERAGE_BUFFERS",
     "RAW_SCORE_COUNT_COLUMNS",
     "RULE_STAT_COUNT_COLUMNS",
     "STATIC_ARRAYS",
