@@ -103,6 +103,16 @@ pd alpha 0.25 to 0.05;pd alpha 0.4 to 0.05;pd alpha 0.4 to 0;pd alpha 0.6 to 0.0
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
         --stem defaults_sweep_pendulum_anneal2 --candidates "pd section;pd alpha 0.6 to 0;pd alpha 0.6 to 0.1;\
 pd alpha 0.8 to 0.05;pd alpha 0.5 to 0.1;pd alpha 0.4;pd alpha 0.5"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_averaged --candidates "ac section;ac alpha 0.05;ac gamma 0.995;\
+ac lambda 0.8;ac 2 replays;ac 3000 rules;ac 10 samples"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_averaged --candidates "pd section;pd gamma 0.93;pd gamma 0.95;\
+pd 5 actions;pd 600 rules;pd alpha 0.15;pd alpha 0.35;pd 8 replays;pd 2 replays;pd lambda 0.8;pd lambda 0.95;\
+pd visits 30"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
+        --stem defaults_sweep_pendulum_averaged2 --candidates "pd section;pd visits 30, lambda 0.95;\
+pd visits 20;pd visits 50;pd visits 100;pd visits 30, lambda 0.97"
 
 Besides the named candidates, "current <change>" is the defaults with one change and
 "<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
