@@ -113,6 +113,11 @@ pd visits 30"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
         --stem defaults_sweep_pendulum_averaged2 --candidates "pd section;pd visits 30, lambda 0.95;\
 pd visits 20;pd visits 50;pd visits 100;pd visits 30, lambda 0.97"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_splits --candidates "cp section;cp 2 splits;cp 4 splits;cp 8 splits;\
+cp step splits"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_splits --candidates "ac section;ac 2 splits;ac 4 splits;ac step splits"
 
 Besides the named candidates, "current <change>" is the defaults with one change and
 "<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
@@ -177,12 +182,14 @@ VALUE_BEFORE: dict[str, str] = {  # "600 rules" -> max_rules=600 (whole numbers)
     "replays": "replay_steps",
     "steps": BUDGET_KEY,  # "100000 steps": the budget (the CPU-time rule caps it: <= 1/10 of DQN/SAC's)
     "average steps": "q_average_steps",  # "20000 average steps": act on q averaged over about 20,000 steps
+    "splits": "splits_per_episode",  # "4 splits": up to 4 rules split before each episode (the paper's: 1)
 }
 WORD_CHANGES: dict[str, dict[str, Any]] = {
     "variance": dict(expansion_policy="variance"),
     "td_error": dict(expansion_policy="td_error"),
     "crisp": dict(membership="crisp"),
     "fuzzy": dict(membership="triangular"),
+    "step splits": dict(split_timing="step"),  # split after each update, among the rules it touched
 }
 REPLAY_BUFFER = 1_000  # the buffer "<k> replays" adds to a section without one (Pendulum's size)
 NEIGHBOUR_CHANGES = ("lambda 0.8", "lambda 0.95", "q_init 0")  # tried on every section below
@@ -565,7 +572,7 @@ def main(argv: list[str] | None = None) -> None:
         f"({(time.perf_counter() - started) / 60:.1f} min). Tuning seeds {seed_text(seeds)}, the zoo's budget per "
         f"task (a row whose settings name `n_timesteps`: that budget), final return on held-out env seeds {TUNING_EVAL_SEED_BASE}+; *share*: of the way from random to the zoo's score "
         "(the issue's default goals: 90 % on CartPole, MountainCar-v0 and MountainCarContinuous-v0, 50 % on "
-        "the rest).",
+        "the rest); *rules*: the median over the seeds of the rules each run ends with.",
         "",
         "| candidate | " + " | ".join(TARGETS[n].env_id for n in names) + " | goals met |",
         "|---|" + "---|" * (len(names) + 1),
@@ -574,16 +581,21 @@ def main(argv: list[str] | None = None) -> None:
     for label in labels:
         cells, met = [], 0
         for name in names:
-            finals = [r["final_return"] for r in results if r["config"] == label and r["task"] == name]
+            runs = [r for r in results if r["config"] == label and r["task"] == name]
+            finals = [r["final_return"] for r in runs]
+            rules = [r["n_rules"] for r in runs if r.get("n_rules") is not None]
             mean, _ = interval95(finals)
             target = TARGETS[name]
             share = (mean - randoms[name]) / (target.zoo_score - randoms[name])
             met += bool(share >= target.default_share)
             worst = f"; worst {min(finals):.1f}" if len(finals) > 1 and np.isfinite(mean) else ""
+            grown = f"; {int(np.median(rules)):,} rules" if rules else ""  # the median over the seeds
             cells.append(
-                f"{mean:.1f} ({100 * share:.0f} %{worst})" if np.isfinite(mean) else "refused (memory cap)"
+                f"{mean:.1f} ({100 * share:.0f} %{worst}{grown})"
+                if np.isfinite(mean)
+                else "refused (memory cap)"
             )
-            rows.append(dict(candidate=label, task=name, finals=finals, share=share))
+            rows.append(dict(candidate=label, task=name, finals=finals, share=share, rules=rules))
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {met} / {len(names)} |")
     lines += [
         "",

@@ -286,6 +286,10 @@ def test_defaults_sweep_quick(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     report = (tmp_path / "defaults_sweep_quick.md").read_text()
     assert "| current |" in report and "| uniform |" in report
+    rows = json.loads((tmp_path / "defaults_sweep_quick.json").read_text())["rows"]
+    for row in rows:  # the rules each run ended with, and their median in the table's cell
+        assert len(row["rules"]) == len(row["finals"]) == 1 and row["rules"][0] > 0
+        assert f"{row['rules'][0]:,} rules)" in report
 
 
 def test_q_init_transfer_quick(tmp_path, capsys):

@@ -532,6 +532,8 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
     assert defaults_sweep.neighbour_change("600 rules", {}) == {"max_rules": 600}
     assert defaults_sweep.neighbour_change("crisp", {}) == {"membership": "crisp"}
     assert defaults_sweep.neighbour_change("150000 steps", {}) == {"n_timesteps": 150_000}
+    assert defaults_sweep.neighbour_change("4 splits", {}) == {"splits_per_episode": 4}
+    assert defaults_sweep.neighbour_change("step splits", {}) == {"split_timing": "step"}
     budget = defaults_sweep.candidate("ac 150000 steps", n_dims=6)  # a budget neighbour trains that long
     assert defaults_sweep.split_budget(budget, zoo_budget=100_000, quick=False) == (
         tuned_hyperparameters("Acrobot-v1"),
@@ -545,7 +547,7 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
     # a step size falling linearly over training, from the first value (progress 1) to the second
     schedule = defaults_sweep.neighbour_change("alpha 0.6 to 0.05", {})["learning_rate"]
     assert (schedule(1.0), schedule(0.0), repr(schedule)) == (0.6, 0.05, "linear 0.6 -> 0.05")
-    for bad in ("alpha x to 0", "gamma high", "many rules", "alpha 0.6 to"):
+    for bad in ("alpha x to 0", "gamma high", "many rules", "many splits", "alpha 0.6 to"):
         with pytest.raises(SystemExit, match=f"unknown change '{bad}'.*'alpha <start> to <end>'"):
             defaults_sweep.neighbour_change(bad, {})
     # the defaults' neighbours: "current" and one change, at the zoo's budget unless the change is one
