@@ -60,6 +60,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/tabular_defaults.py --phase report --workers 1 --candidates "q100 (0.2's default);q1"
 	$(BIN)/python benchmarks/first_use.py
 	$(BIN)/python benchmarks/lane_keeping_holdout.py
+	$(BIN)/python benchmarks/episode_ends.py --config tuned,default --workers 1
 	$(BIN)/python benchmarks/levers.py --workers 1
 	$(BIN)/python benchmarks/external_tasks.py --workers 1
 

@@ -118,6 +118,8 @@ pd visits 20;pd visits 50;pd visits 100;pd visits 30, lambda 0.97"
 cp step splits"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
         --stem defaults_sweep_acrobot_splits --candidates "ac section;ac 2 splits;ac 4 splits;ac step splits"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_rail --candidates "cp section;cp rail bounds;current;current rail bounds"
 
 Besides the named candidates, "current <change>" is the defaults with one change and
 "<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
@@ -143,6 +145,7 @@ seeds 100-104, which this sweep never used. ``--candidates 'a;b'`` runs some; ``
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -190,6 +193,11 @@ WORD_CHANGES: dict[str, dict[str, Any]] = {
     "crisp": dict(membership="crisp"),
     "fuzzy": dict(membership="triangular"),
     "step splits": dict(split_timing="step"),  # split after each update, among the rules it touched
+    # CartPole only: the cart and the pole read on the ranges that end an episode (|x| <= 2.4,
+    # |theta| <= 12 degrees) instead of the observation space's twice as wide; the velocities measured
+    "rail bounds": dict(
+        observation_bounds=([-2.4, -math.inf, -0.2095, -math.inf], [2.4, math.inf, 0.2095, math.inf])
+    ),
 }
 REPLAY_BUFFER = 1_000  # the buffer "<k> replays" adds to a section without one (Pendulum's size)
 NEIGHBOUR_CHANGES = ("lambda 0.8", "lambda 0.95", "q_init 0")  # tried on every section below

@@ -187,6 +187,23 @@ def evaluation_env(envs: list[gym.Env]) -> DummyVecEnv:
     return DummyVecEnv([lambda env=env: Monitor(env) for env in envs])
 
 
+def greedy_episodes(model, env: gym.Env, n: int, seed_base: int = EVAL_SEED_BASE) -> list[dict[str, Any]]:
+    """``n`` greedy episodes of ``model`` on one env, episode k reset with seed ``seed_base + k`` (the
+    episodes :func:`evaluate` plays): each episode's return, steps, whether it terminated (not by
+    the time limit) and its last observation."""
+    played = []
+    for k in range(n):
+        obs, _ = env.reset(seed=seed_base + k)
+        total, steps, terminated, truncated = 0.0, 0, False, False
+        while not (terminated or truncated):
+            action, _ = model.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            steps += 1
+        played.append(dict(ret=total, steps=steps, terminated=bool(terminated), last=np.asarray(obs)))
+    return played
+
+
 def evaluate(model, envs: list[gym.Env], seed_base: int = EVAL_SEED_BASE) -> tuple[float, float, list]:
     """SB3's ``evaluate_policy``, greedy, one episode on each env, env k reset with seed
     ``seed_base + k`` (held-out seeds). Returns (mean return, success rate, returns)."""

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from harness import EVAL_SEED_BASE, interval95
+from harness import EVAL_SEED_BASE, greedy_episodes, interval95
 
 ENV_ID = "sb3_hfql/LaneKeeping-v0"
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -59,19 +59,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def episodes(model, env, n: int) -> tuple[list[float], list[int], list[bool]]:
     """``n`` greedy episodes, episode k reset with seed 1000 + k: returns, lengths, terminated flags."""
-    returns, lengths, ended = [], [], []
-    for k in range(n):
-        obs, _ = env.reset(seed=EVAL_SEED_BASE + k)
-        total, steps, terminated, truncated = 0.0, 0, False, False
-        while not (terminated or truncated):
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += float(reward)
-            steps += 1
-        returns.append(total)
-        lengths.append(steps)
-        ended.append(bool(terminated))
-    return returns, lengths, ended
+    played = greedy_episodes(model, env, n)
+    return [e["ret"] for e in played], [e["steps"] for e in played], [e["terminated"] for e in played]
 
 
 def run_seed(seed: int, args: argparse.Namespace) -> dict:

@@ -122,6 +122,7 @@ SCRIPTS = [
     "lane_keeping_holdout.py",
     "coarse_start.py",
     "q_init_transfer.py",
+    "episode_ends.py",
 ]
 
 
@@ -290,6 +291,30 @@ def test_defaults_sweep_quick(tmp_path):
     for row in rows:  # the rules each run ended with, and their median in the table's cell
         assert len(row["rules"]) == len(row["finals"]) == 1 and row["rules"][0] > 0
         assert f"{row['rules'][0]:,} rules)" in report
+
+
+def test_episode_ends_quick(tmp_path, capsys):
+    """How CartPole's greedy episodes end: every early end named by the bound that ended it."""
+    result = run_script("episode_ends.py", "--quick", "--config", "tuned,default", "--out-dir", str(tmp_path))
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = (tmp_path / "episode_ends_quick.md").read_text()
+    assert "| config | seed | mean return | early ends | by the cart | by the pole |" in report
+    runs = json.loads((tmp_path / "episode_ends_quick.json").read_text())["rows"]
+    assert {r["config"] for r in runs} == {"tuned", "default"}
+    for run in runs:
+        assert (
+            len(run["returns"]) == 2
+            and run["n_rules"] > 0
+            and run["cart_range"] == pytest.approx([-4.8, 4.8])
+        )
+        assert all(end["cause"] in ("cart", "pole") and 0 < end["step"] < 200 for end in run["ends"])
+        early = sum(r < 200 for r in run["returns"])  # the smoke's episodes end at 200 steps
+        assert len(run["ends"]) == early
+    import episode_ends  # pyproject's pythonpath holds benchmarks/
+
+    with pytest.raises(SystemExit):
+        episode_ends.main(["--config", "best"])
+    assert "unknown config(s) ['best']; choose from ['tuned', 'default']" in capsys.readouterr().err
 
 
 def test_q_init_transfer_quick(tmp_path, capsys):
