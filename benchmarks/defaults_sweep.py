@@ -120,6 +120,12 @@ cp step splits"
         --stem defaults_sweep_acrobot_splits --candidates "ac section;ac 2 splits;ac 4 splits;ac step splits"
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
         --stem defaults_sweep_cartpole_rail --candidates "cp section;cp rail bounds;current;current rail bounds"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
+        --stem defaults_sweep_cartpole_dims --candidates "cp section;cp action dims;current action dims"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_dims --candidates "ac section;ac action dims"
+    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
+        --stem defaults_sweep_acrobot_dims2 --candidates "ac gamma 0.995;ac gamma 0.995, action dims"
 
 Besides the named candidates, "current <change>" is the defaults with one change and
 "<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
@@ -193,6 +199,7 @@ WORD_CHANGES: dict[str, dict[str, Any]] = {
     "crisp": dict(membership="crisp"),
     "fuzzy": dict(membership="triangular"),
     "step splits": dict(split_timing="step"),  # split after each update, among the rules it touched
+    "action dims": dict(split_dims="action"),  # split the input the greedy action changes most along
     # CartPole only: the cart and the pole read on the ranges that end an episode (|x| <= 2.4,
     # |theta| <= 12 degrees) instead of the observation space's twice as wide; the velocities measured
     "rail bounds": dict(

@@ -534,6 +534,7 @@ def test_a_neighbour_is_named_by_the_setting_it_changes():
     assert defaults_sweep.neighbour_change("150000 steps", {}) == {"n_timesteps": 150_000}
     assert defaults_sweep.neighbour_change("4 splits", {}) == {"splits_per_episode": 4}
     assert defaults_sweep.neighbour_change("step splits", {}) == {"split_timing": "step"}
+    assert defaults_sweep.neighbour_change("action dims", {}) == {"split_dims": "action"}
     rail = defaults_sweep.neighbour_change("rail bounds", {})["observation_bounds"]
     assert rail[0][0] == -2.4 and rail[1][2] == 0.2095 and math.isinf(rail[1][1])
     budget = defaults_sweep.candidate("ac 150000 steps", n_dims=6)  # a budget neighbour trains that long
