@@ -3,129 +3,11 @@
 Run (the committed table; the chosen candidate is what ``HFQL(env_id)`` now builds):
 
     .venv/bin/python benchmarks/defaults_sweep.py --workers 2
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous \
-        --candidates "current;lambda 0.9;lambda 0.9 replacing;lambda 0.5;grid 12 lambda 0.9" --stem defaults_sweep_2d
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 1 --envs Pendulum,Acrobot \
-        --candidates "current;angle" --seeds 5 --stem defaults_sweep_angle
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole \
-        --candidates "current;uniform;tiled 4;tiled 4 crisp;tiled 8 crisp" --seeds 5 --stem defaults_sweep_tiled
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot \
-        --candidates "angle;angle, tiled 4;angle, tiled 4 crisp" --seeds 5 --stem defaults_sweep_tiled_acrobot
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar --seeds 5 \
-        --candidates "mc section;mc grid 10;mc grid 14;mc lambda 0.95;mc alpha 0.2" --stem defaults_sweep_mc
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous \
-        --seed-list 0-4,10-14 --stem defaults_sweep_2d_ten --candidates "current;grid 14 lambda 0.95;\
-grid 16 lambda 0.95;grid 12 lambda 0.97;grid 14 lambda 0.97;grid 12 lambda 0.95 alpha 0.2;\
-grid 12 lambda 0.95 alpha 0.05;mc grid 14"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seeds 5 \
-        --candidates "current;alpha 0.2;alpha 0.05;lambda 0.95 replacing;250d;1000d" --stem defaults_sweep_cartpole
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_wide_explore --candidates "current;eps end 0.02;eps end 0.05;explore 0.3;\
-explore 0.3, eps end 0.02"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_wide_more --candidates "current;gamma 0.995;gamma 0.98;10 samples;\
-50 samples;lambda 0.8 replacing"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_wide_schedule --candidates "current;alpha 0.1 to 0.01;alpha 0.1 to 0;\
-alpha 0.2 to 0.02"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --seed-list 0-4 --candidates "current;q10;q30" \
-        --stem defaults_sweep_wide_q
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seeds 5 --stem defaults_sweep_pendulum \
-        --candidates "pd section;pd alpha 0.3;pd lambda 0.8;pd lambda 0.95;pd q_init 0;pd 1000 rules;pd td_error"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seeds 5 --stem defaults_sweep_acrobot \
-        --candidates "ac section;ac alpha 0.2;ac alpha 0.05;ac lambda 0.8;ac lambda 0.95;ac q_init 0;ac fuzzy"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --seed-list 0-4 --stem defaults_sweep_wide_variance \
-        --candidates "current;variance;variance, 10 samples;variance, 50 samples"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_variance --candidates "current;variance;variance, 10 samples;variance, 50 samples"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_section --candidates "cp section;cp eps end 0.01;cp explore 0.2;\
-cp alpha 0.05;cp alpha 0.15;cp gamma 0.995;cp 30 samples;cp 2 replays;cp lambda 0.95"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_ten --candidates "pd section;pd 5 actions;pd 150 rules;pd 600 rules;\
-pd gamma 0.93;pd gamma 0.95;pd alpha 0.15;pd alpha 0.35;pd 8 replays;pd 2 replays;pd visits 30;pd crisp;\
-pd lambda 0.8;pd lambda 0.95"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs LunarLander --seed-list 0-4 \
-        --stem defaults_sweep_lunarlander --candidates "ll section;ll gamma 0.99;ll gamma 0.98;ll q_init 10;ll variance"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4 \
-        --stem defaults_sweep_acrobot_more --candidates "ac section;ac variance;ac 10 samples;ac 50 samples;\
-ac gamma 0.98;ac eps end 0.02;ac 2 replays;ac visits 10"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 10-14 \
-        --stem defaults_sweep_acrobot_more_check --candidates "ac section;ac 2 replays;ac eps end 0.02"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_budget --candidates "pd section;pd 50000 steps;pd 100000 steps;pd 200000 steps"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_budget --candidates "cp section;cp 75000 steps;cp 100000 steps"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_budget --candidates "ac section;ac 150000 steps;ac 200000 steps"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum,Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_angle_03 --candidates "current;angle"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole,Acrobot,LunarLander --seed-list 0-4 \
-        --stem defaults_sweep_wide_variance_angles --candidates "current;variance;variance, 50 samples"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_section2 --candidates "cp section;cp lambda 0.8;cp eps end 0.005;\
-cp eps end 0.02;cp eps 0.2;cp 10 samples;cp 15 samples;cp alpha 0.08;cp gamma 0.98;cp 1000 rules;cp 3000 rules"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_explore --candidates "ac section;ac eps end 0.01;ac eps end 0.04;\
-ac explore 0.2;ac explore 0.05;ac gamma 0.995;ac eps 0.2"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot,LunarLander --seed-list 0-4,10-14 \
-        --stem defaults_sweep_wide_q0 --candidates "current;q0"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole,Acrobot,LunarLander \
-        --seed-list 0-4,10-14 --stem defaults_sweep_wide_after_q --candidates "current;variance;eps end 0.01;\
-variance, eps end 0.01"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_q --candidates "ac section;ac q_init 0"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_average \
-        --candidates "ac section;ac 10000 average steps;ac 20000 average steps;ac 40000 average steps"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_average --candidates "cp section;cp 10000 average steps"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_average \
-        --candidates "pd section;pd 1000 average steps;pd 2000 average steps;pd 4000 average steps"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --seed-list 0-4,10-14 \
-        --envs CartPole,Acrobot,MountainCar,MountainCarContinuous,Pendulum,LunarLander \
-        --candidates "current;current 2000 average steps" --stem defaults_sweep_average
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs LunarLander --seed-list 0-4,10-14 \
-        --stem defaults_sweep_lunarlander_300k --candidates "ll section;defaults, 300000 steps"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_horizon --candidates "current;current gamma 0.91;current gamma 0.95;\
-current q_init 0;current 4 replays;current alpha 0.25;pd section;pd gamma 0.99"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs MountainCar,MountainCarContinuous,Pendulum \
-        --seed-list 0-4,10-14 --stem defaults_sweep_2d_pendulum --candidates "current;current gamma 0.91;\
-current alpha 0.25;current gamma 0.91, alpha 0.25"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_explore --candidates "pd section;pd eps end 0.01;pd eps end 0.03;\
-pd explore 0.2;pd explore 0.6;pd eps 0.15;pd eps 0.45;pd 10 samples;pd 40 samples;pd visits 3"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_anneal --candidates "pd section;pd alpha 0.25 to 0;\
-pd alpha 0.25 to 0.05;pd alpha 0.4 to 0.05;pd alpha 0.4 to 0;pd alpha 0.6 to 0.05"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_anneal2 --candidates "pd section;pd alpha 0.6 to 0;pd alpha 0.6 to 0.1;\
-pd alpha 0.8 to 0.05;pd alpha 0.5 to 0.1;pd alpha 0.4;pd alpha 0.5"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_averaged --candidates "ac section;ac alpha 0.05;ac gamma 0.995;\
-ac lambda 0.8;ac 2 replays;ac 3000 rules;ac 10 samples"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_averaged --candidates "pd section;pd gamma 0.93;pd gamma 0.95;\
-pd 5 actions;pd 600 rules;pd alpha 0.15;pd alpha 0.35;pd 8 replays;pd 2 replays;pd lambda 0.8;pd lambda 0.95;\
-pd visits 30"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Pendulum --seed-list 0-4,10-14 \
-        --stem defaults_sweep_pendulum_averaged2 --candidates "pd section;pd visits 30, lambda 0.95;\
-pd visits 20;pd visits 50;pd visits 100;pd visits 30, lambda 0.97"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_splits --candidates "cp section;cp 2 splits;cp 4 splits;cp 8 splits;\
-cp step splits"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_splits --candidates "ac section;ac 2 splits;ac 4 splits;ac step splits"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_rail --candidates "cp section;cp rail bounds;current;current rail bounds"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs CartPole --seed-list 0-4,10-14 \
-        --stem defaults_sweep_cartpole_dims --candidates "cp section;cp action dims;current action dims"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_dims --candidates "ac section;ac action dims"
-    .venv/bin/python benchmarks/defaults_sweep.py --workers 2 --envs Acrobot --seed-list 0-4,10-14 \
-        --stem defaults_sweep_acrobot_dims2 --candidates "ac gamma 0.995;ac gamma 0.995, action dims"
+
+Every other sweep's command heads its report (``benchmarks/results/defaults_sweep*.md``); this lists
+them all, each ready for the shell, so any of them can be run again:
+
+    .venv/bin/python benchmarks/defaults_sweep.py --list-runs
 
 Besides the named candidates, "current <change>" is the defaults with one change and
 "<prefix> <change>" a section with one (``pd``, ``ll``, ``cp``, ``ac``), the change named as the
@@ -159,7 +41,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from harness import command_line, interval95, run, run_jobs, write_report
+from harness import command_line, interval95, recorded_command, run, run_jobs, write_report
 from tasks import TARGETS, random_score, task_for
 
 from sb3_hfql.hyperparams import tuned_hyperparameters
@@ -549,6 +431,17 @@ def run_job(job: tuple[str, str, int, bool]) -> dict:
     return dict(result, config=label, settings=repr(params))
 
 
+def list_runs(out_dir: Path) -> list[str]:
+    """``<stem>: <command>`` for every sweep report in ``out_dir`` (not the smoke's ``_quick`` ones),
+    by stem; a SystemExit naming the folder when it holds none."""
+    reports = sorted(p for p in Path(out_dir).glob("defaults_sweep*.md") if not p.stem.endswith("_quick"))
+    if not reports:
+        raise SystemExit(
+            f"no defaults_sweep*.md report in {out_dir}: run a sweep first, or pass its --out-dir"
+        )
+    return [f"{report.stem}: {recorded_command(report)}" for report in reports]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -565,7 +458,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--stem", default="defaults_sweep", help="name of the report files")
     parser.add_argument("--out-dir", type=Path, default=OUT_DIR)
+    parser.add_argument(
+        "--list-runs", action="store_true", help="print the command of every report in --out-dir, and stop"
+    )
     args = parser.parse_args(argv)
+    if args.list_runs:
+        print("\n".join(list_runs(args.out_dir)))
+        return
     labels = [c.strip() for c in args.candidates.split(";")]
     for label in labels:  # an unknown name stops the sweep before it trains anything
         candidate(label, n_dims=2)

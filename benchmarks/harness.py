@@ -12,6 +12,7 @@ import argparse
 import copy
 import json
 import math
+import shlex
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -435,14 +436,37 @@ def chosen_names(parser: argparse.ArgumentParser, text: str, known: Any, what: s
 def command_line(script: str, argv: list[str]) -> str:
     """The command that made a results file, as anyone can rerun it from the repository root:
     paths inside the repository relative to it, and an absolute path outside it (a scratch
-    ``--out-dir``) shown as its last folder's name."""
+    ``--out-dir``) shown as its last folder's name; a word the shell would split is quoted."""
     words = []
     for word in argv:
         if word.startswith("/"):
             path = Path(word)
             word = str(path.relative_to(REPOSITORY)) if path.is_relative_to(REPOSITORY) else path.name
-        words.append(word)
+        words.append(shlex.quote(word))
     return " ".join(["python", f"benchmarks/{script}", *words])
+
+
+COMMAND_PREFIX = "Command: `"  # how a report's first lines name the command that made it
+
+
+def recorded_command(report: Path) -> str:
+    """The command a report of :func:`command_line` names, ready for the shell. Reports written
+    before command_line quoted its words hold a value of several words unquoted (``--candidates cp
+    section;cp 2 splits``): the words up to the next flag are that flag's one value. A ValueError
+    when the report names no command."""
+    for line in report.read_text().splitlines():
+        if line.startswith(COMMAND_PREFIX):
+            words = shlex.split(line[len(COMMAND_PREFIX) :].partition("`")[0])
+            break
+    else:
+        raise ValueError(f"{report} names no command (no line starting {COMMAND_PREFIX!r})")
+    grouped: list[str] = []
+    for word in words[2:]:  # past "python benchmarks/<script>"
+        if grouped and not word.startswith("--") and not grouped[-1].startswith("--"):
+            grouped[-1] += " " + word  # a value's next word
+        else:
+            grouped.append(word)  # a flag, or the first word of its value
+    return " ".join([*words[:2], *(shlex.quote(word) for word in grouped)])
 
 
 def arguments_record(args: Any) -> dict[str, str]:

@@ -593,3 +593,46 @@ def test_the_scripts_refuse_unknown_names_in_their_comma_lists(capsys):
     with pytest.raises(SystemExit):
         levers.main(["--levers", "replay,nope"])
     assert "unknown lever(s) ['nope']; choose from" in capsys.readouterr().err
+
+
+def test_command_line_quotes_what_the_shell_would_split(tmp_path):
+    command = harness.command_line(
+        "defaults_sweep.py", ["--candidates", "cp section;cp 2 splits", "--seeds", "5"]
+    )
+    assert command == "python benchmarks/defaults_sweep.py --candidates 'cp section;cp 2 splits' --seeds 5"
+    report = tmp_path / "new.md"
+    report.write_text(f"# A sweep\n\nCommand: `{command}` (1.0 min). Tuning seeds 0-4.\n")
+    assert harness.recorded_command(report) == command  # a quoted report reads back as it is
+    old = tmp_path / "old.md"  # written before command_line quoted: a value's words unquoted
+    old.write_text(
+        "Command: `python benchmarks/defaults_sweep.py --candidates cp section;cp 2 splits --seeds 5`\n"
+    )
+    assert harness.recorded_command(old) == command
+    (tmp_path / "none.md").write_text("# no command here\n")
+    with pytest.raises(ValueError, match="none.md names no command"):
+        harness.recorded_command(tmp_path / "none.md")
+
+
+def test_list_runs_gives_every_sweep_its_command_ready_for_the_shell(tmp_path, capsys):
+    """Each committed report's listed command parses back to the arguments its JSON recorded."""
+    import shlex
+
+    import defaults_sweep
+
+    results = harness.REPOSITORY / "benchmarks" / "results"
+    listed = defaults_sweep.list_runs(results)
+    reports = [p for p in results.glob("defaults_sweep*.md") if not p.stem.endswith("_quick")]
+    assert len(listed) == len(reports) > 40
+    for line in listed:
+        stem, _, command = line.partition(": ")
+        words = shlex.split(command)
+        assert words[:2] == ["python", "benchmarks/defaults_sweep.py"]
+        flags = dict(zip(words[2::2], words[3::2], strict=True))  # every flag of the sweep takes a value
+        recorded = json.loads((results / f"{stem}.json").read_text())["args"]
+        assert flags.get("--stem", "defaults_sweep") == recorded["stem"] == stem
+        assert flags.get("--candidates", recorded["candidates"]) == recorded["candidates"]
+        assert flags.get("--envs", recorded["envs"]) == recorded["envs"]
+    defaults_sweep.main(["--list-runs", "--out-dir", str(results)])
+    assert "defaults_sweep_cartpole_rail: python benchmarks/defaults_sweep.py" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match=r"no defaults_sweep\*.md report in .*: run a sweep first"):
+        defaults_sweep.list_runs(tmp_path)
